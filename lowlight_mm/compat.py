@@ -1,0 +1,132 @@
+"""The one place for work-arounds in the upstream OpenMMLab stack.
+
+Imported first by :mod:`lowlight_mm`. Each work-around names the upstream
+defect it answers, and none of them silently changes upstream behaviour:
+
+1. ``mmaction2 1.2.0``'s wheel and sdist lack ``mmaction/models/localizers/drn/``
+   although ``mmaction/models/localizers/__init__.py`` imports ``.drn.drn.DRN``,
+   so ``import mmaction.models`` fails. When (and only when) that file is
+   missing, a placeholder module is put in its place; building ``DRN`` from it
+   raises :class:`MissingUpstreamModuleError` saying so.
+2. ``mmengine 0.10.7`` calls ``torch.load`` without ``weights_only``; torch >= 2.6
+   defaults it to True and refuses mmengine's own checkpoints, whose ``meta``
+   holds ``HistoryBuffer`` objects and numpy arrays/scalars. Instead of turning
+   safety off, exactly those types are added to torch's weights-only allowlist
+   (:func:`torch.serialization.add_safe_globals`), so every load stays
+   ``weights_only=True`` and a pickle that calls anything else is refused.
+"""
+import importlib.util
+import os.path as osp
+import sys
+import types
+
+__all__ = ['MissingUpstreamModuleError', 'install_drn_placeholder',
+           'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS']
+
+
+class MissingUpstreamModuleError(ImportError):
+    """An upstream module that this environment's package release lacks."""
+
+
+# ---------------------------------------------------------------------------
+# 1. mmaction2 1.2.0: mmaction/models/localizers/drn/ is not packaged.
+# ---------------------------------------------------------------------------
+_DRN_PKG = 'mmaction.models.localizers.drn'
+
+
+def _mmaction_dir():
+    spec = importlib.util.find_spec('mmaction')
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    return list(spec.submodule_search_locations)[0]
+
+
+def install_drn_placeholder():
+    """Make ``import mmaction.models`` work on mmaction2 releases without DRN.
+
+    Returns:
+        bool: True if the placeholder was installed, False if mmaction2 is
+        absent, already imported, or ships the real module.
+    """
+    root = _mmaction_dir()
+    if root is None or _DRN_PKG + '.drn' in sys.modules:
+        return False
+    if osp.exists(osp.join(root, 'models', 'localizers', 'drn', 'drn.py')):
+        return False
+
+    class DRN:
+        """Placeholder for mmaction2's DRN localizer, missing from this release."""
+
+        def __init__(self, *args, **kwargs):
+            raise MissingUpstreamModuleError(
+                'DRN is not available: the installed mmaction2 release does not '
+                'ship mmaction/models/localizers/drn/ (a packaging defect of '
+                'mmaction2 1.2.0). Install mmaction2 from its git source to use DRN.')
+
+    pkg = types.ModuleType(_DRN_PKG)
+    pkg.__path__ = []  # a package, so that `.drn.drn` resolves
+    pkg.__lowlight_mm_placeholder__ = True
+    mod = types.ModuleType(_DRN_PKG + '.drn')
+    mod.DRN = DRN
+    mod.__lowlight_mm_placeholder__ = True
+    pkg.drn = mod
+    pkg.DRN = DRN
+    sys.modules[_DRN_PKG] = pkg
+    sys.modules[_DRN_PKG + '.drn'] = mod
+
+    # Registered like the real one, so a config naming type='DRN' gets the
+    # clear error above instead of "DRN is not in the registry".
+    from mmaction.registry import MODELS
+    if MODELS.get('DRN') is None:
+        MODELS.register_module(name='DRN', module=DRN)
+    return True
+
+
+# ---------------------------------------------------------------------------
+# 2. mmengine 0.10.7 + torch >= 2.6: weights-only loading of mmengine checkpoints.
+# ---------------------------------------------------------------------------
+def _checkpoint_safe_globals():
+    """The non-tensor types that mmengine Runner checkpoints contain.
+
+    Found by saving checkpoints with mmengine's Runner (``meta.message_hub``
+    holds ``HistoryBuffer`` objects with numpy arrays, ``meta`` holds numpy
+    scalars and dtypes); see ``tests/test_compat.py``.
+    """
+    import numpy as np
+    from mmengine.logging.history_buffer import HistoryBuffer
+
+    np_core = np._core if hasattr(np, '_core') else np.core
+    allowed = [
+        HistoryBuffer,
+        np.ndarray,
+        np.dtype,
+        np_core.multiarray._reconstruct,
+        np_core.multiarray.scalar,
+    ]
+    # numpy >= 1.25 pickles dtypes as instances of these classes.
+    allowed += [getattr(np.dtypes, n) for n in dir(getattr(np, 'dtypes', object))
+                if n.endswith('DType')]
+    return allowed
+
+
+CHECKPOINT_SAFE_GLOBALS = []
+
+
+def allow_mmengine_checkpoints():
+    """Allowlist exactly the types of mmengine checkpoints for weights-only loads.
+
+    Returns:
+        list: the globals added to torch's allowlist (empty on torch < 2.4,
+        whose ``torch.load`` does not default to ``weights_only=True``).
+    """
+    import torch.serialization as ts
+    if not hasattr(ts, 'add_safe_globals'):
+        return []
+    if not CHECKPOINT_SAFE_GLOBALS:
+        CHECKPOINT_SAFE_GLOBALS.extend(_checkpoint_safe_globals())
+        ts.add_safe_globals(CHECKPOINT_SAFE_GLOBALS)
+    return list(CHECKPOINT_SAFE_GLOBALS)
+
+
+install_drn_placeholder()
+allow_mmengine_checkpoints()

@@ -1,0 +1,1 @@
+"""lowlight_mm.models.ops."""
