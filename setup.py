@@ -2,9 +2,9 @@
 import os
 import os.path as osp
 import shutil
-import sys
 
 from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
 
 HERE = osp.dirname(osp.abspath(__file__))
 
@@ -21,30 +21,30 @@ def read_requirements(name):
         return [ln.split('#')[0].strip() for ln in f if ln.split('#')[0].strip()]
 
 
-def add_mim_extension():
+class BuildPyWithConfigs(build_py):
     """Ship configs/ as lowlight_mm/.mim/configs, as OpenMMLab packages do.
 
-    Editable installs get a symlink so edits show up at once; wheels and sdists
-    get a copy. mmengine's ``Config.fromfile('lowlight_mm::pose/x.py')`` and
-    :func:`lowlight_mm.utils.get_config_path` find the configs there.
+    Wheels get a copy inside the build tree (the checkout is not touched);
+    editable installs get a symlink in the checkout, so config edits show up
+    at once. :func:`lowlight_mm.get_config_path` finds them there.
     """
-    editable = any(cmd in sys.argv for cmd in ('develop', 'editable_wheel'))
-    src = osp.join(HERE, 'configs')
-    dst_dir = osp.join(HERE, 'lowlight_mm', '.mim')
-    dst = osp.join(dst_dir, 'configs')
-    os.makedirs(dst_dir, exist_ok=True)
-    if osp.islink(dst) or osp.isfile(dst):
-        os.remove(dst)
-    elif osp.isdir(dst):
-        shutil.rmtree(dst)
-    if editable:
-        os.symlink(osp.relpath(src, dst_dir), dst)
-    else:
-        shutil.copytree(src, dst)
+
+    def run(self):
+        super().run()
+        src = osp.join(HERE, 'configs')
+        if getattr(self, 'editable_mode', False):
+            link = osp.join(HERE, 'lowlight_mm', '.mim', 'configs')
+            if not osp.lexists(link):
+                os.makedirs(osp.dirname(link), exist_ok=True)
+                os.symlink(osp.relpath(src, osp.dirname(link)), link)
+            return
+        dst = osp.join(self.build_lib, 'lowlight_mm', '.mim', 'configs')
+        if osp.islink(dst):
+            os.remove(dst)
+        shutil.copytree(src, dst, dirs_exist_ok=True)
 
 
 if __name__ == '__main__':
-    add_mim_extension()
     setup(
         name='lowlight-mm',
         version=read_version(),
@@ -55,7 +55,7 @@ if __name__ == '__main__':
         python_requires='>=3.9',
         packages=find_packages(exclude=('tests', 'tests.*', 'configs', 'tools', 'benchmarks')),
         include_package_data=True,
-        package_data={'lowlight_mm': ['.mim/configs/**/*.py']},
+        cmdclass={'build_py': BuildPyWithConfigs},
         install_requires=read_requirements('runtime.txt'),
         extras_require={
             'tests': read_requirements('tests.txt'),

@@ -14,9 +14,14 @@ defect it answers, and none of them silently changes upstream behaviour:
    safety off, exactly those types are added to torch's weights-only allowlist
    (:func:`torch.serialization.add_safe_globals`), so every load stays
    ``weights_only=True`` and a pickle that calls anything else is refused.
+   ``HistoryBuffer`` pickles its statistics methods as
+   ``getattr(HistoryBuffer, 'mean')``; the plain builtin ``getattr`` would
+   open every attribute chain to a pickle, so ``builtins.getattr`` is mapped
+   to :func:`_history_buffer_getattr`, which resolves only those methods.
 """
 import importlib.util
 import os.path as osp
+import pickle
 import sys
 import types
 
@@ -85,6 +90,28 @@ def install_drn_placeholder():
 # ---------------------------------------------------------------------------
 # 2. mmengine 0.10.7 + torch >= 2.6: weights-only loading of mmengine checkpoints.
 # ---------------------------------------------------------------------------
+def _history_buffer_getattr(obj, name):
+    """``getattr`` restricted to what mmengine's HistoryBuffer pickles need.
+
+    Args:
+        obj: the object the pickle asks an attribute of.
+        name (str): the attribute name.
+
+    Returns:
+        The statistics method ``HistoryBuffer.<name>``.
+
+    Raises:
+        pickle.UnpicklingError: for any other object or attribute.
+    """
+    from mmengine.logging.history_buffer import HistoryBuffer
+    if obj is HistoryBuffer and isinstance(name, str) \
+            and name in HistoryBuffer._statistics_methods:
+        return getattr(HistoryBuffer, name)
+    raise pickle.UnpicklingError(
+        f'weights-only load refused getattr({obj!r}, {name!r}): only '
+        'HistoryBuffer statistics methods may be resolved from a checkpoint')
+
+
 def _checkpoint_safe_globals():
     """The non-tensor types that mmengine Runner checkpoints contain.
 
@@ -98,6 +125,7 @@ def _checkpoint_safe_globals():
     np_core = np._core if hasattr(np, '_core') else np.core
     allowed = [
         HistoryBuffer,
+        (_history_buffer_getattr, 'builtins.getattr'),
         np.ndarray,
         np.dtype,
         np_core.multiarray._reconstruct,

@@ -1,0 +1,27 @@
+# The commands README gives. PYTHON= installs into that interpreter instead of .venv.
+SHELL := /bin/bash
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+PY := $(if $(PYTHON),$(PYTHON),$(ROOT)/.venv/bin/python)
+# Use the prebuilt wheels next to the checkout when present (saves ~15 min of compiling).
+export LOWLIGHT_MM_WHEELHOUSE ?= $(if $(wildcard $(ROOT)/../shared/wheels/*.whl),$(ROOT)/../shared/wheels,)
+PYTEST_ARGS ?=
+
+.PHONY: setup test test-fast demo bench clean-demo
+
+setup:
+	@bash tools/setup_env.sh
+
+test: setup
+	cd tests && $(PY) -m pytest -q $(PYTEST_ARGS)
+
+test-fast: setup
+	cd tests && $(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)
+
+demo: setup
+	$(PY) tools/demo/run_demo.py
+
+bench: setup
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+clean-demo:
+	rm -rf data/toy_coco work_dirs/demo

@@ -1,0 +1,128 @@
+"""compat.py: the mmaction2 DRN placeholder and weights-only checkpoint loading."""
+import os
+import os.path as osp
+import pickle
+import subprocess
+import sys
+
+import pytest
+import torch
+from torch import nn
+
+import lowlight_mm  # noqa: F401
+from lowlight_mm import compat
+
+
+def test_mmaction_models_imports_and_drn_fails_clearly():
+    import mmaction.models  # noqa: F401  (fails without the placeholder)
+    from mmaction.registry import MODELS
+
+    with pytest.raises(compat.MissingUpstreamModuleError, match='localizers/drn'):
+        MODELS.build(dict(type='DRN'))
+
+
+def test_drn_placeholder_only_where_the_module_is_missing(tmp_path):
+    # The placeholder is installed because this mmaction2 release lacks the file.
+    root = compat._mmaction_dir()
+    assert not osp.exists(osp.join(root, 'models', 'localizers', 'drn', 'drn.py'))
+    mod = sys.modules['mmaction.models.localizers.drn.drn']
+    assert getattr(mod, '__lowlight_mm_placeholder__', False)
+    # Calling it again is a no-op, not a second registration.
+    assert compat.install_drn_placeholder() is False
+
+
+def _make_runner(work_dir, max_epochs, **kwargs):
+    from mmengine.model import BaseModel
+    from mmengine.runner import Runner
+    from torch.utils.data import DataLoader, TensorDataset
+
+    class Net(BaseModel):
+        def __init__(self):
+            super().__init__()
+            self.fc = nn.Linear(2, 1)
+
+        def forward(self, x, y, mode='loss'):
+            return dict(loss=((self.fc(x) - y) ** 2).mean())
+
+    data = TensorDataset(torch.randn(16, 2), torch.randn(16, 1))
+    loader = DataLoader(data, batch_size=4, collate_fn=lambda b: dict(
+        x=torch.stack([s[0] for s in b]), y=torch.stack([s[1] for s in b])))
+    return Runner(
+        model=Net(), work_dir=str(work_dir), train_dataloader=loader,
+        optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.01)),
+        train_cfg=dict(by_epoch=True, max_epochs=max_epochs),
+        default_hooks=dict(checkpoint=dict(type='CheckpointHook', interval=1)),
+        default_scope='mmengine', **kwargs)
+
+
+@pytest.fixture(scope='module')
+def runner_checkpoint(tmp_path_factory):
+    work = tmp_path_factory.mktemp('ckpt')
+    runner = _make_runner(work, max_epochs=1)
+    runner.train()
+    path = osp.join(work, 'epoch_1.pth')
+    assert osp.isfile(path)
+    return path
+
+
+def test_runner_checkpoint_needs_the_allowlist(runner_checkpoint):
+    # In a fresh interpreter without lowlight_mm, torch's weights-only default
+    # refuses mmengine's own checkpoint: the work-around is really needed.
+    code = ('import torch, sys\n'
+            f'try:\n    torch.load({runner_checkpoint!r})\n'
+            'except Exception as e:\n    print(type(e).__name__); sys.exit(3)\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
+    assert res.returncode == 3, res.stdout + res.stderr
+    assert 'UnpicklingError' in res.stdout
+
+
+def test_runner_checkpoint_loads_weights_only(runner_checkpoint):
+    from mmengine.runner import load_checkpoint
+    ckpt = torch.load(runner_checkpoint, weights_only=True)
+    assert 'message_hub' in ckpt and 'state_dict' in ckpt
+    net = _make_runner(osp.dirname(runner_checkpoint) + '_x', 1).model
+    load_checkpoint(net, runner_checkpoint)
+    assert torch.equal(net.fc.weight, ckpt['state_dict']['fc.weight'])
+
+
+def test_resume_from_runner_checkpoint(runner_checkpoint, tmp_path):
+    runner = _make_runner(tmp_path, max_epochs=2, resume=True, load_from=runner_checkpoint)
+    runner.train()
+    assert runner.epoch == 2
+    assert osp.isfile(tmp_path / 'epoch_2.pth')
+
+
+class _Payload:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f'touch {self.marker}',))
+
+
+def test_malicious_pickle_is_refused_and_never_runs(tmp_path):
+    from mmengine.runner import load_checkpoint
+    marker = tmp_path / 'pwned'
+    path = tmp_path / 'evil.pth'
+    torch.save({'state_dict': {}, 'meta': _Payload(marker)}, path)
+    with pytest.raises(pickle.UnpicklingError, match='system'):
+        torch.load(path)
+    with pytest.raises(pickle.UnpicklingError):
+        load_checkpoint(nn.Linear(2, 1), str(path))
+    assert not marker.exists()
+
+
+class _AttrChain:
+    """A pickle that walks from an allowlisted class towards its globals."""
+
+    def __reduce__(self):
+        from mmengine.logging.history_buffer import HistoryBuffer
+        return (getattr, (HistoryBuffer, '__init__'))
+
+
+def test_getattr_in_checkpoints_is_restricted_to_history_buffer(tmp_path):
+    path = tmp_path / 'chain.pth'
+    torch.save({'meta': _AttrChain()}, path)
+    with pytest.raises(pickle.UnpicklingError, match='refused getattr'):
+        torch.load(path)
+    assert getattr not in compat.CHECKPOINT_SAFE_GLOBALS

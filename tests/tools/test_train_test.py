@@ -1,0 +1,83 @@
+"""tools/train.py and tools/test.py end to end on the toy world."""
+import json
+import os
+import os.path as osp
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from conftest import ROOT, load_tool, toy_cfg_options
+
+CONFIG = osp.join(ROOT, 'configs/pose/td-hm_res18_toy-128x96.py')
+
+
+def _untrained_checkpoint(path):
+    from mmengine.config import Config
+    from mmpose.apis import init_model
+    torch.manual_seed(0)
+    model = init_model(Config.fromfile(CONFIG), checkpoint=None, device='cpu')
+    torch.save({'state_dict': model.state_dict(), 'meta': {}}, path)
+
+
+def test_train_rejects_a_missing_config(tmp_path):
+    train = load_tool('train.py')
+    with pytest.raises(SystemExit, match='config file not found'):
+        train.main([str(tmp_path / 'nope.py')])
+
+
+def test_test_rejects_a_missing_checkpoint(tmp_path):
+    test = load_tool('test.py')
+    with pytest.raises(SystemExit, match='checkpoint file not found'):
+        test.main([CONFIG, str(tmp_path / 'nope.pth')])
+
+
+@pytest.mark.slow
+def test_train_then_test_beats_untrained(toy_world, tmp_path):
+    train, test = load_tool('train.py'), load_tool('test.py')
+    opts = toy_cfg_options(toy_world)
+    work = tmp_path / 'work'
+    assert train.main([CONFIG, '--work-dir', str(work), '--no-validate',
+                       '--cfg-options'] + opts) == 0
+    ckpt = work / 'epoch_12.pth'
+    assert ckpt.is_file()
+
+    trained, untrained = tmp_path / 'trained.json', tmp_path / 'untrained.json'
+    dump = tmp_path / 'preds.pkl'
+    assert test.main([CONFIG, str(ckpt), '--work-dir', str(work), '--out', str(trained),
+                      '--dump', str(dump), '--cfg-options'] + opts) == 0
+    _untrained_checkpoint(tmp_path / 'init.pth')
+    assert test.main([CONFIG, str(tmp_path / 'init.pth'), '--work-dir', str(work),
+                      '--out', str(untrained), '--cfg-options'] + opts) == 0
+    ap, ap0 = json.load(open(trained))['coco/AP'], json.load(open(untrained))['coco/AP']
+    assert ap > ap0 + 0.15, (ap, ap0)
+    import pickle
+    preds = pickle.load(open(dump, 'rb'))
+    assert len(preds) > 0 and preds[0]['pred_instances']['keypoints'].shape[-2:] == (17, 2)
+
+    # --resume continues from the saved state (weights-only load through compat).
+    assert train.main([CONFIG, '--work-dir', str(work), '--no-validate', '--resume',
+                       str(ckpt), '--cfg-options', 'train_cfg.max_epochs=13'] + opts) == 0
+    assert (work / 'epoch_13.pth').is_file()
+
+
+@pytest.mark.slow
+def test_dist_train_two_processes_on_cpu(toy_world, tmp_path):
+    work = tmp_path / 'dist'
+    env = dict(os.environ, PYTHON=sys.executable, PORT='29517', OMP_NUM_THREADS='1')
+    opts = toy_cfg_options(toy_world) + ['train_cfg.max_epochs=1',
+                                        'train_dataloader.batch_size=16']
+    res = subprocess.run(
+        ['bash', osp.join(ROOT, 'tools/dist_train.sh'), CONFIG, '2', '--work-dir',
+         str(work), '--no-validate', '--cfg-options'] + opts,
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert (work / 'epoch_1.pth').is_file()
+    logs = [osp.join(dp, f) for dp, _, fs in os.walk(work) for f in fs if f.endswith('.log')]
+    text = open(logs[0]).read()
+    assert 'Distributed training: True' in text
+    # Two ranks split the data: each runs ceil(people / 2 / 16) iterations.
+    people = len(json.load(open(toy_world / 'annotations' / 'toy_train.json'))['annotations'])
+    iters = -(-(-(-people // 2)) // 16)
+    assert f'[1][{iters}/{iters}]' in text, text[-2000:]
