@@ -1,0 +1,534 @@
+"""Physics-based low-light synthesis: unprocess an sRGB image, darken it, add
+sensor noise, quantise it and process it back to sRGB.
+
+The chain follows
+
+* T. Brooks, B. Mildenhall, T. Xue, J. Chen, D. Sharlet and J. T. Barron,
+  "Unprocessing Images for Learned Raw Denoising", CVPR 2019 (the inverse
+  tone map, the four XYZ->camera matrices, the gain ranges, the highlight
+  protected inverse gains and the shot/read noise model), and
+* Z. Cui, G.-J. Qi, L. Gu, S. You, Z. Zhang and T. Harada, "Multitask
+  AET with Orthogonal Tangent Regularity for Dark Object Detection" (MAET),
+  ICCV 2021 (the random gamma, the darkening factor and the quantisation to
+  12/14/16 bits of the low-light degradation).
+
+Steps, on linear values in [0, 1]:
+
+1. unprocess: inverse tone map ``0.5 - sin(asin(1 - 2x) / 3)``, inverse
+   gamma ``x ** gamma``, sRGB->camera colour matrix, inverse white balance and
+   brightness gains (highlights protected);
+2. darken: ``x * k``;
+3. sensor noise: ``x + N(0, x * shot + read)``;
+4. quantise to ``bits`` bits;
+5. process: white balance, camera->sRGB (the inverse CCM), gamma ``1/gamma``,
+   clip.
+
+Sampling and applying are separate (:func:`sample_params`, :func:`apply`), so
+a run can log the parameters and replay them. Randomness comes only from the
+generators passed in; :func:`derive_rng` makes them from (global seed, image
+id, ...) so results never depend on worker order.
+
+:func:`apply` is the fast path (lookup tables for the point-wise steps,
+``cv2.transform`` for the 3x3 matrices, a pooled normal noise source, in-place
+float32). :func:`apply_reference` is the same chain written step by step in
+plain numpy: the readable specification, checked against :func:`apply` in
+the tests and used as the peer in ``benchmarks/bench_lowlight.py``.
+
+Where the papers leave a choice open, these are ours: the brightness gain is
+truncated to ``mean +- 3 std`` (so ``1 / N(0.8, 0.1)`` cannot blow up), the
+white balance re-applies the brightness gain as well as the red/blue gains
+(so that the darkening factor ``k`` alone sets how dark the result is), and
+quantisation rounds to ``2**bits - 1`` levels after clipping to [0, 1].
+"""
+import hashlib
+import math
+import numbers
+
+import cv2
+import numpy as np
+
+__all__ = [
+    'DEFAULT_RANGES', 'PRESETS', 'resolve_ranges', 'derive_rng',
+    'sample_params', 'apply', 'apply_reference', 'synthesize',
+    'inverse_tonemap', 'rgb2cam_matrix', 'normal_noise', 'XYZ2CAMS',
+    'RGB2XYZ'
+]
+
+# Brooks et al. 2019, unprocess.py: XYZ->camera matrices of four cameras.
+XYZ2CAMS = np.array([
+    [[1.0234, -0.2969, -0.2266], [-0.5625, 1.6328, -0.0469],
+     [-0.0703, 0.2188, 0.6406]],
+    [[0.4913, -0.0541, -0.0202], [-0.613, 1.3513, 0.2906],
+     [-0.1564, 0.2151, 0.7183]],
+    [[0.838, -0.263, -0.0639], [-0.2887, 1.0725, 0.2496],
+     [-0.0627, 0.1427, 0.5438]],
+    [[0.6596, -0.2079, -0.0562], [-0.4782, 1.3016, 0.1933],
+     [-0.097, 0.1581, 0.5181]],
+], dtype=np.float64)
+# sRGB (D65) -> XYZ.
+RGB2XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
+                    [0.2126729, 0.7151522, 0.0721750],
+                    [0.0193339, 0.1191920, 0.9503041]], dtype=np.float64)
+
+# Published defaults. gamma, gains and quantisation: MAET's degradation
+# config; noise: Brooks et al.; darkness: this project's default (MAET draws
+# k from (0.01, 1.0), which includes nearly well-lit images).
+DEFAULT_RANGES = dict(
+    gamma_range=(2.0, 3.5),
+    rgb_gain_mean_std=(0.8, 0.1),  # inverse brightness gain ~ N(0.8, 0.1)
+    red_range=(1.9, 2.4),
+    blue_range=(1.5, 1.9),
+    darkness='uniform',  # or 'truncnorm'
+    darkness_range=(0.01, 0.4),
+    darkness_mean_std=(0.1, 0.08),  # used by 'truncnorm', cut to darkness_range
+    shot_range=(1e-4, 0.012),  # log-uniform
+    read_line=(2.18, 1.20, 0.26),  # log read = a * log shot + b + N(0, c)
+    bits=(12, 14, 16),
+)
+
+# Milder or more extreme darkness; each overrides some DEFAULT_RANGES keys.
+PRESETS = {
+    'default': {},
+    'mild': dict(darkness_range=(0.15, 0.6), shot_range=(1e-4, 0.004)),
+    'dark': dict(darkness_range=(0.01, 0.1), shot_range=(1e-3, 0.012)),
+    'extreme': dict(darkness_range=(0.003, 0.03), shot_range=(4e-3, 0.02),
+                    bits=(12, )),
+}
+
+_PAIR_KEYS = ('gamma_range', 'red_range', 'blue_range', 'darkness_range',
+              'shot_range')
+
+
+def resolve_ranges(preset='default', **overrides):
+    """Merge a preset and explicit overrides into a complete, checked range set.
+
+    Args:
+        preset (str): one of :data:`PRESETS`.
+        **overrides: keys of :data:`DEFAULT_RANGES`.
+
+    Returns:
+        dict: every key of :data:`DEFAULT_RANGES`, tuples as tuples.
+
+    Raises:
+        ValueError: unknown preset or key, or an invalid range.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f'unknown low-light preset {preset!r}; expected one '
+                         f'of {sorted(PRESETS)}')
+    unknown = set(overrides) - set(DEFAULT_RANGES)
+    if unknown:
+        raise ValueError(f'unknown low-light range key(s) {sorted(unknown)}; '
+                         f'expected keys of {sorted(DEFAULT_RANGES)}')
+    r = dict(DEFAULT_RANGES)
+    r.update(PRESETS[preset])
+    r.update({k: v for k, v in overrides.items() if v is not None})
+    for k, v in r.items():
+        if isinstance(v, list):
+            r[k] = tuple(v)
+    for k in _PAIR_KEYS:
+        lo, hi = r[k]
+        if not (0 < lo <= hi):
+            raise ValueError(f'{k} must satisfy 0 < low <= high, got {r[k]}')
+    if r['darkness_range'][1] > 1:
+        raise ValueError('darkness_range must lie in (0, 1], got '
+                         f'{r["darkness_range"]}')
+    if r['darkness'] not in ('uniform', 'truncnorm'):
+        raise ValueError("darkness must be 'uniform' or 'truncnorm', got "
+                         f'{r["darkness"]!r}')
+    if not r['bits'] or any(int(b) < 8 or int(b) > 24 for b in r['bits']):
+        raise ValueError(f'bits must be values in [8, 24], got {r["bits"]}')
+    if r['rgb_gain_mean_std'][0] - 3 * r['rgb_gain_mean_std'][1] <= 0:
+        raise ValueError('rgb_gain_mean_std must keep mean - 3 std > 0, got '
+                         f'{r["rgb_gain_mean_std"]}')
+    return r
+
+
+def _key_int(key):
+    if isinstance(key, (bool, np.bool_)):
+        return int(key)
+    if isinstance(key, numbers.Integral) and int(key) >= 0:
+        return int(key)
+    # Strings (and negative or other values) through a stable hash: Python's
+    # hash() is salted per process, so it would break reproducibility.
+    digest = hashlib.sha256(repr(key).encode() if not isinstance(key, str)
+                            else key.encode()).digest()
+    return int.from_bytes(digest[:8], 'little')
+
+
+def derive_rng(seed, *keys):
+    """A generator determined by ``(seed, *keys)`` alone.
+
+    Args:
+        seed (int): global seed.
+        *keys: image id, file name, instance id, ... (ints or strings).
+
+    Returns:
+        np.random.Generator
+    """
+    return np.random.default_rng(
+        np.random.SeedSequence([_key_int(seed)] + [_key_int(k) for k in keys]))
+
+
+def rgb2cam_matrix(weights):
+    """The sRGB->camera matrix for a convex mix of :data:`XYZ2CAMS`.
+
+    Args:
+        weights (array-like): (4,) non-negative mixing weights.
+
+    Returns:
+        np.ndarray: (3, 3) float64, rows summing to 1 (so white stays white).
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    xyz2cam = np.tensordot(w / w.sum(), XYZ2CAMS, axes=1)
+    rgb2cam = xyz2cam @ RGB2XYZ
+    return rgb2cam / rgb2cam.sum(axis=-1, keepdims=True)
+
+
+def sample_params(rng, preset='default', **ranges):
+    """Draw one set of degradation parameters.
+
+    Args:
+        rng (np.random.Generator): the only source of randomness.
+        preset (str): a key of :data:`PRESETS`.
+        **ranges: overrides of :data:`DEFAULT_RANGES`.
+
+    Returns:
+        dict: JSON-serialisable ``gamma, rgb_gain, red_gain, blue_gain,
+        rgb2cam`` (3x3 nested list), ``k, shot, read, bits``.
+    """
+    r = resolve_ranges(preset, **ranges)
+    gamma = rng.uniform(*r['gamma_range'])
+    weights = rng.uniform(1e-8, 1e8, size=4)  # Brooks et al.'s random_ccm
+    rgb2cam = rgb2cam_matrix(weights)
+    m, s = r['rgb_gain_mean_std']
+    inv_rgb_gain = float(np.clip(rng.normal(m, s), m - 3 * s, m + 3 * s))
+    red = rng.uniform(*r['red_range'])
+    blue = rng.uniform(*r['blue_range'])
+    lo, hi = r['darkness_range']
+    if r['darkness'] == 'uniform':
+        k = rng.uniform(lo, hi)
+    else:
+        km, ks = r['darkness_mean_std']
+        k = _truncnorm(rng, km, ks, lo, hi)
+    log_shot = rng.uniform(math.log(r['shot_range'][0]),
+                           math.log(r['shot_range'][1]))
+    a, b, c = r['read_line']
+    log_read = a * log_shot + b + rng.normal(0.0, c)
+    bits = int(r['bits'][rng.integers(len(r['bits']))])
+    return dict(gamma=float(gamma), rgb_gain=1.0 / inv_rgb_gain,
+                red_gain=float(red), blue_gain=float(blue),
+                rgb2cam=rgb2cam.tolist(), k=float(k),
+                shot=float(math.exp(log_shot)), read=float(math.exp(log_read)),
+                bits=bits)
+
+
+def _truncnorm(rng, mean, std, lo, hi):
+    """Normal(mean, std) cut to [lo, hi], by inverse-CDF sampling."""
+    from scipy.special import ndtr, ndtri
+    a, b = ndtr((lo - mean) / std), ndtr((hi - mean) / std)
+    return float(np.clip(mean + std * ndtri(rng.uniform(a, b)), lo, hi))
+
+
+# ---------------------------------------------------------------------------
+# Point-wise pieces shared by both implementations.
+# ---------------------------------------------------------------------------
+def inverse_tonemap(x):
+    """Brooks et al.'s inverse of the smoothstep tone curve.
+
+    Args:
+        x (np.ndarray): any shape, values in [0, 1].
+
+    Returns:
+        np.ndarray: same shape, ``0.5 - sin(asin(1 - 2x) / 3)``.
+    """
+    x = np.clip(x, 0.0, 1.0)
+    return 0.5 - np.sin(np.arcsin(1.0 - 2.0 * x) / 3.0)
+
+
+def _gains(params):
+    """Forward (white balance) gains, (3,) in RGB order."""
+    g = params['rgb_gain']
+    return np.array([params['red_gain'] * g, g, params['blue_gain'] * g])
+
+
+_INFLECTION = 0.9  # Brooks et al.'s highlight protection threshold
+
+
+def _highlight_mask(gray):
+    return np.square(np.maximum(gray - _INFLECTION, 0.0) / (1.0 - _INFLECTION))
+
+
+# ---------------------------------------------------------------------------
+# Reference implementation: one readable numpy statement a step.
+# ---------------------------------------------------------------------------
+def apply_reference(img, params, rng, channel_order='rgb'):
+    """The degradation chain, step by step in plain numpy (slow, exact).
+
+    Args:
+        img (np.ndarray): (H, W, 3) uint8 in [0, 255] or float32 in [0, 1].
+        params (dict): from :func:`sample_params`.
+        rng (np.random.Generator): the noise source.
+        channel_order (str): 'rgb' or 'bgr' (what cv2/mmcv load).
+
+    Returns:
+        np.ndarray: (H, W, 3), the input's dtype.
+    """
+    _check_image(img)
+    x = img.astype(np.float64) / 255.0 if img.dtype == np.uint8 else \
+        img.astype(np.float64)
+    if channel_order == 'bgr':
+        x = x[..., ::-1]
+    gamma = params['gamma']
+    rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
+    # 1. unprocess
+    x = inverse_tonemap(x)
+    x = np.maximum(x, 1e-8) ** gamma
+    x = x @ rgb2cam.T
+    inv = 1.0 / _gains(params)
+    mask = _highlight_mask(x.mean(axis=-1, keepdims=True))
+    x = x * np.maximum(mask + (1.0 - mask) * inv, inv)
+    # 2. darken
+    x = x * params['k']
+    # 3. shot and read noise
+    var = np.maximum(x * params['shot'] + params['read'], 0.0)
+    x = x + np.sqrt(var) * rng.standard_normal(x.shape)
+    # 4. quantise
+    levels = 2.0 ** params['bits'] - 1
+    x = np.round(np.clip(x, 0.0, 1.0) * levels) / levels
+    # 5. process
+    x = x * _gains(params)
+    x = np.clip(x, 0.0, 1.0) @ np.linalg.inv(rgb2cam).T
+    x = np.clip(x, 0.0, 1.0) ** (1.0 / gamma)
+    if channel_order == 'bgr':
+        x = x[..., ::-1]
+    if img.dtype == np.uint8:
+        return np.round(x * 255.0).astype(np.uint8)
+    return x.astype(np.float32)
+
+
+# ---------------------------------------------------------------------------
+# Fast implementation.
+# ---------------------------------------------------------------------------
+_POOL_SIZE = 1 << 22
+_POOL = []
+
+
+def normal_noise(rng, n):
+    """``n`` standard normal float32 values, fast.
+
+    A fixed pool of 4M i.i.d. normals (made once per process from a fixed
+    seed) is read from a random offset, so the draw costs a slice instead of
+    ~10 ns a value; values within one draw are i.i.d., draws for different
+    images overlap only at random shifts.
+
+    Args:
+        rng (np.random.Generator): picks the offsets.
+        n (int): how many values.
+
+    Returns:
+        np.ndarray: (n,) float32; a read-only view into the pool when
+        ``n <= 2**21``.
+    """
+    if not _POOL:
+        pool = np.random.default_rng(0x10A11).standard_normal(
+            _POOL_SIZE, dtype=np.float32)
+        pool.setflags(write=False)
+        _POOL.append(pool)
+    pool = _POOL[0]
+    half = _POOL_SIZE // 2
+    if n <= half:
+        off = int(rng.integers(0, _POOL_SIZE - n + 1))
+        return pool[off:off + n]
+    chunks, left = [], n
+    while left > 0:
+        m = min(left, half)
+        off = int(rng.integers(0, _POOL_SIZE - m + 1))
+        chunks.append(pool[off:off + m])
+        left -= m
+    return np.concatenate(chunks)
+
+
+# Small caches: the gamma changes per image, but the instances of one image
+# (RandomLowLight) and repeated replays share it.
+_LUT_CACHE = {}
+_LUT_CACHE_SIZE = 16
+
+
+def _cached(key, make):
+    lut = _LUT_CACHE.get(key)
+    if lut is None:
+        if len(_LUT_CACHE) >= _LUT_CACHE_SIZE:
+            _LUT_CACHE.pop(next(iter(_LUT_CACHE)))  # oldest first
+        lut = _LUT_CACHE[key] = make()
+    return lut
+
+
+def _input_lut(gamma):
+    """uint8 -> linear float32 (256,): inverse tone map, then ``x ** gamma``."""
+    def make():
+        v = np.arange(256, dtype=np.float64) / 255.0
+        return (np.maximum(inverse_tonemap(v), 1e-8) ** gamma).astype(np.float32)
+    return _cached(('in', gamma), make)
+
+
+_OUT_BITS = 16
+
+
+def _output_lut(gamma):
+    """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``.
+
+    16 bits, because the darkest tones matter most here: one index step near
+    black is under 2 output levels even for gamma 3.5.
+    """
+    def make():
+        top = (1 << _OUT_BITS) - 1
+        v = np.arange(top + 1, dtype=np.float32) / np.float32(top)
+        np.power(v, np.float32(1.0 / gamma), out=v)  # float32: 2x faster build
+        v *= np.float32(255.0)
+        v += np.float32(0.5)
+        return v.astype(np.uint8)
+    return _cached(('out', gamma), make)
+
+
+def _check_image(img):
+    if not isinstance(img, np.ndarray) or img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError('expected an (H, W, 3) image array, got '
+                         f'{getattr(img, "shape", type(img))}')
+    if img.dtype not in (np.uint8, np.float32):
+        raise ValueError(f'expected a uint8 or float32 image, got {img.dtype}')
+
+
+# Pixels per block: the float32 temporaries of a block (~0.8 MB each) stay in
+# cache; a whole 640x480 image at once is memory-bound and ~2x slower.
+_BLOCK_PIXELS = 1 << 16
+
+
+def apply(img, params, rng, channel_order='rgb'):
+    """Apply one sampled degradation (fast path).
+
+    Matches :func:`apply_reference` to within one 8-bit level when noise is
+    off; with noise, the noise values come from :func:`normal_noise`. Large
+    images are processed in blocks of rows; the noise is drawn block by
+    block from ``rng``, so results depend only on the inputs.
+
+    Args:
+        img (np.ndarray): (H, W, 3) uint8 in [0, 255] or float32 in [0, 1];
+            not modified.
+        params (dict): from :func:`sample_params`.
+        rng (np.random.Generator): the noise source.
+        channel_order (str): 'rgb' or 'bgr' (what cv2/mmcv load).
+
+    Returns:
+        np.ndarray: (H, W, 3), the input's dtype and shape.
+    """
+    _check_image(img)
+    if channel_order not in ('rgb', 'bgr'):
+        raise ValueError(f"channel_order must be 'rgb' or 'bgr', got "
+                         f'{channel_order!r}')
+    if not img.flags.c_contiguous:
+        img = np.ascontiguousarray(img)
+    gamma = float(params['gamma'])
+    rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
+    gains = _gains(params)
+    inv = 1.0 / gains
+    k = float(params['k'])
+    if channel_order == 'bgr':
+        # Work in the image's own order: permute the matrices, not the pixels.
+        p = np.eye(3)[::-1]
+        rgb2cam, gains, inv = p @ rgb2cam @ p, gains[::-1], inv[::-1]
+    levels = float(2 ** int(params['bits']) - 1)
+    # The camera image's gray is w . lin with w the column means of rgb2cam
+    # (weights summing to 1, positive for these matrices), so it can pass the
+    # inflection point only where some channel passes inflection / sum(w > 0):
+    # blocks without bright pixels skip the test.
+    gray_w = rgb2cam.mean(axis=0)
+    c = dict(
+        gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k,
+        m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
+        # white balance + inverse CCM in one matrix; 1/levels folded in.
+        m2=(np.linalg.inv(rgb2cam) * gains[None, :] / levels).astype(np.float32),
+        gray_w=gray_w[None].astype(np.float32),
+        bound=_INFLECTION / gray_w[gray_w > 0].sum(),
+        shot=float(params['shot']), read=float(params['read']), levels=levels)
+    h, w = img.shape[:2]
+    rows = max(1, _BLOCK_PIXELS // max(w, 1))
+    if rows >= h:
+        return _apply_block(img, c, rng)
+    out = np.empty(img.shape, img.dtype)
+    for y in range(0, h, rows):
+        out[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
+    return out
+
+
+def _apply_block(img, c, rng):
+    """:func:`apply` on a block of rows, with the matrices of ``c`` ready."""
+    gamma = c['gamma']
+    # 1. unprocess: tone map + gamma through a LUT; CCM, inverse gains and k
+    # in one 3x3 matrix.
+    if img.dtype == np.uint8:
+        lin = cv2.LUT(img, _input_lut(gamma))
+        maybe = img.max() >= np.searchsorted(_input_lut(gamma), c['bound'])
+    else:
+        lin = np.maximum(inverse_tonemap(img), 1e-8).astype(np.float32)
+        cv2.pow(lin, gamma, dst=lin)
+        maybe = True
+    x = cv2.transform(lin, c['m1'])
+    if maybe:
+        gray = cv2.transform(lin, c['gray_w'])
+        hi = np.flatnonzero(gray > _INFLECTION)
+        if len(hi):
+            # Highlight protection (rare pixels): the gain moves towards 1.
+            m = _highlight_mask(gray.reshape(-1)[hi].astype(np.float64))[:, None]
+            cam = lin.reshape(-1, 3)[hi].astype(np.float64) @ c['rgb2cam'].T
+            eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
+            x.reshape(-1, 3)[hi] = (c['k'] * cam * eff).astype(np.float32)
+
+    # 3. noise with variance x * shot + read.
+    n = normal_noise(rng, x.size).reshape(x.shape)
+    std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'])
+    np.maximum(std, 0.0, out=std)
+    cv2.sqrt(std, std)
+    cv2.multiply(std, n, std)
+    cv2.add(x, std, x)
+
+    # 4. quantise (1/levels is folded into the next matrix).
+    np.multiply(x, c['levels'], out=x)
+    np.clip(x, 0.0, c['levels'], out=x)
+    np.rint(x, out=x)
+
+    # 5. process. The reference clips between the gains and the CCM; only
+    # saturated pixels differ.
+    x = cv2.transform(x, c['m2'])
+    if img.dtype == np.uint8:
+        # Saturating conversion clips to [0, 1]; gamma + rounding in a LUT.
+        top = float((1 << _OUT_BITS) - 1)
+        idx = cv2.addWeighted(x, top, x, 0.0, 0.0, dtype=cv2.CV_16U)
+        return np.take(_output_lut(gamma), idx)
+    np.clip(x, 0.0, 1.0, out=x)
+    cv2.pow(x, 1.0 / gamma, dst=x)
+    return x
+
+
+def synthesize(img, seed, *keys, preset='default', channel_order='rgb',
+               **ranges):
+    """Sample parameters from ``(seed, *keys)`` and apply them.
+
+    The parameters come from ``derive_rng(seed, *keys)`` and the noise from
+    ``derive_rng(seed, *keys, 'noise')``, so an image's result depends on its
+    keys alone.
+
+    Args:
+        img (np.ndarray): (H, W, 3) uint8 or float32 image.
+        seed (int): global seed.
+        *keys: e.g. the image id.
+        preset (str): a key of :data:`PRESETS`.
+        channel_order (str): 'rgb' or 'bgr'.
+        **ranges: overrides of :data:`DEFAULT_RANGES`.
+
+    Returns:
+        tuple[np.ndarray, dict]: the degraded image and its parameters.
+    """
+    params = sample_params(derive_rng(seed, *keys), preset=preset, **ranges)
+    out = apply(img, params, derive_rng(seed, *keys, 'noise'),
+                channel_order=channel_order)
+    return out, params

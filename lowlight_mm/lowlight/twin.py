@@ -1,0 +1,154 @@
+"""Image-file side of making a night twin: robust decoding, encoding like the
+input, atomic writes and the per-image ISP conversion that
+``tools/dataset_converters/coco_to_night.py`` runs in its worker processes
+(it lives here so that worker processes can import it).
+"""
+import hashlib
+import os
+import os.path as osp
+import tempfile
+import time
+
+import cv2
+import numpy as np
+
+from . import isp
+
+__all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text',
+           'sha256_bytes', 'sha256_file', 'read_image', 'encode_image',
+           'init_worker', 'convert_one_isp']
+
+TMP_PREFIX = '.c2n-tmp-'
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def atomic_write_bytes(path, data):
+    """Write ``data`` to ``path`` via a temporary file in the same directory."""
+    d = osp.dirname(osp.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=TMP_PREFIX)
+    try:
+        with os.fdopen(fd, 'wb') as f:
+            f.write(data)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp's 0600 is not what users expect
+        os.replace(tmp, path)
+    except BaseException:
+        if osp.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def atomic_write_text(path, text):
+    """UTF-8 text version of :func:`atomic_write_bytes`."""
+    atomic_write_bytes(path, text.encode('utf-8'))
+
+
+def sha256_bytes(data):
+    """Hex sha256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path):
+    """Hex sha256 of a file, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------
+# Decoding and encoding.
+# ---------------------------------------------------------------------------
+def _looks_truncated(data, ext):
+    # cv2 decodes truncated JPEGs by padding them grey; refuse them instead.
+    if ext in ('.jpg', '.jpeg') and data[:2] == b'\xff\xd8':
+        return b'\xff\xd9' not in data[-4096:]
+    if ext == '.png' and data[:8] == b'\x89PNG\r\n\x1a\n':
+        return b'IEND' not in data[-64:]
+    return False
+
+
+def read_image(path):
+    """Read an image as (H, W, 3) uint8 BGR.
+
+    Grayscale, 16-bit and CMYK inputs are converted (to 3 channels, 8 bits,
+    BGR), as ``cv2.IMREAD_COLOR`` does.
+
+    Returns:
+        tuple[np.ndarray | None, str | None]: the image, or None and why not.
+    """
+    if not osp.isfile(path):
+        return None, 'missing file'
+    with open(path, 'rb') as f:
+        data = f.read()
+    if not data:
+        return None, 'empty file'
+    if _looks_truncated(data, osp.splitext(path)[1].lower()):
+        return None, 'truncated file (no end-of-image marker)'
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None or img.ndim != 3 or img.shape[2] != 3 or img.size == 0:
+        return None, 'not a decodable image'
+    return img, None
+
+
+def encode_image(img, file_name, jpeg_quality):
+    """Encode like the input's extension; JPEG at ``jpeg_quality``."""
+    ext = osp.splitext(file_name)[1].lower()
+    if ext in ('.jpg', '.jpeg'):
+        params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+    elif ext == '.png':
+        params = [cv2.IMWRITE_PNG_COMPRESSION, 3]
+    else:
+        params = []
+    ok, buf = cv2.imencode(ext or '.png', img, params)
+    if not ok:
+        raise RuntimeError(f'cannot encode {file_name} as {ext}')
+    return buf.tobytes()
+
+
+# ---------------------------------------------------------------------------
+# The ISP backend, one image at a time (runs in worker processes).
+# ---------------------------------------------------------------------------
+_WORKER = {}
+
+
+def init_worker(cfg):
+    """Per-process setup of :func:`convert_one_isp`.
+
+    Args:
+        cfg (dict): ``img_dir, out_img_dir, seed, preset, ranges,
+            jpeg_quality`` and optionally ``sleep`` (seconds per image).
+    """
+    cv2.setNumThreads(1)  # the workers are the parallelism
+    _WORKER.clear()
+    _WORKER.update(cfg)
+
+
+def convert_one_isp(task):
+    """Convert one image with the ISP backend.
+
+    Args:
+        task (tuple): (image_id, file_name).
+
+    Returns:
+        dict: a journal record (status 'ok' or 'failed').
+    """
+    image_id, file_name = task
+    cfg = _WORKER
+    rec = dict(image_id=image_id, file_name=file_name)
+    img, why = read_image(osp.join(cfg['img_dir'], file_name))
+    if img is None:
+        return dict(rec, status='failed', reason=why)
+    try:
+        out, params = isp.synthesize(img, cfg['seed'], image_id,
+                                     preset=cfg['preset'],
+                                     channel_order='bgr', **cfg['ranges'])
+        data = encode_image(out, file_name, cfg['jpeg_quality'])
+    except (ValueError, RuntimeError, cv2.error) as e:
+        return dict(rec, status='failed', reason=f'{type(e).__name__}: {e}')
+    atomic_write_bytes(osp.join(cfg['out_img_dir'], file_name), data)
+    if cfg.get('sleep'):
+        time.sleep(cfg['sleep'])
+    return dict(rec, status='ok', params=params, sha256=sha256_bytes(data))

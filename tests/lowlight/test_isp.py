@@ -1,0 +1,199 @@
+"""The ISP low-light chain: ranges, determinism, physics, fast == reference."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lowlight_mm.lowlight import isp
+
+
+def _img(seed=0, h=64, w=48):
+    rng = np.random.default_rng(seed)
+    img = np.clip(rng.normal(120, 60, (h, w, 3)), 0, 255).astype(np.uint8)
+    img[:8] = 255  # saturated rows exercise the highlight protection
+    img[8:12] = (250, 30, 30)
+    return img
+
+
+def _quiet(params):
+    return dict(params, shot=0.0, read=0.0)
+
+
+def test_sampled_params_stay_in_ranges():
+    ps = [isp.sample_params(isp.derive_rng(0, i)) for i in range(600)]
+    arr = {k: np.array([p[k] for p in ps]) for k in
+           ('gamma', 'rgb_gain', 'red_gain', 'blue_gain', 'k', 'shot', 'read',
+            'bits')}
+    assert arr['gamma'].min() >= 2.0 and arr['gamma'].max() <= 3.5
+    assert arr['red_gain'].min() >= 1.9 and arr['red_gain'].max() <= 2.4
+    assert arr['blue_gain'].min() >= 1.5 and arr['blue_gain'].max() <= 1.9
+    inv = 1 / arr['rgb_gain']
+    assert inv.min() >= 0.5 - 1e-12 and inv.max() <= 1.1 + 1e-12
+    assert abs(inv.mean() - 0.8) < 0.02 and abs(inv.std() - 0.1) < 0.02
+    assert arr['k'].min() >= 0.01 and arr['k'].max() <= 0.4
+    assert arr['shot'].min() >= 1e-4 and arr['shot'].max() <= 0.012
+    # log read = 2.18 log shot + 1.20 + N(0, 0.26)
+    resid = np.log(arr['read']) - (2.18 * np.log(arr['shot']) + 1.20)
+    assert abs(resid.mean()) < 0.04 and abs(resid.std() - 0.26) < 0.03
+    # log-uniform shot: log shot is uniform over its interval
+    ls = np.log(arr['shot'])
+    mid = (math.log(1e-4) + math.log(0.012)) / 2
+    assert abs(ls.mean() - mid) < 0.15
+    assert set(arr['bits'].tolist()) == {12, 14, 16}
+    for p in ps[:50]:
+        m = np.array(p['rgb2cam'])
+        np.testing.assert_allclose(m.sum(axis=1), 1.0, atol=1e-12)
+    json.dumps(ps[0])  # JSON-serialisable, for the manifest
+
+
+def test_truncnorm_darkness_and_presets():
+    ks = np.array([isp.sample_params(isp.derive_rng(1, i), darkness='truncnorm',
+                                     darkness_mean_std=(0.1, 0.05))['k']
+                   for i in range(400)])
+    assert ks.min() >= 0.01 and ks.max() <= 0.4
+    assert abs(ks.mean() - 0.1) < 0.01
+    mild = [isp.sample_params(isp.derive_rng(2, i), preset='mild')['k']
+            for i in range(100)]
+    lo, hi = isp.PRESETS['mild']['darkness_range']
+    assert min(mild) >= lo and max(mild) <= hi
+    ext = isp.resolve_ranges('extreme')
+    assert ext['darkness_range'][1] < isp.DEFAULT_RANGES['darkness_range'][0] * 10
+    with pytest.raises(ValueError, match='unknown low-light preset'):
+        isp.resolve_ranges('night')
+    with pytest.raises(ValueError, match=r"unknown low-light range key.*'k_range'"):
+        isp.resolve_ranges(k_range=(0.1, 0.2))
+    with pytest.raises(ValueError, match='darkness_range must satisfy'):
+        isp.resolve_ranges(darkness_range=(0.5, 0.1))
+
+
+def test_derive_rng_is_keyed_and_stable_across_processes():
+    a = isp.sample_params(isp.derive_rng(3, 'img_001.jpg', 7))
+    b = isp.sample_params(isp.derive_rng(3, 'img_001.jpg', 7))
+    c = isp.sample_params(isp.derive_rng(3, 'img_001.jpg', 8))
+    d = isp.sample_params(isp.derive_rng(4, 'img_001.jpg', 7))
+    assert a == b and a != c and a != d
+    # String keys must not go through Python's salted hash(): another
+    # process with another PYTHONHASHSEED draws the same numbers.
+    code = ('import importlib.util,sys;'
+            f's=importlib.util.spec_from_file_location("m",{isp.__file__!r});'
+            'm=importlib.util.module_from_spec(s);s.loader.exec_module(m);'
+            'print(repr(m.derive_rng(3,"img_001.jpg",7).random()))')
+    env = dict(os.environ, PYTHONHASHSEED='12345')
+    out = subprocess.run([sys.executable, '-c', code], env=env, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    assert float(out) == isp.derive_rng(3, 'img_001.jpg', 7).random()
+
+
+@pytest.mark.parametrize('order', ['rgb', 'bgr'])
+def test_fast_path_matches_reference_without_noise(order):
+    img = _img(1)
+    for i in range(6):
+        p = _quiet(isp.sample_params(isp.derive_rng(5, i)))
+        fast = isp.apply(img, p, isp.derive_rng(0), channel_order=order)
+        ref = isp.apply_reference(img, p, isp.derive_rng(0), channel_order=order)
+        assert fast.shape == img.shape and fast.dtype == np.uint8
+        d = np.abs(fast.astype(int) - ref.astype(int))
+        # float32 vs float64 can flip a raw quantisation level; the gamma
+        # curve amplifies that in the darkest tones only.
+        assert d.mean() < 0.1, (i, d.mean())
+        assert (d <= 1).mean() > 0.98, (i, (d <= 1).mean())
+
+
+def test_bgr_is_the_channel_flip_of_rgb():
+    img = _img(2)
+    p = _quiet(isp.sample_params(isp.derive_rng(6, 0)))
+    rgb = isp.apply(img, p, isp.derive_rng(0), 'rgb')
+    bgr = isp.apply(np.ascontiguousarray(img[..., ::-1]), p, isp.derive_rng(0),
+                    'bgr')
+    assert np.abs(rgb.astype(int) - bgr[..., ::-1].astype(int)).max() <= 1
+
+
+def test_float_path_matches_reference():
+    img = _img(3).astype(np.float32) / 255
+    p = _quiet(isp.sample_params(isp.derive_rng(7, 0)))
+    fast = isp.apply(img, p, isp.derive_rng(0))
+    ref = isp.apply_reference(img, p, isp.derive_rng(0))
+    assert fast.dtype == np.float32 and fast.shape == img.shape
+    assert np.abs(fast - ref).mean() < 1e-3
+    assert fast.min() >= 0 and fast.max() <= 1
+
+
+def test_apply_keeps_input_and_rejects_bad_images():
+    img = _img(4)
+    before = img.copy()
+    out, params = isp.synthesize(img, 0, 42)
+    assert np.array_equal(img, before)
+    assert out.shape == img.shape
+    out2, params2 = isp.synthesize(img, 0, 42)
+    assert params == params2 and np.array_equal(out, out2)
+    out3, _ = isp.synthesize(img, 0, 43)
+    assert not np.array_equal(out, out3)
+    with pytest.raises(ValueError, match=r'expected an \(H, W, 3\) image'):
+        isp.apply(img[..., 0], params, isp.derive_rng(0))
+    with pytest.raises(ValueError, match='uint8 or float32'):
+        isp.apply(img.astype(np.int32), params, isp.derive_rng(0))
+    with pytest.raises(ValueError, match='channel_order'):
+        isp.apply(img, params, isp.derive_rng(0), channel_order='rbg')
+
+
+def test_mean_intensity_falls_with_k():
+    """Without noise the chain is linear between the two gamma steps, so the
+    output scales as k ** (1 / gamma)."""
+    img = np.random.default_rng(0).uniform(0.2, 0.7, (32, 32, 3)).astype(np.float32)
+    base = _quiet(isp.sample_params(isp.derive_rng(8, 0)))
+    base['bits'] = 16
+    means = {}
+    for k in (0.4, 0.2, 0.1, 0.05, 0.01):
+        out = isp.apply(img, dict(base, k=k), isp.derive_rng(0))
+        means[k] = out.mean()
+    ks = sorted(means)
+    assert all(means[a] < means[b] for a, b in zip(ks, ks[1:]))
+    for k in ks[:-1]:
+        expected = (k / 0.4) ** (1 / base['gamma'])
+        assert means[k] / means[0.4] == pytest.approx(expected, rel=0.03)
+
+
+def test_noise_variance_follows_shot_and_read():
+    """On flat patches, with the colour steps made linear and identity, the
+    output variance is x * shot + read."""
+    shot, read = 0.01, 2e-4
+    p = dict(gamma=1.0, rgb_gain=1.0, red_gain=1.0, blue_gain=1.0,
+             rgb2cam=np.eye(3).tolist(), k=1.0, shot=shot, read=read, bits=24)
+    xs, vs = [], []
+    for level in (0.1, 0.25, 0.4, 0.55):
+        flat = np.full((200, 200, 3), level, np.float32)
+        x = float(isp.inverse_tonemap(np.float64(level)))  # linear value
+        out = isp.apply(flat, p, isp.derive_rng(9, level))
+        xs.append(x)
+        vs.append(out.var())
+        assert out.mean() == pytest.approx(x, abs=2e-3)
+        assert out.var() == pytest.approx(x * shot + read, rel=0.05)
+    slope, intercept = np.polyfit(xs, vs, 1)
+    assert slope == pytest.approx(shot, rel=0.06)
+    assert intercept == pytest.approx(read, rel=0.5, abs=1e-4)
+
+
+def test_pooled_noise_is_standard_normal_and_long_draws_work():
+    n = isp.normal_noise(isp.derive_rng(0), 200_000)
+    assert n.dtype == np.float32 and n.shape == (200_000, )
+    assert abs(n.mean()) < 0.01 and abs(n.std() - 1) < 0.01
+    m = isp.normal_noise(isp.derive_rng(1), 200_000)
+    assert not np.array_equal(n, m)
+    assert abs(np.corrcoef(n, m)[0, 1]) < 0.02
+    big = isp.normal_noise(isp.derive_rng(2), 5_000_000)  # > half the pool
+    assert big.shape == (5_000_000, ) and abs(big.std() - 1) < 0.01
+    img = np.full((1200, 1500, 3), 128, np.uint8)  # 5.4M values
+    out, _ = isp.synthesize(img, 0, 1)
+    assert out.shape == img.shape
+
+
+def test_darkening_is_visible_and_geometry_kept():
+    img = _img(5, 96, 80)
+    outs = [isp.synthesize(img, 0, i)[0] for i in range(20)]
+    assert all(o.shape == img.shape for o in outs)
+    # Every sample is darker than the input (k <= 0.4).
+    assert max(o.mean() for o in outs) < img.mean()
