@@ -76,13 +76,17 @@ def _rot(v, a):
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-def sample_pose(rng, height, center, facing=1):
-    """Joint positions of one figure.
+def articulate(height, pelvis, tilt, arms, legs, head_tilt=0.0, facing=1):
+    """Joint positions of a figure from its joint angles (radians).
 
     Args:
-        rng (np.random.Generator): the source of randomness.
         height (float): standing height in pixels.
-        center (tuple): (x, y) of the pelvis.
+        pelvis (tuple): (x, y) of the pelvis.
+        tilt (float): torso lean from vertical.
+        arms (np.ndarray): (2, 2) for (left, right) x (raise outwards from
+            hanging down, elbow bend).
+        legs (np.ndarray): (2, 2) for (left, right) x (spread outwards, knee bend).
+        head_tilt (float): head lean relative to the torso.
         facing (int): +1 facing the camera (the person's left is on the image
             right), -1 facing away.
 
@@ -90,29 +94,24 @@ def sample_pose(rng, height, center, facing=1):
         tuple: ``(keypoints (17, 2) float64, head_center (2,), head_radius)``.
     """
     H = height
-    pelvis = np.asarray(center, dtype=np.float64)
-    tilt = rng.normal(0, 0.12)
+    pelvis = np.asarray(pelvis, dtype=np.float64)
     up = _rot(np.array([0.0, -1.0]), tilt)
     side = np.array([-up[1], up[0]]) * facing  # towards the person's left
     neck = pelvis + up * TORSO * H
-    head = neck + _rot(up, rng.normal(0, 0.15)) * NECK_HEAD * H
+    head = neck + _rot(up, head_tilt) * NECK_HEAD * H
     kp = np.zeros((17, 2))
     kp[5], kp[6] = neck + side * SHOULDER_HALF * H, neck - side * SHOULDER_HALF * H
     kp[11], kp[12] = pelvis + side * HIP_HALF * H, pelvis - side * HIP_HALF * H
     down = -up
-    for s, (sh, el, wr) in ((1, (5, 7, 9)), (-1, (6, 8, 10))):
-        # Arm angle from hanging down, positive = raised outwards.
-        a = rng.uniform(-0.4, 2.8) * s * facing
-        bend = rng.uniform(0, 2.3) * s * facing * rng.choice([1, -1], p=[0.8, 0.2])
-        d1 = _rot(down, -a)
-        kp[el] = kp[sh] + d1 * UPPER_ARM * H
-        kp[wr] = kp[el] + _rot(d1, bend) * FOREARM * H
-    for s, (hp, kn, an) in ((1, (11, 13, 15)), (-1, (12, 14, 16))):
-        a = rng.uniform(-0.25, 0.9) * s * facing
-        bend = rng.uniform(0, 1.6) * s * facing * rng.choice([1, -1])
-        d1 = _rot(down, -a)
-        kp[kn] = kp[hp] + d1 * THIGH * H
-        kp[an] = kp[kn] + _rot(d1, bend) * SHIN * H
+    # Positive angles open the limb outwards on either side, mirrored for the right.
+    for i, s, (root, mid, end), (l1, l2), ang in (
+            (0, 1, (5, 7, 9), (UPPER_ARM, FOREARM), arms),
+            (1, -1, (6, 8, 10), (UPPER_ARM, FOREARM), arms),
+            (0, 1, (11, 13, 15), (THIGH, SHIN), legs),
+            (1, -1, (12, 14, 16), (THIGH, SHIN), legs)):
+        d1 = _rot(down, -ang[i][0] * s * facing)
+        kp[mid] = kp[root] + d1 * l1 * H
+        kp[end] = kp[mid] + _rot(d1, ang[i][1] * s * facing) * l2 * H
     hr = HEAD_R * H
     head_up = head - neck
     head_up /= np.linalg.norm(head_up) + 1e-9
@@ -122,6 +121,26 @@ def sample_pose(rng, height, center, facing=1):
                     head + head_up * 0.2 * hr - head_side * 0.4 * hr)
     kp[3], kp[4] = head + head_side * 0.95 * hr, head - head_side * 0.95 * hr
     return kp, head, hr
+
+
+def sample_pose(rng, height, center, facing=1):
+    """Joint positions of a figure in a random pose.
+
+    Args:
+        rng (np.random.Generator): the source of randomness.
+        height (float): standing height in pixels.
+        center (tuple): (x, y) of the pelvis.
+        facing (int): +1 facing the camera, -1 facing away.
+
+    Returns:
+        tuple: ``(keypoints (17, 2) float64, head_center (2,), head_radius)``.
+    """
+    tilt = rng.normal(0, 0.12)
+    arms = np.stack([rng.uniform(-0.4, 2.8, 2),
+                     rng.uniform(0, 2.3, 2) * rng.choice([1, -1], 2, p=[0.8, 0.2])], 1)
+    legs = np.stack([rng.uniform(-0.25, 0.9, 2),
+                     rng.uniform(0, 1.6, 2) * rng.choice([1, -1], 2)], 1)
+    return articulate(height, center, tilt, arms, legs, rng.normal(0, 0.15), facing)
 
 
 def _draw_figure(canvas, mask, kp, head, hr, height, colors, facing):

@@ -1,41 +1,5 @@
-"""Shared fixtures for the tools/ tests: the repo root and a small toy world."""
-import os.path as osp
-import sys
-
+"""Fixtures for the tools/ tests."""
 import pytest
-
-ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-TOOLS = osp.join(ROOT, 'tools')
-
-
-def load_tool(relpath):
-    """Import a tools/ script as a module, so its main() can be called."""
-    import importlib.util
-    path = osp.join(TOOLS, relpath)
-    d = osp.dirname(path)
-    if d not in sys.path:  # tools import their siblings (test.py imports train.py)
-        sys.path.insert(0, d)
-    spec = importlib.util.spec_from_file_location(
-        'tool_' + relpath.replace('/', '_')[:-3], path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def toy_cfg_options(root):
-    """--cfg-options that point a toy config at the toy world under ``root``."""
-    root = str(root).rstrip('/') + '/'
-    ann = root + 'annotations/'
-    return [f'train_dataloader.dataset.data_root={root}',
-            f'val_dataloader.dataset.data_root={root}',
-            f'val_dataloader.dataset.bbox_file={ann}toy_val_dets.json',
-            f'test_dataloader.dataset.data_root={root}',
-            f'test_dataloader.dataset.bbox_file={ann}toy_val_dets.json',
-            f'val_evaluator.ann_file={ann}toy_val.json',
-            f'test_evaluator.ann_file={ann}toy_val.json',
-            'train_dataloader.num_workers=0', 'train_dataloader.persistent_workers=False',
-            'val_dataloader.num_workers=0', 'val_dataloader.persistent_workers=False',
-            'test_dataloader.num_workers=0', 'test_dataloader.persistent_workers=False']
 
 
 @pytest.fixture(scope='session')
