@@ -1,1 +1,26 @@
-"""lowlight_mm.thresholds."""
+"""Keypoint-confidence thresholds: Otsu, Gaussian mixture and Weibull mixture.
+
+Pure numpy/scipy. The entry is :func:`fit_threshold`::
+
+    from lowlight_mm.thresholds import fit_threshold, load_keypoint_scores
+    scores = load_keypoint_scores(['ann.pkl', 'alphapose-results.json'])
+    result = fit_threshold(scores.scores, 'otsu')   # ThresholdResult
+    result.threshold, result.bimodal
+"""
+from .api import (METHODS, THRESHOLDS_FORMAT, fit_threshold, load_threshold,
+                  load_thresholds, save_thresholds)
+from .common import (DEFAULT_BINS, DegenerateDistributionError, EmptyScoresError,
+                     Histogram, NonFiniteScoresError, ThresholdError, ThresholdResult,
+                     histogram, prepare_scores)
+from .io import KeypointScores, ScoreInputError, ScoreSource, load_keypoint_scores
+from .mixtures import bimodality, component_pdfs, fit_gmm, fit_wmm
+from .otsu import fit_otsu, otsu_split
+
+__all__ = [
+    'METHODS', 'THRESHOLDS_FORMAT', 'fit_threshold', 'load_threshold', 'load_thresholds',
+    'save_thresholds', 'DEFAULT_BINS', 'DegenerateDistributionError', 'EmptyScoresError',
+    'Histogram', 'NonFiniteScoresError', 'ThresholdError', 'ThresholdResult', 'histogram',
+    'prepare_scores', 'KeypointScores', 'ScoreInputError', 'ScoreSource',
+    'load_keypoint_scores', 'bimodality', 'component_pdfs', 'fit_gmm', 'fit_wmm',
+    'fit_otsu', 'otsu_split'
+]

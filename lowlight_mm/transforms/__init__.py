@@ -1,1 +1,6 @@
-"""lowlight_mm.transforms."""
+"""MMAction2-side transforms (registered into ``mmaction.registry.TRANSFORMS``)."""
+from .keypoint_filter import (FILTER_MODES, KeypointScoreFilter, clip_threshold,
+                              filter_keypoints, filter_pose_instances)
+
+__all__ = ['FILTER_MODES', 'KeypointScoreFilter', 'clip_threshold', 'filter_keypoints',
+           'filter_pose_instances']

@@ -1,0 +1,116 @@
+"""The one entry, :func:`fit_threshold`, and the ``thresholds.json`` file.
+
+``thresholds.json`` (written by ``tools/analysis/fit_threshold.py``, read by
+``KeypointScoreFilter(threshold=dict(file=..., method=...))``)::
+
+    {"format": "lowlight_mm.thresholds/1",
+     "inputs": ["ann.pkl", ...], "n_scores": 2973623, "n_videos": 2630,
+     "results": {"otsu": {ThresholdResult.to_dict()}, "gmm": {...}, ...}}
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import os.path as osp
+import tempfile
+from typing import Dict, Iterable, Optional
+
+from .common import ThresholdError, ThresholdResult
+from .mixtures import fit_gmm, fit_wmm
+from .otsu import fit_otsu
+
+__all__ = ['METHODS', 'fit_threshold', 'save_thresholds', 'load_thresholds',
+           'load_threshold', 'THRESHOLDS_FORMAT']
+
+#: method name -> fitter; each takes (scores, **options) -> ThresholdResult.
+METHODS = dict(otsu=fit_otsu, gmm=fit_gmm, wmm=fit_wmm)
+THRESHOLDS_FORMAT = 'lowlight_mm.thresholds/1'
+
+
+def fit_threshold(scores, method='otsu', **options) -> ThresholdResult:
+    """Fit a keypoint-confidence threshold.
+
+    Args:
+        scores (array-like): (N,) confidences in [0, 1] (any shape; flattened).
+        method (str): 'otsu' (:func:`~.otsu.fit_otsu`), 'gmm'
+            (:func:`~.mixtures.fit_gmm`) or 'wmm' (:func:`~.mixtures.fit_wmm`).
+        **options: passed to the method's fitter (``bins``, ``nan_policy``,
+            ``binned``, ``tol``, ...).
+
+    Returns:
+        ThresholdResult: the threshold and the fit.
+    """
+    try:
+        fitter = METHODS[method]
+    except KeyError:
+        raise ThresholdError(f'unknown threshold method {method!r}; expected one of '
+                             f'{sorted(METHODS)}') from None
+    return fitter(scores, **options)
+
+
+def save_thresholds(path, results: Dict[str, ThresholdResult], inputs: Iterable[str] = (),
+                    n_videos: Optional[int] = None) -> None:
+    """Write results to ``path`` atomically (a temporary file, then a rename).
+
+    Args:
+        path (str): the JSON file.
+        results (dict[str, ThresholdResult]): method -> result.
+        inputs (Iterable[str]): the score files fitted.
+        n_videos (int | None): the number of videos the scores came from.
+    """
+    n = {r.n for r in results.values()}
+    doc = dict(format=THRESHOLDS_FORMAT, inputs=[str(p) for p in inputs],
+               n_scores=max(n) if n else 0, n_videos=n_videos,
+               results={m: r.to_dict() for m, r in results.items()})
+    d = osp.dirname(osp.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix='.thresholds.', suffix='.json', dir=d)
+    try:
+        with os.fdopen(fd, 'w') as f:
+            json.dump(doc, f, indent=2, allow_nan=False)
+            f.write('\n')
+        os.replace(tmp, path)
+    except BaseException:
+        if osp.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_thresholds(path) -> Dict[str, ThresholdResult]:
+    """Read a ``thresholds.json``; returns method -> :class:`ThresholdResult`."""
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+    except FileNotFoundError:
+        raise ThresholdError(f'{path}: no such thresholds file') from None
+    except json.JSONDecodeError as e:
+        raise ThresholdError(f'{path}: not valid JSON ({e})') from None
+    if not isinstance(doc, dict) or doc.get('format') != THRESHOLDS_FORMAT:
+        raise ThresholdError(f'{path}: expected a thresholds file with format '
+                             f'{THRESHOLDS_FORMAT!r}, got format '
+                             f'{doc.get("format") if isinstance(doc, dict) else None!r}')
+    out = {}
+    for m, d in doc.get('results', {}).items():
+        try:
+            out[m] = ThresholdResult.from_dict(d)
+        except TypeError as e:
+            raise ThresholdError(f'{path}: results[{m!r}] is not a threshold result ({e})') \
+                from None
+    return out
+
+
+def load_threshold(path, method='otsu') -> float:
+    """The threshold of one method from a ``thresholds.json``.
+
+    Raises:
+        ThresholdError: the file lacks the method, or its fit found no threshold.
+    """
+    results = load_thresholds(path)
+    if method not in results:
+        raise ThresholdError(f'{path}: no {method!r} threshold (it has {sorted(results)})')
+    t = results[method].threshold
+    if not math.isfinite(t):
+        raise ThresholdError(f'{path}: the {method!r} fit found no threshold '
+                             f'({results[method].message or "no value"})')
+    return float(t)

@@ -1,0 +1,209 @@
+"""Keypoint confidences from every format the method meets, through one loader.
+
+:func:`load_keypoint_scores` reads
+
+- MMAction2 skeleton annotation pickles (``dict(split=..., annotations=[...])``
+  or a bare list of annotations): every ``keypoint_score`` array (M, T, V);
+- AlphaPose result JSON (the third value of every keypoint triple) and MMPose
+  predictions (inferencer JSON, a folder of per-image JSON,
+  ``tools/test.py --dump`` pickles), both through the bridge's readers
+  (:func:`lowlight_mm.bridge.readers.read_alphapose` / ``read_mmpose``), so
+  that there is one parser per format in the package;
+- plain ``.npy`` arrays of scores (any shape).
+
+Pickles are loaded with :mod:`pickle`, as MMAction2 itself loads annotation
+files: only read pickles you trust.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os.path as osp
+import pickle
+from typing import List, Optional, Sequence, Union
+
+import numpy as np
+
+from .common import ThresholdError
+
+__all__ = ['KeypointScores', 'ScoreSource', 'ScoreInputError', 'load_keypoint_scores']
+
+
+class ScoreInputError(ThresholdError):
+    """A score file that cannot be read; the message names the file and record."""
+
+
+@dataclasses.dataclass
+class ScoreSource:
+    """What one input contributed.
+
+    Attributes:
+        path (str): the file (or folder).
+        format (str): 'mmaction_pkl', 'alphapose_json', 'mmpose_json',
+            'mmpose' (a --dump pickle or a folder) or 'npy'.
+        n_scores (int): the scores it gave.
+        n_videos (int | None): the videos it holds: the annotations of an
+            MMAction2 pickle, 1 for a pose-result file or folder (one video's
+            predictions, as the bridge reads them), None for ``.npy``.
+    """
+
+    path: str
+    format: str
+    n_scores: int
+    n_videos: Optional[int]
+
+
+@dataclasses.dataclass
+class KeypointScores:
+    """Scores gathered from one or more inputs.
+
+    Attributes:
+        scores (np.ndarray): (N,) float32 confidences, inputs in order.
+        sources (list[ScoreSource]): one entry per input.
+    """
+
+    scores: np.ndarray
+    sources: List[ScoreSource]
+
+    @property
+    def n(self) -> int:
+        return int(self.scores.size)
+
+    @property
+    def n_videos(self) -> Optional[int]:
+        """The total number of videos, or None when an input cannot tell."""
+        counts = [s.n_videos for s in self.sources]
+        return None if any(c is None for c in counts) else int(sum(counts))
+
+    def __array__(self, dtype=None, copy=None):
+        return self.scores if dtype is None else self.scores.astype(dtype)
+
+
+def _mmaction_scores(path, annotations, skip_padding):
+    parts = []
+    for i, ann in enumerate(annotations):
+        if not isinstance(ann, dict):
+            raise ScoreInputError(f'{path}: annotation {i}: expected a dict, got '
+                                  f'{type(ann).__name__}')
+        if 'keypoint_score' not in ann:
+            raise ScoreInputError(
+                f"{path}: annotation {i} ({ann.get('frame_dir', '?')}): no 'keypoint_score' "
+                '(expected an (M, T, V) array of 2-D keypoint confidences)')
+        s = np.asarray(ann['keypoint_score'])
+        if s.ndim != 3 or s.dtype.kind not in 'fiu':
+            raise ScoreInputError(
+                f"{path}: annotation {i} ({ann.get('frame_dir', '?')}): 'keypoint_score' "
+                f'must be a numeric (M, T, V) array, got {s.dtype} {s.shape}')
+        if skip_padding and s.size:
+            # A person-frame whose every joint scores exactly 0 is padding (a
+            # person absent from that frame), not V detections of confidence 0.
+            s = s[np.any(s != 0, axis=-1)]
+        parts.append(s.reshape(-1).astype(np.float32))
+    return parts
+
+
+def _load_pickle(path):
+    try:
+        with open(path, 'rb') as f:
+            return pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError,
+            ModuleNotFoundError) as e:
+        raise ScoreInputError(f'{path}: cannot read the pickle ({e})') from None
+
+
+def _is_mmaction(data):
+    if isinstance(data, dict):
+        return 'annotations' in data
+    return (isinstance(data, (list, tuple)) and len(data) > 0 and isinstance(data[0], dict)
+            and 'keypoint_score' in data[0])
+
+
+def _from_detections(read, path, coco17):
+    from lowlight_mm.bridge.readers import BridgeInputError
+    try:
+        det = read(path)
+    except BridgeInputError as e:
+        raise ScoreInputError(str(e)) from None
+    if coco17 and len(det):
+        det = det.to_coco17()
+    return det.scores.reshape(-1).astype(np.float32, copy=False)
+
+
+def _json_kind(path):
+    # Only for the report: MMPose writes 'keypoint_scores', AlphaPose does not.
+    with open(path, encoding='utf-8', errors='replace') as f:
+        head = f.read(1 << 16)
+    return 'mmpose_json' if '"keypoint_scores"' in head else 'alphapose_json'
+
+
+def _load_one(path, skip_padding, coco17):
+    from lowlight_mm.bridge.readers import read_mmpose, read_poses
+    p = str(path)
+    if not osp.exists(p):
+        raise ScoreInputError(f'{p}: no such file or folder')
+    if osp.isdir(p):
+        s = _from_detections(read_mmpose, p, coco17)
+        return s, ScoreSource(p, 'mmpose', int(s.size), 1)
+    ext = osp.splitext(p)[1].lower()
+    if ext == '.npy':
+        try:
+            a = np.load(p, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise ScoreInputError(f'{p}: cannot read the .npy array ({e})') from None
+        if a.dtype.kind not in 'fiu':
+            raise ScoreInputError(f'{p}: expected a numeric array of scores, got {a.dtype}')
+        s = a.reshape(-1).astype(np.float32)
+        return s, ScoreSource(p, 'npy', int(s.size), None)
+    if ext in ('.pkl', '.pickle'):
+        data = _load_pickle(p)
+        if _is_mmaction(data):
+            anns = data['annotations'] if isinstance(data, dict) else data
+            if not isinstance(anns, (list, tuple)):
+                raise ScoreInputError(f"{p}: 'annotations' must be a list, got "
+                                      f'{type(anns).__name__}')
+            parts = _mmaction_scores(p, anns, skip_padding)
+            s = np.concatenate(parts) if parts else np.zeros(0, np.float32)
+            return s, ScoreSource(p, 'mmaction_pkl', int(s.size), len(anns))
+        s = _from_detections(read_mmpose, p, coco17)
+        return s, ScoreSource(p, 'mmpose', int(s.size), 1)
+    if ext == '.json':
+        s = _from_detections(read_poses, p, coco17)  # tells the two tools apart
+        return s, ScoreSource(p, _json_kind(p), int(s.size), 1)
+    raise ScoreInputError(f'{p}: unknown score file type {ext!r}; expected an MMAction2 '
+                          'annotation .pkl, an AlphaPose or MMPose .json, an MMPose '
+                          '--dump .pkl, a folder of MMPose .json files, or a .npy array')
+
+
+def load_keypoint_scores(path_or_paths: Union[str, Sequence[str]], skip_padding=True,
+                         coco17=True, progress=False) -> KeypointScores:
+    """Gather keypoint confidences from files of any supported format.
+
+    Args:
+        path_or_paths (str | Sequence[str]): one input or several.
+        skip_padding (bool): in MMAction2 pickles, leave out person-frames
+            whose scores are all 0 (padding for an absent person).
+        coco17 (bool): for AlphaPose/MMPose results in a wider layout
+            (Halpe-26, OpenPose-18 with its synthetic neck, WholeBody), keep
+            only the 17 COCO joints that the skeleton models see.
+        progress (bool): show a progress bar over the inputs.
+
+    Returns:
+        KeypointScores: (N,) float32 scores and the per-input counts.
+
+    Raises:
+        ScoreInputError: a missing, unreadable or malformed input (the message
+            names the file and the record).
+    """
+    paths = [path_or_paths] if isinstance(path_or_paths, (str, bytes)) or hasattr(
+        path_or_paths, '__fspath__') else list(path_or_paths)
+    if not paths:
+        raise ScoreInputError('no score files given')
+    it = paths
+    if progress and len(paths) > 1:
+        from tqdm import tqdm
+        it = tqdm(paths, desc='reading scores', unit='file')
+    parts, sources = [], []
+    for p in it:
+        s, src = _load_one(p, skip_padding, coco17)
+        parts.append(s)
+        sources.append(src)
+    return KeypointScores(np.concatenate(parts), sources)
