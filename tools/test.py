@@ -8,7 +8,7 @@ import os
 import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
-import mmengine
+from lowlight_mm.fileio import atomic_dump_json
 from mmengine.config import Config, DictAction
 from mmengine.hooks import Hook
 from mmengine.runner import Runner
@@ -67,10 +67,9 @@ class SaveMetricsHook(Hook):
 
     def after_test_epoch(self, runner, metrics=None):
         if metrics is not None and runner.rank == 0:
-            mmengine.mkdir_or_exist(osp.dirname(osp.abspath(self.out)))
-            tmp = self.out + '.tmp'
-            mmengine.dump(metrics, tmp, file_format='json')
-            os.replace(tmp, self.out)
+            # numpy scalars in metrics become plain numbers
+            atomic_dump_json(metrics, self.out, indent=2,
+                             default=lambda o: o.item() if hasattr(o, 'item') else str(o))
 
 
 def main(argv=None):

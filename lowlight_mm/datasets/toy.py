@@ -14,14 +14,14 @@ Visibility flags follow COCO and match what is drawn:
 Rendering is deterministic for ``(seed, image index)`` alone, so any subset
 of images can be rendered in any order or process with the same result.
 """
-import json
 import os
 import os.path as osp
-import tempfile
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+
+from ..fileio import atomic_dump_json, atomic_write_bytes
 
 COCO_KEYPOINTS = (
     'nose', 'left_eye', 'right_eye', 'left_ear', 'right_ear',
@@ -296,28 +296,6 @@ def detections_from_gt(annotations, seed, jitter=0.05):
     return dets
 
 
-def _atomic_write(path, write):
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix='.tmp_', suffix=osp.splitext(path)[1])
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
-def write_json(obj, path):
-    """Write ``obj`` as JSON to ``path`` atomically."""
-    def w(tmp):
-        with open(tmp, 'w') as f:
-            json.dump(obj, f)
-    _atomic_write(path, w)
-
-
 def make_split(out_dir, split, num_images, seed, first_index=0, jpeg_quality=95,
                progress=None):
     """Render one split and write its images and COCO annotation file.
@@ -348,7 +326,7 @@ def make_split(out_dir, split, num_images, seed, first_index=0, jpeg_quality=95,
         ok, buf = cv2.imencode('.jpg', toy.image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
         if not ok:
             raise RuntimeError(f'JPEG encoding failed for image {i}')
-        _atomic_write(osp.join(img_dir, name), lambda t: buf.tofile(t))
+        atomic_write_bytes(osp.join(img_dir, name), buf.tobytes())
         h, w = toy.image.shape[:2]
         images.append(dict(id=i + 1, file_name=name, width=w, height=h))
         for k, person in enumerate(toy.people):
@@ -359,7 +337,7 @@ def make_split(out_dir, split, num_images, seed, first_index=0, jpeg_quality=95,
             progress()
     coco = dict(info=dict(description='lowlight_mm toy world', seed=int(seed)),
                 images=images, annotations=anns, categories=[PERSON_CATEGORY])
-    write_json(coco, osp.join(out_dir, 'annotations', f'toy_{split}.json'))
-    write_json(detections_from_gt(anns, seed + first_index),
-               osp.join(out_dir, 'annotations', f'toy_{split}_dets.json'))
+    atomic_dump_json(coco, osp.join(out_dir, 'annotations', f'toy_{split}.json'))
+    atomic_dump_json(detections_from_gt(anns, seed + first_index),
+                     osp.join(out_dir, 'annotations', f'toy_{split}_dets.json'))
     return coco

@@ -6,11 +6,6 @@ with random body size, position, speed, phase, joint noise and confidence
 scores. The clips are written as MMAction2 skeleton annotations, so the
 standard ``PoseDataset`` and ST-GCN pipeline read them unchanged.
 """
-import os
-import os.path as osp
-import pickle
-import tempfile
-
 import numpy as np
 
 from .toy import articulate
@@ -127,18 +122,3 @@ def make_annotations(num_train, num_val, seed, num_frames=48):
                 split[name].append(ann['frame_dir'])
                 k += 1
     return dict(split=split, annotations=anns)
-
-
-def write_pickle(obj, path):
-    """Pickle ``obj`` to ``path`` atomically."""
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix='.tmp_', suffix='.pkl')
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            pickle.dump(obj, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.remove(tmp)
-        raise

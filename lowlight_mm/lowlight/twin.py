@@ -4,14 +4,13 @@ input, atomic writes and the per-image ISP conversion that
 (it lives here so that worker processes can import it).
 """
 import hashlib
-import os
 import os.path as osp
-import tempfile
 import time
 
 import cv2
 import numpy as np
 
+from .. import fileio
 from . import isp
 
 __all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text',
@@ -19,29 +18,14 @@ __all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text',
            'init_worker', 'convert_one_isp']
 
 TMP_PREFIX = '.c2n-tmp-'
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
 def atomic_write_bytes(path, data):
-    """Write ``data`` to ``path`` via a temporary file in the same directory."""
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=TMP_PREFIX)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            f.write(data)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp's 0600 is not what users expect
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.remove(tmp)
-        raise
+    """Write ``data`` to ``path`` atomically, with the converter's temp prefix."""
+    fileio.atomic_write_bytes(path, data, prefix=TMP_PREFIX)
 
 
 def atomic_write_text(path, text):
     """UTF-8 text version of :func:`atomic_write_bytes`."""
-    atomic_write_bytes(path, text.encode('utf-8'))
+    fileio.atomic_write_bytes(path, text.encode('utf-8'), prefix=TMP_PREFIX)
 
 
 def sha256_bytes(data):

@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import os.path as osp
-import tempfile
 from typing import Dict, Iterable, Optional
 
+from ..fileio import atomic_write_text
 from .common import ThresholdError, ThresholdResult
 from .mixtures import fit_gmm, fit_wmm
 from .otsu import fit_otsu
@@ -63,18 +61,7 @@ def save_thresholds(path, results: Dict[str, ThresholdResult], inputs: Iterable[
     doc = dict(format=THRESHOLDS_FORMAT, inputs=[str(p) for p in inputs],
                n_scores=max(n) if n else 0, n_videos=n_videos,
                results={m: r.to_dict() for m, r in results.items()})
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.thresholds.', suffix='.json', dir=d)
-    try:
-        with os.fdopen(fd, 'w') as f:
-            json.dump(doc, f, indent=2, allow_nan=False)
-            f.write('\n')
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, json.dumps(doc, indent=2, allow_nan=False) + '\n')
 
 
 def load_thresholds(path) -> Dict[str, ThresholdResult]:

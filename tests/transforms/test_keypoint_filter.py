@@ -112,6 +112,7 @@ def stgcn_pipeline(filter_cfg):
     from mmaction.registry import TRANSFORMS
     from mmengine.config import Config
     from mmengine.dataset import Compose
+    from mmengine.registry import DefaultScope
     cfg = Config.fromfile(osp.join(osp.dirname(mmaction.__file__), '.mim', STGCN_CFG))
     steps = copy.deepcopy(cfg.test_pipeline)
     assert [s['type'] for s in steps] == ['PreNormalize2D', 'GenSkeFeat',
@@ -119,7 +120,10 @@ def stgcn_pipeline(filter_cfg):
                                           'FormatGCNInput', 'PackActionInputs']
     steps.insert(1, dict(type='KeypointScoreFilter', **filter_cfg))
     steps[3]['clip_len'] = T  # the clip is T frames: every test clip is frames 0..T-1
-    return Compose([TRANSFORMS.build(s) for s in steps]), steps[3]['num_clips']
+    # Build in mmaction's scope, as an action config's default_scope does, even
+    # when an earlier test left mmpose's scope current.
+    with DefaultScope.overwrite_default_scope('mmaction'):
+        return Compose([TRANSFORMS.build(s) for s in steps]), steps[3]['num_clips']
 
 
 def make_clip(scores):

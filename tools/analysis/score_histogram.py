@@ -8,13 +8,12 @@ counts) overlaid. Thresholds are fitted here, or read with ``--thresholds``
 from a file that ``fit_threshold.py`` wrote.
 """
 import argparse
-import os
 import os.path as osp
 import sys
-import tempfile
 
 import numpy as np
 
+from lowlight_mm.fileio import atomic_path
 from lowlight_mm.thresholds import (METHODS, ThresholdError, component_pdfs, fit_threshold,
                                     load_keypoint_scores, load_thresholds)
 
@@ -105,18 +104,9 @@ def draw_histogram(scores, results, n_videos=None, bins=100, log=False):
 
 def save_figure(fig, path, dpi=150):
     """Write the figure atomically (a temporary file in the same folder, then a rename)."""
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
     ext = osp.splitext(path)[1] or '.png'
-    fd, tmp = tempfile.mkstemp(prefix='.hist.', suffix=ext, dir=d)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=ext.lstrip('.'))
-        os.replace(tmp, path)
-    except BaseException:
-        if osp.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def main(argv=None):

@@ -5,7 +5,8 @@ import argparse
 import os.path as osp
 import sys
 
-from lowlight_mm.datasets.toy_actions import ACTIONS, make_annotations, write_pickle
+from lowlight_mm.datasets.toy_actions import ACTIONS, make_annotations
+from lowlight_mm.fileio import atomic_dump_pickle
 
 
 def parse_args(argv=None):
@@ -28,7 +29,7 @@ def main(argv=None):
         print(f'toy actions already at {args.out} (use --force to write again)')
         return 0
     anns = make_annotations(args.num_train, args.num_val, args.seed, args.num_frames)
-    write_pickle(anns, args.out)
+    atomic_dump_pickle(anns, args.out)
     print(f'wrote {len(anns["annotations"])} clips ({", ".join(ACTIONS)}) to {args.out}')
     return 0
 
