@@ -1,0 +1,313 @@
+"""Track assembly: link per-frame detections into persons, dedupe, keep the best M.
+
+Used when the pose source carries no real track ids (AlphaPose without
+``--pose_track``, most MMPose outputs). Detections are linked frame to frame
+by a similarity that mixes box IoU and OKS, with Hungarian
+(:func:`scipy.optimize.linear_sum_assignment`) or greedy matching, and a
+track survives up to ``max_gap`` frames without a detection.
+
+The similarities of every candidate pair (two detections at most
+``max_gap + 1`` frames apart) are computed in one vectorised pass; the
+frame-by-frame assignment that follows only looks them up. Pure numpy/scipy.
+"""
+from itertools import permutations
+from typing import Optional, Tuple
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .formats import COCO17_SIGMAS
+
+__all__ = ['box_iou_pairs', 'oks_pairs', 'pair_similarity', 'link_tracks',
+           'dedupe', 'rank_tracks']
+
+_EPS = 1e-9
+_PAIR_CHUNK = 1 << 18
+_GROUPS_AHEAD = 3
+_BRUTE_FORCE_CELLS = 12  # up to 3 x 4 live tracks x detections: enumerate
+
+
+def box_iou_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of box pairs, element-wise.
+
+    Args:
+        a (np.ndarray): ``(P, 4)`` xywh boxes.
+        b (np.ndarray): ``(P, 4)`` xywh boxes.
+
+    Returns:
+        np.ndarray: ``(P,)`` IoU in [0, 1].
+    """
+    ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
+    bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
+    iw = np.clip(np.minimum(ax2, bx2) - np.maximum(a[:, 0], b[:, 0]), 0, None)
+    ih = np.clip(np.minimum(ay2, by2) - np.maximum(a[:, 1], b[:, 1]), 0, None)
+    inter = iw * ih
+    union = a[:, 2] * a[:, 3] + b[:, 2] * b[:, 3] - inter
+    return inter / np.maximum(union, _EPS)
+
+
+def oks_pairs(kp_a: np.ndarray, sc_a: np.ndarray, kp_b: np.ndarray,
+              sc_b: np.ndarray, area: np.ndarray,
+              sigmas: Optional[np.ndarray] = None) -> np.ndarray:
+    """Object keypoint similarity of pose pairs, element-wise.
+
+    COCO's OKS, ``mean_v exp(-d_v^2 / (2 area (2 sigma_v)^2))``, over the joints
+    scored (> 0) in both poses; 0 when they share none.
+
+    Args:
+        kp_a (np.ndarray): ``(P, V, 2)`` keypoints.
+        sc_a (np.ndarray): ``(P, V)`` scores.
+        kp_b (np.ndarray): ``(P, V, 2)`` keypoints.
+        sc_b (np.ndarray): ``(P, V)`` scores.
+        area (np.ndarray): ``(P,)`` object scale (box area) per pair.
+        sigmas (np.ndarray, optional): ``(V,)``; COCO-17's when V is 17, else 0.05.
+
+    Returns:
+        np.ndarray: ``(P,)`` OKS in [0, 1].
+    """
+    v = kp_a.shape[1]
+    if sigmas is None:
+        sigmas = COCO17_SIGMAS if v == 17 else np.full(v, 0.05, np.float32)
+    d2 = ((kp_a - kp_b) ** 2).sum(-1)
+    var = (2 * sigmas) ** 2
+    e = d2 / (2 * var[None] * (np.maximum(area, 1.0)[:, None]))
+    vis = (sc_a > 0) & (sc_b > 0)
+    n = vis.sum(1)
+    return np.where(n > 0, (np.exp(-e) * vis).sum(1) / np.maximum(n, 1), 0.0)
+
+
+def pair_similarity(boxes_a, kp_a, sc_a, boxes_b, kp_b, sc_b,
+                    iou_weight: float = 0.5) -> np.ndarray:
+    """``iou_weight * IoU + (1 - iou_weight) * OKS`` of detection pairs.
+
+    Args:
+        boxes_a, boxes_b (np.ndarray): ``(P, 4)`` xywh boxes.
+        kp_a, kp_b (np.ndarray): ``(P, V, 2)`` keypoints.
+        sc_a, sc_b (np.ndarray): ``(P, V)`` keypoint scores.
+        iou_weight (float): Weight of IoU against OKS.
+
+    Returns:
+        np.ndarray: ``(P,)`` similarity in [0, 1].
+    """
+    sim = iou_weight * box_iou_pairs(boxes_a, boxes_b)
+    if iou_weight < 1:
+        area = 0.5 * (boxes_a[:, 2] * boxes_a[:, 3] + boxes_b[:, 2] * boxes_b[:, 3])
+        sim = sim + (1 - iou_weight) * oks_pairs(kp_a, sc_a, kp_b, sc_b, area)
+    return sim
+
+
+def _group_pairs(starts: np.ndarray, back: int) -> Tuple[np.ndarray, np.ndarray]:
+    """All (i, j) with j in frame group g and i in group g - back (sorted positions).
+
+    Args:
+        starts (np.ndarray): ``(G + 1,)`` start of each frame group, then N.
+        back (int): How many groups back, >= 1.
+    """
+    size = np.diff(starts)
+    g = np.repeat(np.arange(len(size)), size)              # group of each position
+    prev = np.where(g >= back, size[np.maximum(g - back, 0)], 0)
+    j = np.repeat(np.arange(starts[-1]), prev)
+    off = np.arange(len(j)) - np.repeat(np.cumsum(prev) - prev, prev)
+    i = starts[g[j] - back] + off
+    return i, j
+
+
+def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
+                scores: np.ndarray, max_gap: int = 10, method: str = 'hungarian',
+                iou_weight: float = 0.5, min_similarity: float = 0.1) -> np.ndarray:
+    """Link detections into tracks.
+
+    Frame by frame, each detection is matched to a live track (one whose
+    last detection is at most ``max_gap`` missing frames back) by maximum
+    total similarity (``'hungarian'``) or best pair first (``'greedy'``);
+    pairs below ``min_similarity`` are never linked, and an unmatched
+    detection starts a track. Ids are given in order of first appearance
+    (frame, then input order), so the result is deterministic.
+
+    Args:
+        frame (np.ndarray): ``(N,)`` frame indices, any order.
+        boxes (np.ndarray): ``(N, 4)`` xywh boxes.
+        keypoints (np.ndarray): ``(N, V, 2)`` keypoints.
+        scores (np.ndarray): ``(N, V)`` keypoint scores.
+        max_gap (int): Most missing frames a track may bridge.
+        method (str): ``'hungarian'`` or ``'greedy'``.
+        iou_weight (float): Weight of box IoU against OKS in the similarity.
+        min_similarity (float): The least similarity that links two detections.
+
+    Returns:
+        np.ndarray: ``(N,)`` int64 track ids, 0-based.
+    """
+    if method not in ('hungarian', 'greedy'):
+        raise ValueError(f"method must be 'hungarian' or 'greedy', got {method!r}")
+    if max_gap < 0:
+        raise ValueError(f'max_gap must be >= 0, got {max_gap}')
+    n = len(frame)
+    out = np.full(n, -1, np.int64)
+    if n == 0:
+        return out
+    order = np.argsort(frame, kind='stable')
+    f = np.asarray(frame)[order]
+    starts_np = np.r_[np.flatnonzero(np.r_[True, f[1:] != f[:-1]]), n]
+    # A live track's last detection is nearly always in one of the last
+    # _GROUPS_AHEAD frame groups: those pairs are scored up front in one pass,
+    # the rest (after longer gaps) on demand, a frame at a time.
+    sim_all = {}
+
+    def score(pi, pj):
+        for c in range(0, len(pi), _PAIR_CHUNK):  # chunks bound memory on crowded videos
+            ci, cj = pi[c:c + _PAIR_CHUNK], pj[c:c + _PAIR_CHUNK]
+            a_, b_ = order[ci], order[cj]
+            sim = pair_similarity(boxes[a_], keypoints[a_], scores[a_], boxes[b_],
+                                  keypoints[b_], scores[b_], iou_weight)
+            sim_all.update(zip(zip(ci.tolist(), cj.tolist()), sim.tolist()))
+
+    pi, pj = (np.concatenate(x) for x in zip(*(_group_pairs(starts_np, k)
+                                               for k in range(1, _GROUPS_AHEAD + 1))))
+    near = f[pj] - f[pi] <= max_gap + 1
+    score(pi[near], pj[near])
+
+    fl = f.tolist()
+    starts = starts_np.tolist()
+    tid = [-1] * n          # per sorted position
+    last_det = []           # per track: sorted position of its last detection
+    live = []               # ids of tracks that may still be continued
+    limit = max_gap + 1
+    for g in range(len(starts) - 1):
+        a, b = starts[g], starts[g + 1]
+        cur = fl[a]
+        live = [t for t in live if cur - fl[last_det[t]] <= limit]
+        matched = {}
+        if live:
+            todo = [(last_det[t], j) for t in live for j in range(a, b)
+                    if (last_det[t], j) not in sim_all]
+            if todo:
+                score(*np.array(todo, np.int64).T)
+            pairs = [(s_, t, j) for t in live for j in range(a, b)
+                     for s_ in (sim_all[(last_det[t], j)],) if s_ >= min_similarity]
+            if not pairs:
+                pass
+            elif (len({p[1] for p in pairs}) == len(pairs)
+                  and len({p[2] for p in pairs}) == len(pairs)):
+                # No track or detection has two candidates: every method links
+                # them all (the usual case of people apart from each other).
+                matched = {j: t for _, t, j in pairs}
+            elif method == 'greedy':
+                used_t = set()
+                for s, t, j in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):
+                    if t not in used_t and j not in matched:
+                        matched[j] = t
+                        used_t.add(t)
+            elif len(live) * (b - a) <= _BRUTE_FORCE_CELLS:
+                matched = _best_matching_small(pairs)
+            else:
+                ts = sorted({p[1] for p in pairs})
+                js = sorted({p[2] for p in pairs})
+                # Non-candidates weigh 0, like leaving both unmatched, so this is
+                # the maximum-weight matching over candidate pairs; they are
+                # dropped after.
+                mat = np.zeros((len(ts), len(js)))
+                cand = np.zeros((len(ts), len(js)), bool)
+                ti = {t: k for k, t in enumerate(ts)}
+                ji = {j: k for k, j in enumerate(js)}
+                for s, t, j in pairs:
+                    mat[ti[t], ji[j]] = s
+                    cand[ti[t], ji[j]] = True
+                rows, cols = linear_sum_assignment(mat, maximize=True)
+                for r, c in zip(rows.tolist(), cols.tolist()):
+                    if cand[r, c]:
+                        matched[js[c]] = ts[r]
+        for j in range(a, b):
+            t = matched.get(j)
+            if t is None:
+                t = len(last_det)
+                last_det.append(j)
+                live.append(t)
+            else:
+                last_det[t] = j
+            tid[j] = t
+    out[order] = tid
+    return out
+
+
+def _best_matching_small(pairs) -> dict:
+    """Maximum-weight matching of a few (similarity, track, detection) pairs.
+
+    The same objective as the Hungarian branch, solved by enumeration: for
+    the handful of people per frame of typical videos this is much cheaper
+    than building matrices for ``linear_sum_assignment``. Ties go to the
+    first matching in (track, detection) order.
+
+    Returns:
+        dict: detection -> track.
+    """
+    ts = sorted({p[1] for p in pairs})
+    js = sorted({p[2] for p in pairs})
+    w = {(t, j): s for s, t, j in pairs}
+    small, large, t_rows = (ts, js, True) if len(ts) <= len(js) else (js, ts, False)
+    best, best_sum = [], -1.0
+    for perm in permutations(large, len(small)):
+        tot, links = 0.0, []
+        for x, y in zip(small, perm):
+            key = (x, y) if t_rows else (y, x)
+            s = w.get(key)
+            if s is not None:
+                tot += s
+                links.append(key)
+        if tot > best_sum + 1e-12:
+            best, best_sum = links, tot
+    return {j: t for t, j in best}
+
+
+def dedupe(frame: np.ndarray, track_ids: np.ndarray,
+           quality: np.ndarray) -> Tuple[np.ndarray, int]:
+    """Keep one detection per (frame, track): the highest ``quality``.
+
+    Args:
+        frame (np.ndarray): ``(N,)`` frame indices.
+        track_ids (np.ndarray): ``(N,)`` track ids.
+        quality (np.ndarray): ``(N,)`` score to rank duplicates by (ties: the
+            earlier record wins).
+
+    Returns:
+        tuple[np.ndarray, int]: sorted indices of the kept detections, and the
+        number of duplicates dropped.
+    """
+    n = len(frame)
+    if n == 0:
+        return np.zeros(0, np.int64), 0
+    tid = np.asarray(track_ids, np.int64)
+    lo = tid.min()
+    key = np.asarray(frame, np.int64) * (tid.max() - lo + 1) + (tid - lo)
+    if np.unique(key).size == n:  # the usual case: nothing to drop
+        return np.arange(n), 0
+    order = np.lexsort((np.arange(n), -np.asarray(quality, np.float64), track_ids, frame))
+    fo, to = frame[order], track_ids[order]
+    first = np.r_[True, (fo[1:] != fo[:-1]) | (to[1:] != to[:-1])]
+    keep = np.sort(order[first])
+    return keep, n - len(keep)
+
+
+def rank_tracks(track_ids: np.ndarray, frame: np.ndarray,
+                score_sum: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Tracks ranked by summed keypoint score, best first.
+
+    Ties are broken by the first frame, then the track id, so the order (and
+    hence which person is ``keypoint[0]``) is deterministic.
+
+    Args:
+        track_ids (np.ndarray): ``(N,)`` track id per detection.
+        frame (np.ndarray): ``(N,)`` frame per detection.
+        score_sum (np.ndarray): ``(N,)`` summed keypoint score per detection.
+
+    Returns:
+        tuple[np.ndarray, np.ndarray]: the track ids in rank order and their
+        total scores.
+    """
+    if len(track_ids) == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    ids, inv = np.unique(track_ids, return_inverse=True)
+    total = np.bincount(inv, weights=np.asarray(score_sum, np.float64), minlength=len(ids))
+    first = np.full(len(ids), np.iinfo(np.int64).max)
+    np.minimum.at(first, inv, frame)
+    order = np.lexsort((ids, first, -total))
+    return ids[order], total[order]

@@ -1,0 +1,122 @@
+"""tools/dataset_converters/arid_to_mmaction.py: ARID-5 with NTU-60 labels."""
+import importlib.util
+import json
+import os.path as osp
+import pickle
+
+import pytest
+
+from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
+
+ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..', '..'))
+
+
+def _load_tool():
+    path = osp.join(ROOT, 'tools', 'dataset_converters', 'arid_to_mmaction.py')
+    spec = importlib.util.spec_from_file_location('arid_to_mmaction', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+tool = _load_tool()
+
+# Split-1 test of ARID v1, per class (ARID-5 classes as the issue states them).
+TEST1 = {'Drink': 79, 'Jump': 78, 'Pick': 50, 'Sit': 51, 'Stand': 44,
+         'Pour': 40, 'Push': 30, 'Run': 33, 'Turn': 41, 'Walk': 52, 'Wave': 29}
+
+
+def _make_split(tmp_path, counts, name='ARID1_split1_test.txt', poses=True, frames=4):
+    """A split list in ARID's format and, for the ARID-5 clips, pose files."""
+    lines, i = [], 0
+    root = tmp_path / 'poses'
+    for cls, n in counts.items():
+        label = tool.ARID_CLASSES.index(cls)
+        for k in range(n):
+            clip = f'{cls}/{cls}_{k // 10 + 1}_{k % 10 + 1}.avi'
+            lines.append(f'{i}\t{label}\t{clip}')
+            i += 1
+            if poses and cls in tool.ARID5_TO_NTU60:
+                p = root / cls / f'{cls}_{k // 10 + 1}_{k % 10 + 1}.json'
+                p.parent.mkdir(parents=True, exist_ok=True)
+                kp, sc, pr = synthetic_tracks(frames, 1, (240, 320), seed=i)
+                dump_json(alphapose_records(kp, sc, pr), str(p))
+    lst = tmp_path / name
+    lst.write_text('\n'.join(lines) + '\n')
+    return root, lst
+
+
+def test_split1_test_gives_302_arid5_clips(tmp_path, capsys):
+    root, lst = _make_split(tmp_path, TEST1)
+    out = str(tmp_path / 'arid5.pkl')
+    rc = tool.main(['--results', str(root), '--split-list', str(lst), '--out', out,
+                    '--no-progress'])
+    assert rc == 0
+    with open(out, 'rb') as f:
+        data = pickle.load(f)
+    assert list(data['split']) == ['test1'] and len(data['split']['test1']) == 302
+    anns = data['annotations']
+    assert len(anns) == 302
+    labels = [a['label'] for a in anns]
+    assert {lab: labels.count(lab) for lab in set(labels)} == {0: 79, 26: 78, 5: 50, 7: 51,
+                                                               8: 44}
+    a = anns[0]
+    assert a['frame_dir'] == 'Drink/Drink_1_1' and a['label'] == 0
+    assert a['img_shape'] == a['original_shape'] == (240, 320)
+    assert a['keypoint'].shape == (1, 4, 17, 2)
+    text = capsys.readouterr().out
+    assert 'test1: 302 clips (Drink 79, Jump 78, Pick 50, Sit 51, Stand 44)' in text
+    with open(str(tmp_path / 'arid5_classes.json')) as f:
+        cmap = json.load(f)
+    assert cmap['label_space'] == 'NTU-60'
+    assert cmap['classes']['26'] == dict(arid='Jump', arid_label=1, ntu60='jump up')
+    assert sorted(int(k) for k in cmap['classes']) == [0, 5, 7, 8, 26]
+
+
+def test_ntu60_mapping():
+    assert tool.ARID5_TO_NTU60 == {'Drink': 0, 'Pick': 5, 'Sit': 7, 'Stand': 8, 'Jump': 26}
+    assert tool.ARID_CLASSES == ('Drink', 'Jump', 'Pick', 'Pour', 'Push', 'Run', 'Sit',
+                                 'Stand', 'Turn', 'Walk', 'Wave')
+    assert tool.split_name_of('a/ARID1.1_split2_train.txt') == 'train2'
+    assert tool.split_name_of('list.txt') == 'list'
+
+
+def test_two_splits_short_side_check_and_all_classes(tmp_path, capsys):
+    root, test = _make_split(tmp_path, {'Drink': 2, 'Sit': 1, 'Walk': 1},
+                             frames=6)
+    train = tmp_path / 'split1_train.txt'
+    train.write_text('0\t6\tSit/Sit_1_1.avi\n1\t0\tDrink/Drink_1_2.avi\n')
+    out = str(tmp_path / 'a.pkl')
+    rc = tool.main(['--results', str(root), '--split-list', str(test), str(train),
+                    '--out', out, '--short-side', '480', '--check', '--no-progress'])
+    assert rc == 0
+    with open(out, 'rb') as f:
+        data = pickle.load(f)
+    assert data['split'] == {'test1': ['Drink/Drink_1_1', 'Drink/Drink_1_2', 'Sit/Sit_1_1'],
+                             'train1': ['Sit/Sit_1_1', 'Drink/Drink_1_2']}
+    assert len(data['annotations']) == 3  # each clip once
+    assert data['annotations'][0]['img_shape'] == (480, 640)
+    assert 'check: Drink/Drink_1_1: inputs (10, 2, 100, 17, 3)' in capsys.readouterr().out
+    # every class, ARID labels: the Walk clip has no poses -> reported, others converted
+    rc = tool.main(['--results', str(root), '--split-list', str(test), '--out', out,
+                    '--all-classes', '--no-progress'])
+    assert rc == 2
+    assert 'line 4: no pose file for Walk/Walk_1_1.avi' in capsys.readouterr().err
+    with open(out, 'rb') as f:
+        assert [a['label'] for a in pickle.load(f)['annotations']] == [0, 0, 6]
+
+
+@pytest.mark.parametrize('line,msg', [
+    ('0\t0\tDrink/Drink_1_1.avi\n1 0 Drink/Drink_1_2.avi\n', 'line 2: expected idx<TAB>label'),
+    ('0\t3\tDrink/Drink_1_1.avi\n', "line 1: label 3 does not match class 'Drink'"),
+    ('0\t0\tDance/Dance_1_1.avi\n', "line 1: unknown ARID class 'Dance'"),
+])
+def test_malformed_split_lists(tmp_path, capsys, line, msg):
+    lst = tmp_path / 'split1_test.txt'
+    lst.write_text(line)
+    rc = tool.main(['--results', str(tmp_path), '--split-list', str(lst),
+                    '--out', str(tmp_path / 'a.pkl')])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert msg in err and str(lst) in err
+    assert not (tmp_path / 'a.pkl').exists()
