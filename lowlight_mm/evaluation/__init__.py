@@ -1,1 +1,0 @@
-"""lowlight_mm.evaluation."""
