@@ -82,7 +82,9 @@ def install_drn_placeholder():
     # Registered like the real one, so a config naming type='DRN' gets the
     # clear error above instead of "DRN is not in the registry".
     from mmaction.registry import MODELS
-    if MODELS.get('DRN') is None:
+    # module_dict, not MODELS.get: get() would import all of mmaction.models
+    # (and mmdet through it), two seconds at every `import lowlight_mm`.
+    if 'DRN' not in MODELS.module_dict:
         MODELS.register_module(name='DRN', module=DRN)
     return True
 
@@ -90,6 +92,9 @@ def install_drn_placeholder():
 # ---------------------------------------------------------------------------
 # 2. mmengine 0.10.7 + torch >= 2.6: weights-only loading of mmengine checkpoints.
 # ---------------------------------------------------------------------------
+_HISTORY_BUFFER_STATISTICS = frozenset(('min', 'max', 'current', 'mean'))
+
+
 def _history_buffer_getattr(obj, name):
     """``getattr`` restricted to what mmengine's HistoryBuffer pickles need.
 
@@ -104,8 +109,11 @@ def _history_buffer_getattr(obj, name):
         pickle.UnpicklingError: for any other object or attribute.
     """
     from mmengine.logging.history_buffer import HistoryBuffer
-    if obj is HistoryBuffer and isinstance(name, str) \
-            and name in HistoryBuffer._statistics_methods:
+
+    # HistoryBuffer fills _statistics_methods only when the first instance is
+    # made, so the four built-in statistics are named here as well.
+    allowed = _HISTORY_BUFFER_STATISTICS | set(HistoryBuffer._statistics_methods)
+    if obj is HistoryBuffer and isinstance(name, str) and name in allowed:
         return getattr(HistoryBuffer, name)
     raise pickle.UnpicklingError(
         f'weights-only load refused getattr({obj!r}, {name!r}): only '

@@ -76,6 +76,17 @@ def test_runner_checkpoint_needs_the_allowlist(runner_checkpoint):
     assert 'UnpicklingError' in res.stdout
 
 
+def test_runner_checkpoint_loads_in_a_fresh_process(runner_checkpoint):
+    # No HistoryBuffer exists yet there: the allowlist must not depend on one.
+    code = ('import lowlight_mm, torch\n'
+            f'ckpt = torch.load({runner_checkpoint!r})\n'
+            'print(sorted(ckpt["message_hub"]["log_scalars"])[:1])\n')
+    res = subprocess.run([sys.executable, '-W', 'ignore', '-c', code],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert 'train/' in res.stdout
+
+
 def test_runner_checkpoint_loads_weights_only(runner_checkpoint):
     from mmengine.runner import load_checkpoint
     ckpt = torch.load(runner_checkpoint, weights_only=True)
