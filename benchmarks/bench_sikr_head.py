@@ -1,0 +1,168 @@
+"""One FastPose training step with SIKRHead vs mmpose's heatmap and integral heads.
+
+Same FastPose backbone and DUC neck, three heads, each with its own loss:
+
+(a) ours: ``SIKRHead`` + ``SIKRLoss`` (symmetric integral backward);
+(b) peer: mmpose ``HeatmapHead`` (the same 3x3 conv, no deconvs) +
+    ``KeypointMSELoss`` on MSRA Gaussian targets;
+(c) peer: mmpose ``IntegralRegressionHead`` (the same 3x3 conv) +
+    ``SmoothL1Loss``.
+
+A step is forward + loss + backward + Adam update, on CPU; the head figures
+time the head alone (logits, loss and backward to fixed neck features). The
+variants run interleaved in a rotating order, after a warm-up, and the
+median is reported. Goal: (a) <= 1.0x (b).
+
+    python benchmarks/bench_sikr_head.py            # FastPose-R50, batch 8, 256x192
+    python benchmarks/bench_sikr_head.py --quick    # R18, batch 2, 128x96
+"""
+import argparse
+import statistics
+import sys
+import time
+
+import numpy as np
+import torch
+from mmengine.registry import init_default_scope
+from mmengine.structures import InstanceData, PixelData
+
+import lowlight_mm  # noqa: F401
+from mmpose.codecs import MSRAHeatmap, RegressionLabel
+from mmpose.registry import MODELS
+from mmpose.structures import PoseDataSample
+
+K = 17
+
+
+def _heads(conv_dim, heatmap_size):
+    final = dict(kernel_size=3, padding=1)
+    return {
+        'sikr': dict(type='SIKRHead', in_channels=conv_dim, num_joints=K),
+        'heatmap': dict(
+            type='HeatmapHead', in_channels=conv_dim, out_channels=K,
+            deconv_out_channels=None, final_layer=final,
+            loss=dict(type='KeypointMSELoss', use_target_weight=True)),
+        'integral': dict(
+            type='IntegralRegressionHead', in_channels=conv_dim,
+            in_featuremap_size=heatmap_size, num_joints=K,
+            deconv_out_channels=None, final_layer=final,
+            loss=dict(type='SmoothL1Loss', use_target_weight=True)),
+    }
+
+
+def build_models(depth, input_size):
+    """Three TopdownPoseEstimators sharing a backbone/neck architecture."""
+    init_default_scope('mmpose')
+    w, h = input_size
+    heatmap_size = (w // 4, h // 4)
+    in_channels = 2048 if depth >= 50 else 512
+    neck = dict(type='DUCNeck', in_channels=in_channels,
+                duc_channels=None if depth >= 50 else (512, 512))
+    models = {}
+    for name, head in _heads(128, heatmap_size).items():
+        torch.manual_seed(0)  # identical backbone/neck weights in all three
+        models[name] = MODELS.build(dict(
+            type='TopdownPoseEstimator',
+            backbone=dict(type='FastPoseResNet', depth=depth),
+            neck=neck, head=head))
+        models[name].train()
+    return models, heatmap_size
+
+
+def make_samples(batch, input_size, heatmap_size, seed=0):
+    """Data samples carrying both heatmap and regression targets."""
+    rng = np.random.default_rng(seed)
+    hm_codec = MSRAHeatmap(input_size, heatmap_size, sigma=2)
+    reg_codec = RegressionLabel(input_size)
+    samples = []
+    for _ in range(batch):
+        kpts = rng.uniform(0, 1, (1, K, 2)) * (np.array(input_size) - 1)
+        vis = np.ones((1, K), np.float32)
+        hm = hm_codec.encode(kpts, vis)
+        reg = reg_codec.encode(kpts, vis)
+        s = PoseDataSample()
+        s.gt_fields = PixelData(heatmaps=torch.from_numpy(hm['heatmaps']))
+        s.gt_instance_labels = InstanceData(
+            keypoint_labels=torch.from_numpy(reg['keypoint_labels']),
+            keypoint_weights=torch.from_numpy(hm['keypoint_weights']))
+        samples.append(s)
+    return samples
+
+
+def make_step(model, inputs, samples):
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        losses = model.loss(inputs, samples)
+        losses['loss_kpt'].backward()
+        opt.step()
+    return step
+
+
+def make_head_step(model, feats, samples):
+    # The head alone, from fixed neck features: where the three differ.
+    def step():
+        feats[0].grad = None
+        model.head.loss(feats, samples)['loss_kpt'].backward()
+    return step
+
+
+def measure(steps, repeats):
+    """Interleaved timings: name -> list of seconds."""
+    times = {n: [] for n in steps}
+    names = list(steps)
+    for fn in steps.values():  # warm-up
+        fn()
+    for r in range(repeats):
+        # rotate the order so that no variant always runs first
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            t0 = time.perf_counter()
+            steps[name]()
+            times[name].append(time.perf_counter() - t0)
+    return times
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true',
+                        help='FastPose-R18, batch 2, 128x96 (a smoke run)')
+    parser.add_argument('--repeats', type=int, default=None,
+                        help='timed steps per variant (default 5, quick 3)')
+    args = parser.parse_args(argv)
+    depth, batch, input_size = ((18, 2, (96, 128)) if args.quick else
+                                (50, 8, (192, 256)))
+    repeats = args.repeats or (3 if args.quick else 5)
+    models, heatmap_size = build_models(depth, input_size)
+    inputs = torch.randn(batch, 3, input_size[1], input_size[0])
+    samples = make_samples(batch, input_size, heatmap_size)
+    steps = {n: make_step(m, inputs, samples) for n, m in models.items()}
+    times = measure(steps, repeats)
+    med = {n: statistics.median(t) * 1e3 for n, t in times.items()}
+    h, w = input_size[1] // 4, input_size[0] // 4
+    feats = (torch.randn(batch, 128, h, w, requires_grad=True), )
+    head_steps = {n: make_head_step(m, feats, samples)
+                  for n, m in models.items()}
+    head_times = measure(head_steps, max(repeats, 10))
+    head_med = {n: statistics.median(t) * 1e3 for n, t in head_times.items()}
+    tag = (f'FastPose-R{depth} batch {batch} {input_size[0]}x{input_size[1]}, '
+           f'CPU, {torch.get_num_threads()} threads, median of {repeats}')
+    print(f'# {tag}')
+    print(f'sikr_train_step_vs_heatmap: ours {med["sikr"]:.1f} ms, '
+          f'peer {med["heatmap"]:.1f} ms (HeatmapHead+KeypointMSELoss), '
+          f'ratio {med["sikr"] / med["heatmap"]:.3f}')
+    print(f'sikr_train_step_vs_integral: ours {med["sikr"]:.1f} ms, '
+          f'peer {med["integral"]:.1f} ms (IntegralRegressionHead+SmoothL1Loss), '
+          f'ratio {med["sikr"] / med["integral"]:.3f}')
+    print(f'sikr_head_step_vs_heatmap: ours {head_med["sikr"]:.2f} ms, '
+          f'peer {head_med["heatmap"]:.2f} ms (HeatmapHead+KeypointMSELoss), '
+          f'ratio {head_med["sikr"] / head_med["heatmap"]:.3f}')
+    print(f'sikr_head_step_vs_integral: ours {head_med["sikr"]:.2f} ms, '
+          f'peer {head_med["integral"]:.2f} ms '
+          f'(IntegralRegressionHead+SmoothL1Loss), '
+          f'ratio {head_med["sikr"] / head_med["integral"]:.3f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
