@@ -1,9 +1,9 @@
 """End to end: the toy SIKR config trains through tools/train.py and beats an untrained model.
 
 The toy world is rendered into a temporary directory with the generator CLI
-and the model is trained with ``tools/train.py``, which validates the final
-epoch (COCO AP). The same model at its initial weights is scored by
-``tools/test.py --out`` with the same metric.
+and the model is trained with ``tools/train.py``; the trained checkpoint and the
+same model at its initial weights are both scored by ``tools/test.py --out``
+(COCO AP).
 
 Learning a held-out toy world from scratch takes far more than this test's
 budget of a few hundred steps (random crops, flips and rotations included),
@@ -74,13 +74,6 @@ def _test_metrics(tmp_path, cfg, ckpt, name):
     return json.loads(out.read_text())
 
 
-def _last_val_metrics(work):
-    """The metrics of the last validation, from mmengine's scalars.json."""
-    (scalars, ) = work.glob('*/vis_data/scalars.json')
-    rows = [json.loads(line) for line in scalars.read_text().splitlines()]
-    return [r for r in rows if 'coco/AP' in r][-1]
-
-
 @pytest.mark.slow
 def test_toy_sikr_training_beats_untrained_model(tmp_path):
     root = tmp_path / 'toy_coco'
@@ -91,8 +84,9 @@ def test_toy_sikr_training_beats_untrained_model(tmp_path):
                                        epochs=EPOCHS))
 
     work = tmp_path / 'work'
-    _run('tools/train.py', str(cfg), '--work-dir', str(work))
-    trained = _last_val_metrics(work)
+    _run('tools/train.py', str(cfg), '--work-dir', str(work), '--no-validate')
+    # A fresh process loads the Runner checkpoint weights-only (compat).
+    trained = _test_metrics(tmp_path, cfg, work / f'epoch_{EPOCHS}.pth', 'trained')
 
     # The same model before any step: its initial weights, saved as a checkpoint.
     import lowlight_mm  # noqa: F401

@@ -11,7 +11,7 @@ import sys
 import time
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-DEFAULT_CONFIG = 'configs/pose/td-hm_res18_toy-128x96.py'
+DEFAULT_CONFIG = 'configs/pose/sikr_fastpose-r18_toy-128x96.py'
 
 
 def parse_args(argv=None):
