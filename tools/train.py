@@ -44,6 +44,10 @@ def parse_args(argv=None):
 
 def merge_args(cfg, args):
     """Apply the command-line arguments to ``cfg``."""
+    # --cfg-options first, so that options naming val_* still merge when
+    # --no-validate then drops validation.
+    if args.cfg_options is not None:
+        cfg.merge_from_dict(args.cfg_options)
     if args.no_validate:
         cfg.val_cfg = None
         cfg.val_dataloader = None
@@ -70,8 +74,6 @@ def merge_args(cfg, args):
         cfg.auto_scale_lr.enable = True
     if args.show_dir is not None:
         set_visualization(cfg, args.show_dir, args.interval)
-    if args.cfg_options is not None:
-        cfg.merge_from_dict(args.cfg_options)
     return cfg
 
 
