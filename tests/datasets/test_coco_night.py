@@ -8,16 +8,22 @@ import cv2
 import numpy as np
 import pytest
 from mmengine import Config
-from mmengine.registry import init_default_scope
+from mmengine.registry import DefaultScope
 from mmpose.registry import DATASETS, METRICS
 
 import lowlight_mm  # noqa: F401
 from lowlight_mm.datasets import CocoNightDataset, toy
 from lowlight_mm.lowlight import isp
 
-init_default_scope('mmpose')  # string pipelines resolve in mmpose's registry
 REPO = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 N_IMG = 5
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _mmpose_scope():
+    # String pipelines resolve in mmpose's registry.
+    with DefaultScope.overwrite_default_scope('mmpose'):
+        yield
 
 
 @pytest.fixture(scope='module')

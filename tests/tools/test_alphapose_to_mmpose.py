@@ -13,7 +13,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 from mmengine.config import Config
-from mmengine.registry import init_default_scope
+from mmengine.registry import DefaultScope, init_default_scope
 
 from mmpose.registry import MODELS
 
@@ -111,6 +111,13 @@ def reference_forward(sd, x):
 
 
 # ------------------------------------------------------------------- tests
+@pytest.fixture(scope='module', autouse=True)
+def _mmpose_scope():
+    # Type names resolve in mmpose's registry whatever an earlier test left current.
+    with DefaultScope.overwrite_default_scope('mmpose'):
+        yield
+
+
 @pytest.fixture(scope='module')
 def r50_state_dict():
     return alphapose_fastpose_r50()

@@ -118,10 +118,9 @@ def check_annotations(ann_file: str, split: Optional[str], num_person: int,
     import lowlight_mm  # noqa: F401  (compat first, then mmaction imports work)
     import mmaction
     from mmengine.config import Config
-    from mmengine.registry import init_default_scope
+    from mmengine.registry import DefaultScope
     from mmaction.datasets import PoseDataset
 
-    init_default_scope('mmaction')
     cfg_path = osp.join(osp.dirname(mmaction.__file__), '.mim', STGCN_CONFIG)
     pipeline = [dict(t) for t in Config.fromfile(cfg_path).test_pipeline]
     for t in pipeline:
@@ -129,12 +128,14 @@ def check_annotations(ann_file: str, split: Optional[str], num_person: int,
             t['num_person'] = num_person
         if t['type'] == 'UniformSampleFrames':
             t['clip_len'], t['num_clips'] = clip_len, num_clips
-    ds = PoseDataset(ann_file=ann_file, pipeline=pipeline, split=split, test_mode=True)
     out = []
-    for i in range(min(limit, len(ds))):
-        item = ds[i]
-        out.append((ds.get_data_info(i)['frame_dir'], tuple(item['inputs'].shape),
-                    int(item['data_samples'].gt_label.item())))
+    # The pipeline's names are mmaction's; the caller's scope is left as it was.
+    with DefaultScope.overwrite_default_scope('mmaction'):
+        ds = PoseDataset(ann_file=ann_file, pipeline=pipeline, split=split, test_mode=True)
+        for i in range(min(limit, len(ds))):
+            item = ds[i]
+            out.append((ds.get_data_info(i)['frame_dir'], tuple(item['inputs'].shape),
+                        int(item['data_samples'].gt_label.item())))
     return out
 
 

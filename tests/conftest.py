@@ -1,0 +1,19 @@
+"""Suite-wide fixtures."""
+import copy
+
+import pytest
+
+
+@pytest.fixture(autouse=True)
+def _restore_default_scope():
+    """Undo any mmengine default-scope change a test makes.
+
+    Tests build from the mmpose and the mmaction registries in one process; a
+    scope left current by one (init_default_scope, a Runner) would make the
+    next resolve type names in the wrong registry. This is the snapshot and
+    restore that mmengine's own DefaultScope.overwrite_default_scope does.
+    """
+    from mmengine.registry import DefaultScope
+    saved = copy.copy(DefaultScope._instance_dict)
+    yield
+    DefaultScope._instance_dict = saved
