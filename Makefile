@@ -12,7 +12,7 @@ setup:
 	@bash tools/setup_env.sh
 
 test: setup
-	cd tests && $(PY) -m pytest -q $(PYTEST_ARGS)
+	cd tests && $(PY) -m pytest -q --durations=10 $(PYTEST_ARGS)
 
 test-fast: setup
 	cd tests && $(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)

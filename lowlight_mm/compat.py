@@ -18,6 +18,14 @@ defect it answers, and none of them silently changes upstream behaviour:
    ``getattr(HistoryBuffer, 'mean')``; the plain builtin ``getattr`` would
    open every attribute chain to a pickle, so ``builtins.getattr`` is mapped
    to :func:`_history_buffer_getattr`, which resolves only those methods.
+3. ``mmengine 0.10.7``'s ``init_dist('pytorch')`` calls
+   ``torch.cuda.set_device(local_rank)`` unconditionally, and its default DDP
+   wrapper passes ``device_ids=[local_rank]``, so a torchrun job on a machine
+   without CUDA dies ("Found no NVIDIA driver", then "device_ids ... only work
+   with GPU modules"). :func:`init_cpu_distributed` (called by tools/train.py
+   and tools/test.py) initialises the gloo process group from torchrun's
+   environment first, and sets ``device_ids=None`` for the DDP wrapper unless
+   the config chose one. Nothing changes where CUDA exists.
 """
 import importlib.util
 import os.path as osp
@@ -26,7 +34,7 @@ import sys
 import types
 
 __all__ = ['MissingUpstreamModuleError', 'install_drn_placeholder',
-           'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS']
+           'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS', 'init_cpu_distributed']
 
 
 class MissingUpstreamModuleError(ImportError):
@@ -162,6 +170,32 @@ def allow_mmengine_checkpoints():
         CHECKPOINT_SAFE_GLOBALS.extend(_checkpoint_safe_globals())
         ts.add_safe_globals(CHECKPOINT_SAFE_GLOBALS)
     return list(CHECKPOINT_SAFE_GLOBALS)
+
+
+# ---------------------------------------------------------------------------
+# 3. mmengine 0.10.7: the pytorch launcher needs CUDA.
+# ---------------------------------------------------------------------------
+def init_cpu_distributed(cfg):
+    """Make ``--launcher pytorch`` work on a CPU-only machine.
+
+    Args:
+        cfg (mmengine.Config): the run's config, after the tools set
+            ``cfg.launcher``; ``model_wrapper_cfg`` is filled in when unset.
+
+    Returns:
+        bool: True if the gloo process group was initialised here.
+    """
+    import torch
+    import torch.distributed as dist
+    if cfg.get('launcher', 'none') != 'pytorch' or torch.cuda.is_available():
+        return False
+    if cfg.get('model_wrapper_cfg') is None:
+        cfg.model_wrapper_cfg = dict(type='MMDistributedDataParallel', device_ids=None,
+                                     broadcast_buffers=False)
+    if dist.is_initialized():
+        return False
+    dist.init_process_group(backend='gloo')
+    return True
 
 
 install_drn_placeholder()

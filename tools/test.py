@@ -8,6 +8,7 @@ import os
 import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
+from lowlight_mm.compat import init_cpu_distributed
 from lowlight_mm.fileio import atomic_dump_json
 from mmengine.config import Config, DictAction
 from mmengine.hooks import Hook
@@ -38,6 +39,10 @@ def parse_args(argv=None):
 
 def merge_args(cfg, args):
     """Apply the command-line arguments to ``cfg``."""
+    # --cfg-options first: they may name test_evaluator fields, which --dump
+    # then turns into a list.
+    if args.cfg_options:
+        cfg.merge_from_dict(args.cfg_options)
     cfg.launcher = args.launcher
     cfg.load_from = args.checkpoint
     if args.work_dir is not None:
@@ -54,8 +59,6 @@ def merge_args(cfg, args):
         evaluator = cfg.test_evaluator
         cfg.test_evaluator = ([*evaluator, dump] if isinstance(evaluator, (list, tuple))
                               else [evaluator, dump])
-    if args.cfg_options:
-        cfg.merge_from_dict(args.cfg_options)
     return cfg
 
 
@@ -78,6 +81,7 @@ def main(argv=None):
         if not osp.isfile(path):
             raise SystemExit(f'{what} file not found: {path}')
     cfg = merge_args(Config.fromfile(args.config), args)
+    init_cpu_distributed(cfg)
     runner = Runner.from_cfg(cfg)
     if args.out:
         runner.register_hook(SaveMetricsHook(args.out), 'LOWEST')

@@ -8,6 +8,7 @@ import os
 import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
+from lowlight_mm.compat import init_cpu_distributed
 from mmengine.config import Config, DictAction
 from mmengine.runner import Runner
 
@@ -95,6 +96,7 @@ def main(argv=None):
     cfg = merge_args(Config.fromfile(args.config), args)
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))
+    init_cpu_distributed(cfg)
     runner = Runner.from_cfg(cfg)
     runner.train()
     return 0
