@@ -226,8 +226,6 @@ def test_m_a_config(world):
 
 def test_toy_night_config(world):
     path = osp.join(REPO, 'configs/pose/sikr_fastpose-r18_toy-night-128x96.py')
-    if not osp.isfile(osp.join(REPO, 'configs/pose/sikr_fastpose-r18_toy-128x96.py')):
-        pytest.skip('base config sikr_fastpose-r18_toy-128x96.py not written yet')
     cfg, ds = _toy_cfg_dataset(path, world)
     types = [t['type'] for t in cfg.train_pipeline]
     assert types[types.index('TopdownAffine') + 1] == 'RandomLowLight'
