@@ -372,6 +372,7 @@ def _input_lut(gamma):
 
 
 _OUT_BITS = 16
+_U16_MAX = (1 << _OUT_BITS) - 1
 
 
 def _output_lut(gamma):
@@ -445,8 +446,12 @@ def apply(img, params, rng, channel_order='rgb'):
     c = dict(
         gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k,
         m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
-        # white balance + inverse CCM in one matrix; 1/levels folded in.
-        m2=(np.linalg.inv(rgb2cam) * gains[None, :] / levels).astype(np.float32),
+        # white balance + inverse CCM in one matrix.
+        m2=(np.linalg.inv(rgb2cam) * gains[None, :]).astype(np.float32),
+        # the same, with 1/levels folded in and scaled to the output LUT's
+        # 16-bit index (the fused uint8 path, levels <= 2**16 - 1).
+        m2_u16=(np.linalg.inv(rgb2cam) * gains[None, :] * (_U16_MAX / levels)).astype(
+            np.float32),
         gray_w=gray_w[None].astype(np.float32),
         bound=_INFLECTION / gray_w[gray_w > 0].sum(),
         shot=float(params['shot']), read=float(params['read']), levels=levels)
@@ -488,21 +493,33 @@ def _apply_block(img, c, rng):
     std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'])
     np.maximum(std, 0.0, out=std)
     cv2.sqrt(std, std)
-    cv2.multiply(std, n, std)
-    cv2.add(x, std, x)
+    cv2.accumulateProduct(std, n, x)  # x += std * n, one pass
 
-    # 4. quantise (1/levels is folded into the next matrix).
-    np.multiply(x, c['levels'], out=x)
-    np.clip(x, 0.0, c['levels'], out=x)
+    levels = c['levels']
+    if img.dtype == np.uint8 and levels <= _U16_MAX:
+        # 4. quantise: the saturating, rounding uint16 conversion clips at 0,
+        # np.minimum at the top level (cv2.min would read a number as
+        # Scalar(v, 0, 0, 0) and clip channels 1-2 to 0).
+        q = cv2.addWeighted(x, levels, x, 0.0, 0.0, dtype=cv2.CV_16U)
+        np.minimum(q, int(levels), out=q)
+        # 5. process: white balance + inverse CCM straight to the 16-bit index
+        # of the output LUT (the transform rounds and saturates to [0, 1]);
+        # gamma and the 8-bit rounding are in the LUT.
+        idx = cv2.transform(q, c['m2_u16'])
+        return np.take(_output_lut(gamma), idx)
+
+    # 4. quantise. 1/levels is not folded into the next matrix: cv2.transform
+    # loses precision (errors ~1e-2) on float32 values above 2**22.
+    np.multiply(x, levels, out=x)
+    np.clip(x, 0.0, levels, out=x)
     np.rint(x, out=x)
+    np.multiply(x, 1.0 / levels, out=x)
 
     # 5. process. The reference clips between the gains and the CCM; only
     # saturated pixels differ.
     x = cv2.transform(x, c['m2'])
-    if img.dtype == np.uint8:
-        # Saturating conversion clips to [0, 1]; gamma + rounding in a LUT.
-        top = float((1 << _OUT_BITS) - 1)
-        idx = cv2.addWeighted(x, top, x, 0.0, 0.0, dtype=cv2.CV_16U)
+    if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
+        idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
         return np.take(_output_lut(gamma), idx)
     np.clip(x, 0.0, 1.0, out=x)
     cv2.pow(x, 1.0 / gamma, dst=x)

@@ -103,6 +103,31 @@ def test_fast_path_matches_reference_without_noise(order):
         assert (d <= 1).mean() > 0.98, (i, (d <= 1).mean())
 
 
+@pytest.mark.parametrize('bits', [8, 12, 16, 20, 24])
+def test_every_bit_depth_matches_reference(bits):
+    """uint8 input takes the fused 16-bit path up to 16 bits, the float one above."""
+    img = _img(5)
+    p = dict(_quiet(isp.sample_params(isp.derive_rng(11, bits))), bits=bits)
+    fast = isp.apply(img, p, isp.derive_rng(0))
+    ref = isp.apply_reference(img, p, isp.derive_rng(0))
+    d = np.abs(fast.astype(int) - ref.astype(int))
+    assert d.mean() < 0.1 and (d <= 1).mean() > 0.98, (bits, d.mean())
+
+
+def test_uint8_noise_matches_reference_statistics():
+    """With noise on, the fast uint8 path and the reference differ only in the
+    noise draw: on a flat patch their means and spreads agree."""
+    img = np.full((128, 128, 3), 140, np.uint8)
+    p = isp.sample_params(isp.derive_rng(12, 0))
+    p.update(k=0.2, shot=0.01, read=1e-3, bits=12)
+    fast = isp.apply(img, p, isp.derive_rng(1)).astype(np.float64)
+    ref = isp.apply_reference(img, p, isp.derive_rng(2)).astype(np.float64)
+    for c in range(3):
+        assert fast[..., c].mean() == pytest.approx(ref[..., c].mean(), rel=0.02)
+        assert fast[..., c].std() == pytest.approx(ref[..., c].std(), rel=0.05)
+    assert fast.std() > 1.0  # the noise is really there
+
+
 def test_bgr_is_the_channel_flip_of_rgb():
     img = _img(2)
     p = _quiet(isp.sample_params(isp.derive_rng(6, 0)))
