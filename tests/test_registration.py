@@ -62,3 +62,56 @@ def test_shipped_configs_are_found_by_name():
     assert osp.samefile(path, osp.join(ROOT, 'configs/pose/td-hm_res18_toy-128x96.py'))
     with pytest.raises(FileNotFoundError, match='ships no config'):
         lowlight_mm.get_config_path('pose/nope.py')
+
+
+def _fresh_python(code):
+    """Run ``code`` in a fresh interpreter (registration state is per process)."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, '-W', 'ignore', '-c', code], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_registration_is_lazy_and_resolves_on_first_lookup():
+    out = _fresh_python(
+        'import sys, lowlight_mm\n'
+        'heavy = ["mmpose.models", "mmpose.datasets", "mmaction.models",\n'
+        '         "lowlight_mm.models", "lowlight_mm.datasets"]\n'
+        'print("before", [m for m in heavy if m in sys.modules])\n'
+        'from mmpose.registry import MODELS, DATASETS, TRANSFORMS\n'
+        'from mmaction.registry import TRANSFORMS as ATRANSFORMS\n'
+        'from lowlight_mm.models import SIKRHead\n'
+        'assert MODELS.get("SIKRHead") is SIKRHead\n'
+        'assert "CocoNightDataset" in DATASETS and "RandomLowLight" in TRANSFORMS\n'
+        'assert "KeypointScoreFilter" in ATRANSFORMS\n'
+        'assert "mmpose.models" in sys.modules  # upstream modules still come first\n'
+        'print("ok")\n')
+    assert 'before []' in out and 'ok' in out
+
+
+def test_registry_already_imported_gets_plugin_modules_at_once():
+    out = _fresh_python(
+        'import sys\n'
+        'from mmpose.registry import MODELS\n'
+        'assert MODELS.get("HeatmapHead") is not None  # imports its locations\n'
+        'import lowlight_mm\n'
+        'assert "SIKRHead" in MODELS.module_dict\n'
+        'print("ok")\n')
+    assert 'ok' in out
+
+
+def test_registration_leaves_other_registries_locations_alone():
+    from mmengine.registry import MODELS as ROOT_MODELS
+    from mmpose.registry import HOOKS, MODELS
+    assert 'lowlight_mm.models' in MODELS._locations or 'SIKRHead' in MODELS.module_dict
+    for registry in (ROOT_MODELS, HOOKS):
+        assert not any(loc.startswith('lowlight_mm') for loc in registry._locations)
+
+
+def test_subpackages_are_attributes():
+    assert lowlight_mm.bridge.read_alphapose is not None
+    assert lowlight_mm.thresholds.fit_threshold is not None
+    with pytest.raises(AttributeError, match='no attribute'):
+        lowlight_mm.nope
