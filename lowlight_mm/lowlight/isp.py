@@ -375,19 +375,36 @@ _OUT_BITS = 16
 _U16_MAX = (1 << _OUT_BITS) - 1
 
 
+_LOG_INDEX = []
+
+
+def _log_index():
+    """log(i / (2**16 - 1)) for every 16-bit index, float32, made once.
+
+    log(0) is stood in by -1e4, whose exp is 0.
+    """
+    if not _LOG_INDEX:
+        v = np.arange(1 << _OUT_BITS, dtype=np.float64) / _U16_MAX
+        v[0] = 1.0
+        v = np.log(v)
+        v[0] = -1e4
+        _LOG_INDEX.append(v.astype(np.float32).reshape(256, -1))
+    return _LOG_INDEX[0]
+
+
 def _output_lut(gamma):
     """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``.
 
-    16 bits, because the darkest tones matter most here: one index step near
-    black is under 2 output levels even for gamma 3.5.
+    16 bits, because the darkest tones matter most here: above index 8 one
+    index step moves the output by under one level even for gamma 3.5. The
+    gamma changes with every image, so the LUT is built as
+    ``exp(log(x) / g)`` on a log table made once (3 vector passes, about 2.5x
+    faster than ``x ** (1 / g)``).
     """
     def make():
-        top = (1 << _OUT_BITS) - 1
-        v = np.arange(top + 1, dtype=np.float32) / np.float32(top)
-        np.power(v, np.float32(1.0 / gamma), out=v)  # float32: 2x faster build
-        v *= np.float32(255.0)
-        v += np.float32(0.5)
-        return v.astype(np.uint8)
+        t = np.multiply(_log_index(), np.float32(1.0 / gamma))
+        cv2.exp(t, t)
+        return cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)  # rounds, saturates
     return _cached(('out', gamma), make)
 
 
@@ -443,15 +460,15 @@ def apply(img, params, rng, channel_order='rgb'):
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
     gray_w = rgb2cam.mean(axis=0)
+    process = np.linalg.inv(rgb2cam) * gains[None, :]  # white balance, inverse CCM
     c = dict(
         gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k,
         m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
         # white balance + inverse CCM in one matrix.
-        m2=(np.linalg.inv(rgb2cam) * gains[None, :]).astype(np.float32),
+        m2=process.astype(np.float32),
         # the same, with 1/levels folded in and scaled to the output LUT's
         # 16-bit index (the fused uint8 path, levels <= 2**16 - 1).
-        m2_u16=(np.linalg.inv(rgb2cam) * gains[None, :] * (_U16_MAX / levels)).astype(
-            np.float32),
+        m2_u16=(process * (_U16_MAX / levels)).astype(np.float32),
         gray_w=gray_w[None].astype(np.float32),
         bound=_INFLECTION / gray_w[gray_w > 0].sum(),
         shot=float(params['shot']), read=float(params['read']), levels=levels)
@@ -506,7 +523,7 @@ def _apply_block(img, c, rng):
         # of the output LUT (the transform rounds and saturates to [0, 1]);
         # gamma and the 8-bit rounding are in the LUT.
         idx = cv2.transform(q, c['m2_u16'])
-        return np.take(_output_lut(gamma), idx)
+        return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
 
     # 4. quantise. 1/levels is not folded into the next matrix: cv2.transform
     # loses precision (errors ~1e-2) on float32 values above 2**22.
@@ -520,7 +537,7 @@ def _apply_block(img, c, rng):
     x = cv2.transform(x, c['m2'])
     if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
         idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
-        return np.take(_output_lut(gamma), idx)
+        return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
     np.clip(x, 0.0, 1.0, out=x)
     cv2.pow(x, 1.0 / gamma, dst=x)
     return x

@@ -222,3 +222,14 @@ def test_darkening_is_visible_and_geometry_kept():
     assert all(o.shape == img.shape for o in outs)
     # Every sample is darker than the input (k <= 0.4).
     assert max(o.mean() for o in outs) < img.mean()
+
+
+@pytest.mark.parametrize('gamma', [2.0, 2.61, 3.5])
+def test_output_lut_is_the_rounded_gamma_curve(gamma):
+    lut = isp._output_lut(gamma)
+    x = np.arange(1 << 16) / 65535.0
+    exact = np.floor(255.0 * x ** (1.0 / gamma) + 0.5)
+    d = np.abs(lut.astype(float) - exact)
+    assert lut.shape == (65536,) and lut.dtype == np.uint8
+    assert lut[0] == 0 and lut[-1] == 255
+    assert d.max() <= 1 and (d == 0).mean() > 0.999
