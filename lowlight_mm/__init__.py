@@ -29,6 +29,8 @@ REGISTRATIONS = (
     ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets'),
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.lowlight.transforms'),
     ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.transforms'),
+    ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
+    ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
 )
 
 
@@ -44,7 +46,7 @@ def _register():
 
 _register()
 
-_SUBPACKAGES = ('bridge', 'compat', 'datasets', 'fileio', 'lowlight', 'models',
+_SUBPACKAGES = ('bridge', 'compat', 'datasets', 'engine', 'fileio', 'lowlight', 'models',
                 'thresholds', 'transforms')
 
 

@@ -115,3 +115,22 @@ def test_subpackages_are_attributes():
     assert lowlight_mm.thresholds.fit_threshold is not None
     with pytest.raises(AttributeError, match='no attribute'):
         lowlight_mm.nope
+
+
+def test_every_registered_plugin_class_is_reachable_lazily():
+    """Importing every lowlight_mm module after the lazy lookups registers
+    nothing new: each register_module call sits in a REGISTRATIONS location."""
+    out = _fresh_python(
+        'import importlib, pkgutil, lowlight_mm\n'
+        'from mmengine.registry import Registry\n'
+        'import mmpose.registry as P, mmaction.registry as A\n'
+        'for mod, name, _ in lowlight_mm.REGISTRATIONS:\n'
+        '    getattr(importlib.import_module(mod), name).get("NoSuchModule")\n'
+        'regs = [v for m in (P, A) for v in vars(m).values() if isinstance(v, Registry)]\n'
+        'before = {id(r): set(r.module_dict) for r in regs}\n'
+        'for m in pkgutil.walk_packages(lowlight_mm.__path__, "lowlight_mm."):\n'
+        '    importlib.import_module(m.name)\n'
+        'missed = [(r.scope, r.name, k) for r in regs for k in set(r.module_dict) - before[id(r)]\n'
+        '          if getattr(r.module_dict[k], "__module__", "").startswith("lowlight_mm")]\n'
+        'print("missed", sorted(missed))\n')
+    assert 'missed []' in out, out

@@ -1,0 +1,4 @@
+"""Training-loop pieces shared by pose and action configs."""
+from .optim_wrappers import BF16OptimWrapper
+
+__all__ = ['BF16OptimWrapper']

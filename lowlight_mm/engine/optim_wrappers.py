@@ -1,0 +1,85 @@
+"""bfloat16 autocast training on any device, the CPU included.
+
+mmengine's ``AmpOptimWrapper`` asserts a GPU/NPU/MLU/MUSA device and always
+builds a ``GradScaler``. Neither is needed for bfloat16: it has fp32's
+exponent range, so gradients do not underflow and need no loss scaling, and
+torch autocasts to it on the CPU, where oneDNN runs bf16 convolutions on
+AMX / AVX512-BF16 units. On this project's 2-core Xeon (AMX) a toy training
+step runs about 1.8x faster (docs/benchmarks.md).
+"""
+from contextlib import contextmanager
+from typing import Optional, Sequence
+
+import torch
+import torch.nn as nn
+from mmengine.optim import OptimWrapper
+from mmengine.runner.amp import autocast
+
+from mmaction.registry import OPTIM_WRAPPERS as ACTION_OPTIM_WRAPPERS
+from mmpose.registry import OPTIM_WRAPPERS as POSE_OPTIM_WRAPPERS
+
+
+def _to_fp32(module, args, output):
+    if isinstance(output, torch.Tensor) and output.dtype == torch.bfloat16:
+        return output.float()
+    if isinstance(output, (tuple, list)):
+        return type(output)(_to_fp32(module, args, o) for o in output)
+    return output
+
+
+class BF16OptimWrapper(OptimWrapper):
+    """An ``OptimWrapper`` that runs forward and loss under bf16 autocast.
+
+    Parameters, gradients and optimizer state stay fp32; only the ops that
+    torch's autocast lists (convolutions, matmuls) run in bfloat16. Use it in
+    a config as ``optim_wrapper = dict(type='BF16OptimWrapper',
+    optimizer=...)``; every other ``OptimWrapper`` argument is accepted.
+
+    Args:
+        device_type (str, optional): 'cpu', 'cuda', ...; by default the
+            device of the model's first parameter.
+        fp32_modules (Sequence[str]): names of submodules whose outputs are
+            cast back to float32, for code that hands them to numpy (numpy
+            has no bfloat16): mmpose's ``HeatmapHead.loss`` computes its
+            accuracy with ``to_numpy`` on the output of ``head.final_layer``.
+        **kwargs: ``OptimWrapper``'s arguments.
+    """
+
+    def __init__(self, device_type: Optional[str] = None,
+                 fp32_modules: Sequence[str] = (), **kwargs):
+        super().__init__(**kwargs)
+        self.device_type = device_type
+        self.fp32_modules = tuple(fp32_modules)
+        self._hooked = None
+
+    def _hook_fp32_modules(self, model: nn.Module):
+        if self._hooked is model or not self.fp32_modules:
+            return
+        modules = dict(model.named_modules())
+        for name in self.fp32_modules:
+            # A DDP wrapper prefixes every name with 'module.'.
+            module = modules.get(name, modules.get(f'module.{name}'))
+            if module is None:
+                raise KeyError(f'BF16OptimWrapper: the model has no submodule {name!r} '
+                               '(fp32_modules)')
+            module.register_forward_hook(_to_fp32)
+        self._hooked = model
+
+    @contextmanager
+    def optim_context(self, model: nn.Module):
+        device_type = self.device_type
+        if device_type is None:
+            param = next(model.parameters(), None)
+            device_type = 'cpu' if param is None else param.device.type
+        if device_type == 'cuda' and not torch.cuda.is_bf16_supported():
+            raise RuntimeError('BF16OptimWrapper: this CUDA device has no bfloat16 '
+                               "support; use mmengine's AmpOptimWrapper (fp16) instead")
+        self._hook_fp32_modules(model)
+        with super().optim_context(model), autocast(device_type=device_type,
+                                                    dtype=torch.bfloat16):
+            yield
+
+
+# Pose and action configs build optimizer wrappers from their own scope.
+POSE_OPTIM_WRAPPERS.register_module(module=BF16OptimWrapper)
+ACTION_OPTIM_WRAPPERS.register_module(module=BF16OptimWrapper)

@@ -1,0 +1,89 @@
+"""BF16OptimWrapper: bf16 autocast training without a GPU or a loss scaler."""
+import pytest
+import torch
+import torch.nn as nn
+from mmengine.registry import DefaultScope
+
+import lowlight_mm  # noqa: F401
+from lowlight_mm.engine import BF16OptimWrapper
+
+
+class _Net(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.body = nn.Sequential(nn.Conv2d(3, 8, 3, padding=1), nn.ReLU())
+        self.final = nn.Conv2d(8, 1, 1)
+
+    def forward(self, x):
+        return self.final(self.body(x))
+
+
+def _wrapper(model, **kw):
+    return BF16OptimWrapper(optimizer=torch.optim.Adam(model.parameters(), 1e-2), **kw)
+
+
+def test_registered_for_pose_and_action_scopes():
+    from mmaction.registry import OPTIM_WRAPPERS as A
+    from mmpose.registry import OPTIM_WRAPPERS as P
+    assert P.get('BF16OptimWrapper') is BF16OptimWrapper
+    assert A.get('BF16OptimWrapper') is BF16OptimWrapper
+
+
+def test_builds_from_a_config_through_mmengine():
+    from mmengine.optim import build_optim_wrapper
+    model = _Net()
+    with DefaultScope.overwrite_default_scope('mmpose'):
+        ow = build_optim_wrapper(model, dict(type='BF16OptimWrapper', fp32_modules=['final'],
+                                             optimizer=dict(type='Adam', lr=1e-3)))
+    assert isinstance(ow, BF16OptimWrapper) and ow.fp32_modules == ('final',)
+
+
+def test_forward_runs_in_bf16_and_parameters_stay_fp32():
+    torch.manual_seed(0)
+    model = _Net()
+    ow = _wrapper(model)
+    x = torch.randn(4, 3, 8, 8)
+    with ow.optim_context(model):
+        assert model.body(x).dtype == torch.bfloat16
+        loss = model(x).float().square().mean()
+    ow.update_params(loss)
+    assert all(p.dtype == torch.float32 for p in model.parameters())
+    assert all(p.grad is None or p.grad.dtype == torch.float32 for p in model.parameters())
+    assert model(x).dtype == torch.float32  # autocast ends with the context
+
+
+def test_fp32_modules_outputs_are_float32_and_numpy_ready():
+    model = _Net()
+    ow = _wrapper(model, fp32_modules=['final'])
+    x = torch.randn(2, 3, 8, 8)
+    with ow.optim_context(model):
+        out = model(x)
+        assert model.body(x).dtype == torch.bfloat16
+    assert out.dtype == torch.float32
+    out.detach().numpy()  # what mmpose's HeatmapHead.loss does for its accuracy
+    with ow.optim_context(model):  # the hook is installed once, not per step
+        model(x)
+    assert len(model.final._forward_hooks) == 1
+
+
+def test_unknown_fp32_module_is_a_clear_error():
+    model = _Net()
+    ow = _wrapper(model, fp32_modules=['head.final_layer'])
+    with pytest.raises(KeyError, match="no submodule 'head.final_layer'"):
+        with ow.optim_context(model):
+            pass
+
+
+def test_training_under_bf16_converges():
+    torch.manual_seed(0)
+    model = _Net()
+    ow = _wrapper(model, fp32_modules=['final'])
+    x = torch.randn(16, 3, 8, 8)
+    target = x.mean(1, keepdim=True)
+    losses = []
+    for _ in range(150):
+        with ow.optim_context(model):
+            loss = (model(x) - target).abs().mean()
+        ow.update_params(loss)
+        losses.append(loss.item())
+    assert losses[-1] < 0.3 * losses[0], (losses[0], losses[-1])
