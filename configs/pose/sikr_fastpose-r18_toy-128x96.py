@@ -6,16 +6,19 @@
 #   python tools/train.py configs/pose/sikr_fastpose-r18_toy-128x96.py
 _base_ = ['./td-hm_res18_toy-128x96.py']
 
-# Twice the baseline's 300 steps: from scratch, the integral head needs them
-# on the toy world (seen on CPU: AP 0.014 after 12 epochs, 0.089 after 24;
-# the heatmap baseline reaches 0.076 after 12).
-train_cfg = dict(max_epochs=24, val_interval=24)
+# 500 steps, more than the baseline's 300: from scratch, the integral head
+# needs them on the toy world (seen on this CPU with bf16: AP 0.051 after 16
+# epochs; in fp32, 0.014 after 12 and 0.089 after 24).
+train_cfg = dict(max_epochs=20, val_interval=20)
 param_scheduler = [
     dict(type='LinearLR', begin=0, end=30, start_factor=0.01, by_epoch=False),
-    dict(type='MultiStepLR', begin=0, end=24, milestones=[18, 22], gamma=0.2,
+    dict(type='MultiStepLR', begin=0, end=20, milestones=[15, 18], gamma=0.2,
          by_epoch=True),
 ]
-default_hooks = dict(checkpoint=dict(interval=24))
+default_hooks = dict(checkpoint=dict(interval=20))
+# The base's bf16 autocast; SIKRHead computes its integral and loss in fp32
+# itself, so no output needs casting back.
+optim_wrapper = dict(fp32_modules=[])
 
 # Regression labels in [0, 1]; the 32x24 logit map is stride 4.
 codec = dict(type='RegressionLabel', input_size=(96, 128))

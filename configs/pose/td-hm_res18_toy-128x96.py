@@ -9,7 +9,13 @@ default_scope = 'mmpose'
 
 # A few hundred iterations: 790 training people / batch 32 = 25 iters/epoch.
 train_cfg = dict(by_epoch=True, max_epochs=12, val_interval=12)
-optim_wrapper = dict(optimizer=dict(type='Adam', lr=2e-3))
+# bf16 autocast (lowlight_mm's BF16OptimWrapper): on an AMX / AVX512-BF16 CPU
+# a step is about 1.8x faster than fp32, and the toy AP did not drop (0.096
+# vs 0.084; docs/benchmarks.md). CPUs without those units emulate bf16 and
+# are slower: use --cfg-options optim_wrapper.type=OptimWrapper there. The
+# head's last conv hands fp32 to HeatmapHead.loss, whose accuracy uses numpy.
+optim_wrapper = dict(type='BF16OptimWrapper', fp32_modules=['head.final_layer'],
+                     optimizer=dict(type='Adam', lr=2e-3))
 param_scheduler = [
     dict(type='LinearLR', begin=0, end=30, start_factor=0.01, by_epoch=False),
     dict(type='MultiStepLR', begin=0, end=12, milestones=[9, 11], gamma=0.2,
@@ -65,10 +71,12 @@ val_pipeline = [
     dict(type='PackPoseInputs'),
 ]
 
+# No loader workers: on 2 cores they take CPU from the 2 compute threads
+# (measured: 0.74 s/iter without workers, 0.82-0.83 s/iter with 1 or 2).
 train_dataloader = dict(
     batch_size=32,
-    num_workers=2,
-    persistent_workers=True,
+    num_workers=0,
+    persistent_workers=False,
     sampler=dict(type='DefaultSampler', shuffle=True),
     dataset=dict(
         type=dataset_type,
@@ -79,8 +87,8 @@ train_dataloader = dict(
         pipeline=train_pipeline))
 val_dataloader = dict(
     batch_size=32,
-    num_workers=2,
-    persistent_workers=True,
+    num_workers=0,
+    persistent_workers=False,
     drop_last=False,
     sampler=dict(type='DefaultSampler', shuffle=False, round_up=False),
     dataset=dict(
