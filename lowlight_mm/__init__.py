@@ -28,6 +28,7 @@ REGISTRATIONS = (
     ('mmpose.registry', 'MODELS', 'lowlight_mm.models'),
     ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets'),
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.lowlight.transforms'),
+    ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.datasets.transforms'),
     ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.transforms'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),

@@ -70,16 +70,10 @@ train_pipeline = [
     dict(type='RandomFlip', direction='horizontal', prob=0.5),
     dict(type='RandomHalfBody', prob=0.3),
     # AlphaPose: scale x clip(N(1, 0.35), 0.65, 1.35); rotation
-    # clip(N(0, 45), -90, 90) with p = 0.6; no shift. mmpose draws
-    # truncnorm(-1, 1) x factor, so the ranges match exactly and the spreads
-    # closely (rotation std 48.6 vs 45 degrees).
-    dict(
-        type='RandomBBoxTransform',
-        shift_prob=0.0,
-        scale_factor=(0.65, 1.35),
-        scale_prob=1.0,
-        rotate_factor=90.0,
-        rotate_prob=0.6),
+    # clip(N(0, 45), -90, 90) with p = 0.6; no shift. Clipped normals, as
+    # AlphaPose draws them (mmpose's RandomBBoxTransform draws truncated ones).
+    dict(type='AlphaPoseBBoxTransform', scale_factor=0.35, rotate_factor=45.0,
+         rotate_prob=0.6),
     dict(type='TopdownAffine', input_size=codec['input_size']),
     dict(type='GenerateTarget', encoder=codec),
     dict(type='PackPoseInputs')
