@@ -3,7 +3,7 @@
 Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
 
 * ``isp_crop_256x192``: median time of :func:`isp.apply` on a 256x192 uint8
-  crop (what ``RandomLowLight`` sees) against the straightforward numpy
+  crop (what ``RandomLowLight`` sees), best of 3 alternating rounds, against the straightforward numpy
   implementation of the same chain, :func:`isp.apply_reference`. Goal:
   ours <= 1 ms.
 * ``converter_640x480``: throughput of the offline converter's per-image work
@@ -62,18 +62,26 @@ def median_ms(fn, n):
     return float(np.median(ts)) * 1e3
 
 
-def bench_crop(n):
+def bench_crop(n, rounds=3):
+    """Median ms per crop, ours and the reference, the best of ``rounds``.
+
+    The rounds alternate ours and the reference, so a slow spell of the
+    (shared, virtual) machine hits both; the best round's median is kept
+    for each, as timeit keeps its best repeat.
+    """
     from lowlight_mm.lowlight import isp
     rng = np.random.default_rng(0)
     crop = cv2.GaussianBlur(rng.integers(0, 256, (256, 192, 3), dtype=np.uint8),
                             (0, 0), 1.5)
     params = [isp.sample_params(isp.derive_rng(0, i)) for i in range(n)]
-    ours = median_ms(lambda i: isp.apply(crop, params[i % n],
-                                         isp.derive_rng(1, i), 'bgr'), n)
     m = max(5, n // 10)
-    peer = median_ms(lambda i: isp.apply_reference(crop, params[i % n],
-                                                   isp.derive_rng(1, i), 'bgr'), m)
-    return ours, peer
+    ours, peer = [], []
+    for _ in range(rounds):
+        ours.append(median_ms(lambda i: isp.apply(crop, params[i % n],
+                                                  isp.derive_rng(1, i), 'bgr'), n))
+        peer.append(median_ms(lambda i: isp.apply_reference(crop, params[i % n],
+                                                            isp.derive_rng(1, i), 'bgr'), m))
+    return min(ours), min(peer), ours
 
 
 def _io_only(task):
@@ -128,9 +136,10 @@ def main(argv=None):
     cv2.setNumThreads(1)
     from lowlight_mm.lowlight import twin
 
-    ours, peer = bench_crop(n_crop)
+    ours, peer, rounds = bench_crop(n_crop)
     print(f'isp_crop_256x192: ours {ours:.3f} ms, peer numpy_reference '
-          f'{peer:.3f} ms, ratio {peer / ours:.1f}')
+          f'{peer:.3f} ms, ratio {peer / ours:.1f}  (best of 3 rounds; ours per round: '
+          f'{", ".join(f"{r:.3f}" for r in rounds)} ms)')
 
     with tempfile.TemporaryDirectory() as tmp:
         src = osp.join(tmp, 'src')
