@@ -59,12 +59,7 @@ def merge_args(cfg, args):
     elif cfg.get('work_dir', None) is None:
         cfg.work_dir = osp.join('./work_dirs', osp.splitext(osp.basename(args.config))[0])
     if args.amp:
-        from mmengine.optim import AmpOptimWrapper, OptimWrapper
-        wrapper = cfg.optim_wrapper.get('type', OptimWrapper)
-        if wrapper not in (OptimWrapper, AmpOptimWrapper, 'OptimWrapper', 'AmpOptimWrapper'):
-            raise SystemExit(f'--amp does not support the optimizer wrapper {wrapper!r}')
-        cfg.optim_wrapper.type = 'AmpOptimWrapper'
-        cfg.optim_wrapper.setdefault('loss_scale', 'dynamic')
+        apply_amp(cfg)
     if args.resume == 'auto':
         cfg.resume = True
         cfg.load_from = None
@@ -87,6 +82,28 @@ def set_visualization(cfg, show_dir, interval):
     vis.enable = True
     vis.out_dir = show_dir
     vis.interval = interval
+
+
+def apply_amp(cfg):
+    """--amp: fp16 with dynamic loss scaling on a GPU (mmpose's behaviour), bf16
+    autocast without one (mmengine's AmpOptimWrapper refuses the CPU)."""
+    import torch
+    wrapper = cfg.optim_wrapper.get('type', 'OptimWrapper')
+    wrapper = getattr(wrapper, '__name__', wrapper)
+    if wrapper in ('AmpOptimWrapper', 'BF16OptimWrapper'):
+        print(f'--amp: the config already trains in mixed precision ({wrapper})')
+        return
+    if wrapper != 'OptimWrapper':
+        raise SystemExit(f'--amp does not support the optimizer wrapper {wrapper!r}')
+    if torch.cuda.is_available():
+        cfg.optim_wrapper.type = 'AmpOptimWrapper'
+        cfg.optim_wrapper.setdefault('loss_scale', 'dynamic')
+    else:
+        cfg.optim_wrapper.type = 'BF16OptimWrapper'
+        # mmpose heads end in `final_layer`, and their losses hand its output to numpy.
+        if not cfg.optim_wrapper.get('fp32_modules'):
+            cfg.optim_wrapper.fp32_modules = ['*final_layer']
+        print('--amp: no CUDA device, training with bf16 autocast (BF16OptimWrapper)')
 
 
 def main(argv=None):

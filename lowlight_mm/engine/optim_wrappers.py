@@ -8,6 +8,7 @@ AMX / AVX512-BF16 units. On this project's 2-core Xeon (AMX) a toy training
 step runs about 1.8x faster (docs/benchmarks.md).
 """
 from contextlib import contextmanager
+from fnmatch import fnmatch
 from typing import Optional, Sequence
 
 import torch
@@ -42,14 +43,16 @@ class BF16OptimWrapper(OptimWrapper):
             cast back to float32, for code that hands them to numpy (numpy
             has no bfloat16): mmpose's ``HeatmapHead.loss`` computes its
             accuracy with ``to_numpy`` on the output of ``head.final_layer``.
+            A name must exist; a pattern with ``*?[`` (fnmatch, e.g.
+            ``'*final_layer'``) may match any number of modules.
         **kwargs: ``OptimWrapper``'s arguments.
     """
 
     def __init__(self, device_type: Optional[str] = None,
-                 fp32_modules: Sequence[str] = (), **kwargs):
+                 fp32_modules: Optional[Sequence[str]] = (), **kwargs):
         super().__init__(**kwargs)
         self.device_type = device_type
-        self.fp32_modules = tuple(fp32_modules)
+        self.fp32_modules = tuple(fp32_modules or ())
         self._hooked = None
 
     def _hook_fp32_modules(self, model: nn.Module):
@@ -57,12 +60,18 @@ class BF16OptimWrapper(OptimWrapper):
             return
         modules = dict(model.named_modules())
         for name in self.fp32_modules:
-            # A DDP wrapper prefixes every name with 'module.'.
-            module = modules.get(name, modules.get(f'module.{name}'))
-            if module is None:
-                raise KeyError(f'BF16OptimWrapper: the model has no submodule {name!r} '
-                               '(fp32_modules)')
-            module.register_forward_hook(_to_fp32)
+            if any(c in name for c in '*?['):  # a pattern may match nothing
+                hits = [m for k, m in modules.items()
+                        if fnmatch(k, name) or fnmatch(k, f'module.{name}')]
+            else:
+                # A DDP wrapper prefixes every name with 'module.'.
+                hit = modules.get(name, modules.get(f'module.{name}'))
+                if hit is None:
+                    raise KeyError(f'BF16OptimWrapper: the model has no submodule '
+                                   f'{name!r} (fp32_modules)')
+                hits = [hit]
+            for module in hits:
+                module.register_forward_hook(_to_fp32)
         self._hooked = model
 
     @contextmanager

@@ -87,3 +87,12 @@ def test_training_under_bf16_converges():
         ow.update_params(loss)
         losses.append(loss.item())
     assert losses[-1] < 0.3 * losses[0], (losses[0], losses[-1])
+
+
+def test_fp32_module_patterns_may_match_several_or_none():
+    model = _Net()
+    ow = _wrapper(model, fp32_modules=['*final', '*no_such_layer*'])
+    x = torch.randn(2, 3, 8, 8)
+    with ow.optim_context(model):
+        assert model(x).dtype == torch.float32
+        assert model.body(x).dtype == torch.bfloat16

@@ -33,6 +33,39 @@ def test_test_rejects_a_missing_checkpoint(tmp_path):
         test.main([CONFIG, str(tmp_path / 'nope.pth')])
 
 
+def test_amp_flag_picks_the_mixed_precision_this_machine_has():
+    from mmengine.config import Config
+    train = load_tool('train.py')
+    cfg = Config(dict(optim_wrapper=dict(type='OptimWrapper', optimizer=dict(type='Adam'))))
+    train.apply_amp(cfg)
+    if torch.cuda.is_available():
+        assert cfg.optim_wrapper.type == 'AmpOptimWrapper'
+    else:
+        assert cfg.optim_wrapper.type == 'BF16OptimWrapper'
+        assert cfg.optim_wrapper.fp32_modules == ['*final_layer']
+    kept = Config(dict(optim_wrapper=dict(type='BF16OptimWrapper', optimizer={})))
+    train.apply_amp(kept)
+    assert kept.optim_wrapper.type == 'BF16OptimWrapper'
+    other = Config(dict(optim_wrapper=dict(type='MyWrapper', optimizer={})))
+    with pytest.raises(SystemExit, match="does not support the optimizer wrapper 'MyWrapper'"):
+        train.apply_amp(other)
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason='the CPU path of --amp')
+def test_amp_trains_a_heatmap_head_on_the_cpu(toy_world, tmp_path):
+    """--amp on a plain fp32 config: bf16 autocast, and HeatmapHead's numpy
+    accuracy still gets fp32 (the final_layer pattern)."""
+    train = load_tool('train.py')
+    work = tmp_path / 'amp'
+    opts = toy_cfg_options(toy_world) + [
+        'optim_wrapper.type=OptimWrapper', 'optim_wrapper.fp32_modules=None',
+        'train_cfg.max_epochs=1', 'train_dataloader.batch_size=8',
+        'train_dataloader.dataset.indices=16']
+    assert train.main([CONFIG, '--work-dir', str(work), '--no-validate', '--amp',
+                       '--cfg-options'] + opts) == 0
+    assert (work / 'epoch_1.pth').is_file()
+
+
 @pytest.mark.slow
 def test_train_then_test_beats_untrained(toy_world, tmp_path):
     train, test = load_tool('train.py'), load_tool('test.py')
