@@ -203,3 +203,37 @@ def test_frame_map(tmp_path, results, capsys):
     assert tool.main(['--results', str(root), '--label', '0', '--img-shape', '240', '320',
                       '--frame-map', str(fmap), '--out', out]) == 1
     assert "image '0.jpg': expected a frame index >= 0" in capsys.readouterr().err
+
+
+def test_per_frame_dirs_of_mmpose_predictions(tmp_path):
+    """The inferencer's pred_out_dir for folders of frames: one .json per frame."""
+    from lowlight_mm.bridge.synthetic import mmpose_video_json
+    root = tmp_path / 'preds'
+    truth = {}
+    for i, name in enumerate(['Jump/Jump_1_1', 'Sit/Sit_2_3']):
+        kp, sc, pr = synthetic_tracks(10, 2, (240, 320), missing=0.0, seed=10 + i)
+        folder = root / name
+        folder.mkdir(parents=True)
+        for frame in mmpose_video_json(kp, sc, pr):
+            dump_json(frame['instances'], str(folder / f'{frame["frame_id"]:06d}.json'))
+        truth[name] = (kp, sc, pr)
+    out = str(tmp_path / 'ann.pkl')
+    assert tool.main(['--results', str(root), '--per-frame-dirs', '--label', '1',
+                      '--img-shape', '240', '320', '--out', out, '--no-progress']) == 0
+    anns = {a['frame_dir']: a for a in _load(out)['annotations']}
+    assert sorted(anns) == sorted(truth)
+    for name, (kp, sc, pr) in truth.items():
+        a = anns[name]
+        assert a['total_frames'] == 10 and a['keypoint'].shape == (2, 10, 17, 2)
+        exp_kp, exp_sc = _ranked(kp, sc, pr)
+        np.testing.assert_allclose(a['keypoint'], exp_kp, rtol=1e-6, atol=1e-4)
+        np.testing.assert_allclose(a['keypoint_score'], exp_sc, rtol=1e-6, atol=1e-6)
+    # Without the flag the same folder is read as one file per frame: every
+    # frame becomes its own one-frame "video", so the flag is needed.
+    assert tool.find_results(str(root))[0][1].endswith('000000')
+    with pytest.raises(tool.CliError, match='needs a folder'):
+        tool.find_results(out, per_frame_dirs=True)
+    with pytest.raises(tool.CliError, match='no folder holds .json'):
+        empty = tmp_path / 'empty'
+        empty.mkdir()
+        tool.find_results(str(empty), per_frame_dirs=True)

@@ -12,6 +12,11 @@ Examples::
         --results out/alphapose-results.json --label 3 --img-shape 1080 1920 \\
         --short-side 480 --out ann.pkl
 
+    # MMPose's inferencer on folders of frames: each folder of per-frame JSONs is a video
+    python tools/dataset_converters/alphapose_to_mmaction.py \\
+        --results preds/ --per-frame-dirs --labels labels.csv --img-shape 240 320 \\
+        --out ann.pkl --workers 2
+
 The labels CSV has the columns ``frame_dir,label`` and optionally
 ``total_frames,height,width`` (a header row is allowed). ``frame_dir`` is the
 result file's path under ``--results`` without its extension (the folder, for
@@ -39,15 +44,32 @@ class CliError(Exception):
     """Bad command-line input; the message is the one-line cause."""
 
 
-def find_results(spec: str) -> List[Tuple[str, str]]:
+def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str]]:
     """The result files named by ``--results`` and their ``frame_dir``.
 
     Args:
         spec (str): A file, a folder (searched recursively) or a glob.
+        per_frame_dirs (bool): ``spec`` is a folder, and every folder under it
+            (itself included) that directly holds ``.json`` files is one video
+            of per-frame MMPose predictions: the inferencer's ``pred_out_dir``
+            for a folder of frames. Its ``frame_dir`` is its path under
+            ``spec`` (its name, for ``spec`` itself).
 
     Returns:
         list[tuple[str, str]]: ``(path, frame_dir)``, sorted by path.
     """
+    if per_frame_dirs:
+        if not osp.isdir(spec):
+            raise CliError(f'--results {spec}: --per-frame-dirs needs a folder')
+        found = []
+        for d in sorted({osp.dirname(p) for p in glob.glob(osp.join(spec, '**', '*.json'),
+                                                           recursive=True)}):
+            rel = osp.relpath(d, spec)
+            name = osp.basename(osp.abspath(spec)) if rel == '.' else rel
+            found.append((d, name.replace(osp.sep, '/')))
+        if not found:
+            raise CliError(f'--results {spec}: no folder holds .json files')
+        return found
     if osp.isfile(spec):
         return [(spec, _frame_dir(spec, osp.dirname(spec)))]
     if osp.isdir(spec):
@@ -186,6 +208,9 @@ def parse_args(argv=None):
                     'annotation pickle (PoseDataset format, COCO-17 joints).')
     p.add_argument('--results', required=True,
                    help='a result file, a folder with one file per video, or a glob')
+    p.add_argument('--per-frame-dirs', action='store_true',
+                   help='--results is a folder in which each folder of .json files is '
+                        'one video of per-frame MMPose predictions')
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument('--labels', help='CSV frame_dir,label[,total_frames[,height,width]]')
     g.add_argument('--label', type=int, help='one label for every video')
@@ -306,7 +331,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         check_conversion_args(args)
-        found = find_results(args.results)
+        found = find_results(args.results, args.per_frame_dirs)
         labels = read_labels(args.labels) if args.labels else None
         frame_maps = read_frame_map(args.frame_map) if args.frame_map else None
         jobs, errors = make_jobs(found, labels, args.label, args.img_shape, frame_maps)
