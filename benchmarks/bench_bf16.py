@@ -20,7 +20,7 @@ import torch
 from mmengine.config import Config
 from mmengine.optim import OptimWrapper
 from mmengine.registry import init_default_scope
-from mmengine.structures import InstanceData
+from mmengine.structures import InstanceData, PixelData
 
 import lowlight_mm  # noqa: F401
 from lowlight_mm.engine import BF16OptimWrapper
@@ -46,7 +46,6 @@ def _batch(cfg, batch_size, rng):
         s.gt_instance_labels = InstanceData(
             keypoint_weights=torch.from_numpy(enc['keypoint_weights']))
         if 'heatmaps' in enc:
-            from mmengine.structures import PixelData
             s.gt_fields = PixelData(heatmaps=torch.from_numpy(enc['heatmaps']))
         else:
             s.gt_instance_labels.keypoint_labels = torch.from_numpy(enc['keypoint_labels'])
@@ -92,7 +91,9 @@ def main(argv=None):
     args = p.parse_args(argv)
     configs = CONFIGS[1:] if args.quick else CONFIGS
     batch, steps = (4, 3) if args.quick else (32, args.steps)
-    flags = [f for f in ('amx_bf16', 'avx512_bf16') if f in open('/proc/cpuinfo').read()]
+    with open('/proc/cpuinfo') as f:
+        cpuinfo = f.read()
+    flags = [f for f in ('amx_bf16', 'avx512_bf16') if f in cpuinfo]
     for config in configs:
         r = bench(config, batch, steps)
         name = config.split('/')[-1].removesuffix('.py')
