@@ -12,16 +12,14 @@ annotations=[...])``. The keypoints are COCO-17 (V = 17), the layout of the
 ST-GCN configs' ``graph_cfg=dict(layout='coco')``. Pure numpy; the optional
 conversion-time filter is imported lazily.
 """
-import os
-import os.path as osp
 import pickle
-import tempfile
 from dataclasses import dataclass, field, fields
 from functools import partial
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..fileio import atomic_dump_pickle
 from .readers import BridgeInputError, Detections, read_poses
 from .tracking import dedupe, link_tracks, rank_tracks
 
@@ -238,17 +236,7 @@ def write_annotations(annotations: Sequence[dict], out: str,
     if split is None:
         split = {'all': [a['frame_dir'] for a in annotations]}
     data = dict(split=split, annotations=list(annotations))
-    folder = osp.dirname(osp.abspath(out))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.' + osp.basename(out) + '.', dir=folder)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, out)
-    except BaseException:
-        if osp.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_dump_pickle(data, out)
     return data
 
 

@@ -5,7 +5,7 @@ builds a ``GradScaler``. Neither is needed for bfloat16: it has fp32's
 exponent range, so gradients do not underflow and need no loss scaling, and
 torch autocasts to it on the CPU, where oneDNN runs bf16 convolutions on
 AMX / AVX512-BF16 units. On this project's 2-core Xeon (AMX) a toy training
-step runs about 1.8x faster (docs/benchmarks.md).
+step runs about 1.7x faster (docs/benchmarks.md).
 """
 from contextlib import contextmanager
 from fnmatch import fnmatch

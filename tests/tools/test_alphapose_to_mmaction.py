@@ -1,8 +1,6 @@
 """tools/dataset_converters/alphapose_to_mmaction.py."""
-import importlib.util
 import json
 import os
-import os.path as osp
 import pickle
 
 import numpy as np
@@ -10,18 +8,10 @@ import pytest
 
 from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
 
-ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..', '..'))
+from helpers import load_tool
 
 
-def _load_tool():
-    path = osp.join(ROOT, 'tools', 'dataset_converters', 'alphapose_to_mmaction.py')
-    spec = importlib.util.spec_from_file_location('alphapose_to_mmaction', path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-tool = _load_tool()
+tool = load_tool('dataset_converters/alphapose_to_mmaction.py')
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ The reference below is written from AlphaPose's architecture description
 ``conv_out``) as plain functional torch over the AlphaPose state dict; it
 shares no code with lowlight_mm's modules.
 """
-import importlib.util
 import os.path as osp
 from collections import OrderedDict
 
@@ -19,13 +18,11 @@ from mmpose.registry import MODELS
 
 import lowlight_mm  # noqa: F401
 
-ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-TOOL = osp.join(ROOT, 'tools/model_converters/alphapose_to_mmpose.py')
+from helpers import ROOT, load_tool
+
 MB_CONFIG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r50_1xb76-120e_coco-256x192.py')
 
-_spec = importlib.util.spec_from_file_location('alphapose_to_mmpose', TOOL)
-tool = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(tool)
+tool = load_tool('model_converters/alphapose_to_mmpose.py')
 
 R50_BLOCKS = (3, 4, 6, 3)
 

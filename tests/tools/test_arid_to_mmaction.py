@@ -1,25 +1,15 @@
 """tools/dataset_converters/arid_to_mmaction.py: ARID-5 with NTU-60 labels."""
-import importlib.util
 import json
-import os.path as osp
 import pickle
 
 import pytest
 
 from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
 
-ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..', '..'))
+from helpers import load_tool
 
 
-def _load_tool():
-    path = osp.join(ROOT, 'tools', 'dataset_converters', 'arid_to_mmaction.py')
-    spec = importlib.util.spec_from_file_location('arid_to_mmaction', path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-tool = _load_tool()
+tool = load_tool('dataset_converters/arid_to_mmaction.py')
 
 # Split-1 test of ARID v1, per class (ARID-5 classes as the issue states them).
 TEST1 = {'Drink': 79, 'Jump': 78, 'Pick': 50, 'Sit': 51, 'Stand': 44,

@@ -1,7 +1,6 @@
 """tools/dataset_converters/coco_to_night.py: outputs, bad inputs,
 determinism across workers and shards, and kill -9 + --resume."""
 import copy
-import importlib.util
 import json
 import os
 import os.path as osp
@@ -19,18 +18,12 @@ from PIL import Image
 from lowlight_mm.datasets import toy
 from lowlight_mm.lowlight import isp
 
-REPO = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-TOOL = osp.join(REPO, 'tools', 'dataset_converters', 'coco_to_night.py')
+from helpers import ROOT, load_tool
+
+TOOL = osp.join(ROOT, 'tools', 'dataset_converters', 'coco_to_night.py')
 
 
-def _load_tool():
-    spec = importlib.util.spec_from_file_location('coco_to_night_tool', TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-c2n = _load_tool()
+c2n = load_tool('dataset_converters/coco_to_night.py')
 BAD = {'truncated.jpg': 'truncated', 'corrupt.jpg': 'not a decodable image',
        'missing.jpg': 'missing file', 'empty.jpg': 'empty file'}
 ODD = ('gray.jpg', 'deep16.png', 'cmyk.jpg')

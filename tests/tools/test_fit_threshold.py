@@ -1,7 +1,5 @@
 """tools/analysis/fit_threshold.py: the table, the JSON it writes, bad input."""
-import importlib.util
 import json
-import os.path as osp
 import pickle
 
 import numpy as np
@@ -9,20 +7,12 @@ import pytest
 
 from lowlight_mm.thresholds import fit_threshold, load_threshold
 
-ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-
-
-def load_tool(name):
-    spec = importlib.util.spec_from_file_location(
-        f'tool_{name}', osp.join(ROOT, 'tools', 'analysis', f'{name}.py'))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from helpers import load_tool
 
 
 @pytest.fixture(scope='module')
 def tool():
-    return load_tool('fit_threshold')
+    return load_tool('analysis/fit_threshold.py')
 
 
 def bimodal_annotations(n_videos=3, seed=0):

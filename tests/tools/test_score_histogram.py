@@ -1,6 +1,4 @@
 """tools/analysis/score_histogram.py: the figure's content and the image file."""
-import importlib.util
-import os.path as osp
 
 import matplotlib
 
@@ -11,16 +9,12 @@ from scipy.stats import norm  # noqa: E402
 
 from lowlight_mm.thresholds import fit_threshold, save_thresholds  # noqa: E402
 
-ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
+from helpers import load_tool
 
 
 @pytest.fixture(scope='module')
 def tool():
-    spec = importlib.util.spec_from_file_location(
-        'tool_score_histogram', osp.join(ROOT, 'tools', 'analysis', 'score_histogram.py'))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool('analysis/score_histogram.py')
 
 
 @pytest.fixture(scope='module')

@@ -1,5 +1,4 @@
 """tools/analysis/show_night_pairs.py: the Fig. 2 grid."""
-import importlib.util
 import json
 import os.path as osp
 import shutil
@@ -10,11 +9,9 @@ import pytest
 
 from lowlight_mm.datasets import toy
 
-REPO = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-spec = importlib.util.spec_from_file_location(
-    'show_night_pairs_tool', osp.join(REPO, 'tools', 'analysis', 'show_night_pairs.py'))
-snp = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(snp)
+from helpers import load_tool
+
+snp = load_tool('analysis/show_night_pairs.py')
 
 
 @pytest.fixture(scope='module')

@@ -51,10 +51,11 @@ def test_amp_flag_picks_the_mixed_precision_this_machine_has():
         train.apply_amp(other)
 
 
-@pytest.mark.skipif(torch.cuda.is_available(), reason='the CPU path of --amp')
-def test_amp_trains_a_heatmap_head_on_the_cpu(toy_world, tmp_path):
-    """--amp on a plain fp32 config: bf16 autocast, and HeatmapHead's numpy
-    accuracy still gets fp32 (the final_layer pattern)."""
+def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch):
+    """--amp on a plain fp32 config where CUDA is absent (made so on a GPU
+    machine too): bf16 autocast, and HeatmapHead's numpy accuracy still gets
+    fp32 (the final_layer pattern)."""
+    monkeypatch.setattr(torch.cuda, 'is_available', lambda: False)
     train = load_tool('train.py')
     work = tmp_path / 'amp'
     opts = toy_cfg_options(toy_world) + [

@@ -21,12 +21,10 @@ Example::
         --out data/skeleton/arid5_test1.pkl --check
 """
 import argparse
-import json
 import os
 import os.path as osp
 import re
 import sys
-import tempfile
 from collections import Counter
 from typing import Dict, List, Optional, Tuple
 
@@ -34,6 +32,7 @@ sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
 import alphapose_to_mmaction as a2m  # noqa: E402
 
 from lowlight_mm.bridge.skeleton import VideoJob  # noqa: E402
+from lowlight_mm.fileio import atomic_dump_json  # noqa: E402
 
 ARID_CLASSES: Tuple[str, ...] = ('Drink', 'Jump', 'Pick', 'Pour', 'Push', 'Run', 'Sit',
                                  'Stand', 'Turn', 'Walk', 'Wave')
@@ -156,15 +155,6 @@ def class_map(all_classes: bool = False) -> dict:
                          for c in ARID_CLASSES if c in ARID5_TO_NTU60})
 
 
-def _write_json(obj, path: str) -> None:
-    folder = osp.dirname(osp.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.' + osp.basename(path) + '.', dir=folder)
-    with os.fdopen(fd, 'w', encoding='utf-8') as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
-
-
 def parse_args(argv=None):
     p = argparse.ArgumentParser(
         description='Build ARID-5 (the ARID classes shared with NTU-60, NTU-60 labels) '
@@ -199,7 +189,7 @@ def main(argv=None) -> int:
     rc = a2m.run(args, jobs, errors, splits)
     if rc != 1:
         out = args.class_map or osp.splitext(args.out)[0] + '_classes.json'
-        _write_json(class_map(args.all_classes), out)
+        atomic_dump_json(class_map(args.all_classes), out, indent=2)
         print(f'wrote {out}')
     return rc
 

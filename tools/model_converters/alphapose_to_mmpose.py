@@ -9,14 +9,13 @@ key and shape is checked; anything that does not map is listed and nothing
 is written.
 """
 import argparse
-import os
 import os.path as osp
 import sys
-import tempfile
 
 import torch
 
 import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, registry)
+from lowlight_mm.fileio import atomic_path
 from lowlight_mm.models.alphapose import (KEYPOINT_DATASETS,
                                           AlphaPoseConversionError,
                                           convert_fastpose_state_dict)
@@ -76,16 +75,8 @@ def convert(src: str, dst: str, num_keypoints: int = None) -> dict:
                 source='AlphaPose FastPose', file=osp.basename(src),
                 **{k: (list(v) if isinstance(v, tuple) else v)
                    for k, v in arch.items()})))
-    out_dir = osp.dirname(osp.abspath(dst))
-    os.makedirs(out_dir, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_dir, suffix='.pth.tmp')
-    os.close(fd)
-    try:
+    with atomic_path(dst) as tmp:
         torch.save(ckpt, tmp)
-        os.replace(tmp, dst)
-    finally:
-        if osp.exists(tmp):
-            os.remove(tmp)
     return arch
 
 
