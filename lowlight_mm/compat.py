@@ -26,6 +26,12 @@ defect it answers, and none of them silently changes upstream behaviour:
    and tools/test.py) initialises the gloo process group from torchrun's
    environment first, and sets ``device_ids=None`` for the DDP wrapper unless
    the config chose one. Nothing changes where CUDA exists.
+4. ``mmengine 0.10.7``'s ``load_from_http`` calls ``load_url`` without
+   ``check_hash`` (and torch checks a hash only when it downloads, never a
+   cached file); ``mim download`` has ``# TODO: check checkpoint hash``.
+   :func:`lowlight_mm.checkpoint.install_checkpoint_verification` wraps
+   mmengine's local and http(s) checkpoint loaders so that every file or URL
+   named ``...-<8+ hex>.pth`` has its sha256 prefix checked before unpickling.
 """
 import importlib.util
 import os.path as osp
@@ -200,3 +206,5 @@ def init_cpu_distributed(cfg):
 
 install_drn_placeholder()
 allow_mmengine_checkpoints()
+# 4. mmengine 0.10.7 calls load_url without check_hash; mim download: "TODO: check checkpoint hash".
+from .checkpoint import install_checkpoint_verification; install_checkpoint_verification()  # noqa: E702,E402

@@ -15,6 +15,7 @@ import sys
 import torch
 
 import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, registry)
+from lowlight_mm.checkpoint import verify_checkpoint_file
 from lowlight_mm.fileio import atomic_path
 from lowlight_mm.models.alphapose import (KEYPOINT_DATASETS,
                                           AlphaPoseConversionError,
@@ -40,6 +41,7 @@ def _dataset_meta(num_keypoints: int) -> dict:
 
 def _load_state_dict(path: str) -> dict:
     # AlphaPose saves a bare state dict of tensors: weights-only is enough.
+    verify_checkpoint_file(path)  # a '-<sha8>.pth' name is checked before unpickling
     try:
         ckpt = torch.load(path, map_location='cpu', weights_only=True)
     except Exception as e:  # a bad file fails with many exception types

@@ -1,0 +1,317 @@
+"""Publishing checkpoints, and a verified sha256 on every load.
+
+Two halves, one naming rule. A published checkpoint is called
+``<prefix>_<YYYYMMDD>-<sha8>.pth`` (mmaction2's order: the hash comes last,
+where torch.hub's ``HASH_REGEX`` looks for it), and every checkpoint whose
+file name or URL ends in ``-<8 or more hex>.pth`` has the start of its sha256
+checked against that suffix *before* it is unpickled.
+
+* :func:`publish_checkpoint` keeps ``meta`` and ``state_dict``, drops the
+  optimizer, message hub, schedulers and the rest, refuses NaN/inf weights and
+  writes the file atomically under its hashed name.
+* :func:`install_checkpoint_verification` wraps mmengine's ``CheckpointLoader``
+  schemes for local paths and ``http(s)://`` once. Every weight load of the
+  stack goes through them: ``Runner.load_checkpoint`` (``load_from``, test),
+  ``Runner.resume``, ``mmengine.runner.load_checkpoint`` (hence
+  ``mmpose.apis.init_model`` and ``mmaction.apis.init_recognizer``) and
+  ``init_cfg=dict(type='Pretrained')``. mmengine 0.10.7 calls ``load_url``
+  without ``check_hash`` (and torch only checks at download time, never a
+  cached file); ``mim download`` carries ``# TODO: check checkpoint hash``.
+
+Importing this module costs only the standard library: torch and mmengine are
+imported inside the functions that need them, so :mod:`lowlight_mm.compat`
+can call the installer from an mmengine post-import hook.
+"""
+import datetime
+import hashlib
+import os
+import os.path as osp
+import re
+from urllib.parse import urlparse
+
+from .utils.cli import InputError
+
+__all__ = ['CheckpointHashError', 'HASH_SUFFIX', 'expected_hash_prefix', 'file_sha256',
+           'verify_checkpoint_file', 'install_checkpoint_verification',
+           'load_checkpoint_file', 'published_name', 'publish_checkpoint', 'DEFAULT_SAVE_KEYS',
+           'PublishResult']
+
+#: The hash suffix of a published file name: ``-<8 or more lowercase hex>.pth``.
+HASH_SUFFIX = re.compile(r'-([0-9a-f]{8,64})\.pth$')
+#: What a published checkpoint keeps unless ``save_keys`` says otherwise.
+DEFAULT_SAVE_KEYS = ('meta', 'state_dict')
+_CHUNK = 1 << 20
+# (realpath, size, mtime_ns) -> sha256 hex: a resume or a test after a train
+# in one process hashes each file once.
+_SHA_CACHE = {}
+
+
+class CheckpointHashError(InputError):
+    """A checkpoint whose sha256 does not start with its file name's hash suffix."""
+
+
+def expected_hash_prefix(name):
+    """The hash prefix a checkpoint's file name or URL promises, if any.
+
+    Args:
+        name (str): a path or URL; a URL's query and fragment are ignored.
+
+    Returns:
+        str | None: the lowercase hex after the last ``-`` of a name ending in
+        ``-<8 or more hex>.pth``, else None.
+    """
+    base = osp.basename(urlparse(name).path if '://' in name else name)
+    m = HASH_SUFFIX.search(base)
+    return m.group(1) if m else None
+
+
+def file_sha256(path):
+    """sha256 of a file, streamed in 1 MiB chunks, cached by (path, size, mtime).
+
+    Args:
+        path (str): the file.
+
+    Returns:
+        str: the 64-character lowercase hex digest.
+    """
+    st = os.stat(path)
+    key = (osp.realpath(path), st.st_size, st.st_mtime_ns)
+    digest = _SHA_CACHE.get(key)
+    if digest is None:
+        h = hashlib.sha256()
+        with open(path, 'rb') as f:
+            for chunk in iter(lambda: f.read(_CHUNK), b''):
+                h.update(chunk)
+        digest = _SHA_CACHE[key] = h.hexdigest()
+    return digest
+
+
+def verify_checkpoint_file(path, name=None):
+    """Check a local file against the hash suffix of its (or ``name``'s) name.
+
+    Args:
+        path (str): the local file to hash.
+        name (str, optional): the name that carries the promise, e.g. the URL
+            the file was downloaded from; default: ``path``.
+
+    Returns:
+        str | None: the verified prefix, or None when the name has no suffix
+        (nothing to check; such files load as before).
+
+    Raises:
+        CheckpointHashError: the file's sha256 does not start with the prefix.
+    """
+    name = name or path
+    expected = expected_hash_prefix(name)
+    if expected is None:
+        return None
+    actual = file_sha256(path)
+    if not actual.startswith(expected):
+        where = name if name == path else f'{name} (cached as {path})'
+        raise CheckpointHashError(
+            f'checkpoint {where}: sha256 starts with {actual[:len(expected)]}, but its '
+            f'name promises {expected}; the file is corrupt or was altered, refusing to load it')
+    return expected
+
+
+def _verified(loader, scheme):
+    """Wrap one of mmengine's scheme loaders with the hash check."""
+    import functools
+
+    @functools.wraps(loader)  # keeps __name__: CheckpointLoader logs it
+    def load(filename, map_location=None, *args, **kwargs):
+        if scheme == 'local':
+            path = osp.expanduser(filename)
+            if osp.isfile(path):  # else mmengine's own FileNotFoundError
+                verify_checkpoint_file(path)
+        elif expected_hash_prefix(filename) is not None:
+            _fetch_and_verify(filename, kwargs.get('model_dir'),
+                              kwargs.get('progress', False))
+        return loader(filename, map_location, *args, **kwargs)
+
+    load.__lowlight_mm_verified__ = loader
+    return load
+
+
+def _fetch_and_verify(url, model_dir, progress):
+    """Download ``url`` where mmengine's ``load_url`` will look for it, then verify.
+
+    The file lands in torch.hub's cache (``<hub_dir>/checkpoints``, or
+    ``model_dir``) under its URL's base name, which is exactly where
+    mmengine's ``load_url`` finds it, so the original loader then only
+    unpickles the already-checked file. A mismatch deletes the cached copy so
+    that a retry downloads again.
+    """
+    import torch
+    from mmengine.dist import get_dist_info
+
+    if model_dir is None:
+        model_dir = osp.join(torch.hub.get_dir(), 'checkpoints')
+    cached = osp.join(model_dir, osp.basename(urlparse(url).path))
+    rank, world_size = get_dist_info()
+    if rank == 0 and not osp.exists(cached):
+        os.makedirs(model_dir, exist_ok=True)
+        torch.hub.download_url_to_file(url, cached, None, progress=progress)
+    if world_size > 1:  # the other ranks wait for rank 0's download
+        torch.distributed.barrier()
+    try:
+        verify_checkpoint_file(cached, url)
+    except CheckpointHashError:
+        if rank == 0 and osp.exists(cached):
+            os.remove(cached)
+        raise
+
+
+_SCHEMES = (('', 'local'), ('http://', 'http'), ('https://', 'http'))
+
+
+def install_checkpoint_verification():
+    """Make mmengine's local and http(s) checkpoint loaders verify hash suffixes.
+
+    Idempotent, and safe at any time after ``mmengine.runner.checkpoint`` is
+    importable (it imports it). ``CheckpointLoader.register_scheme(...,
+    force=True)`` is mmengine's public way to replace a scheme (this is
+    mmengine's scheme table, not a registry); each replacement wraps the loader
+    it replaces, so a loader another package installed keeps working.
+
+    Returns:
+        list[str]: the scheme prefixes wrapped by this call (empty if all were
+        already wrapped).
+    """
+    from mmengine.runner.checkpoint import CheckpointLoader
+
+    wrapped = []
+    for prefix, kind in _SCHEMES:
+        loader = CheckpointLoader._schemes.get(prefix)
+        if loader is None or hasattr(loader, '__lowlight_mm_verified__'):
+            continue
+        CheckpointLoader.register_scheme(prefix, _verified(loader, kind), force=True)
+        wrapped.append(prefix)
+    return wrapped
+
+
+def load_checkpoint_file(path, map_location='cpu'):
+    """``torch.load`` a local checkpoint, weights-only, after the hash check.
+
+    For converters that read a file without mmengine's loader.
+
+    Args:
+        path (str): the checkpoint.
+        map_location: as for :func:`torch.load`.
+
+    Returns:
+        The unpickled object.
+
+    Raises:
+        CheckpointHashError: see :func:`verify_checkpoint_file`.
+    """
+    import torch
+    verify_checkpoint_file(path)
+    return torch.load(path, map_location=map_location, weights_only=True)
+
+
+# ---------------------------------------------------------------------------
+# Publishing
+# ---------------------------------------------------------------------------
+class PublishResult(tuple):
+    """``(path, sha256)`` with the rest of the report as attributes.
+
+    Attributes:
+        path (str), sha256 (str), size_in (int), size_out (int),
+        kept (list[str]), dropped (list[str]).
+    """
+
+    def __new__(cls, path, sha256, **info):
+        self = super().__new__(cls, (path, sha256))
+        self.path, self.sha256 = path, sha256
+        self.__dict__.update(info)
+        return self
+
+
+def published_name(out_prefix, sha256, date=None):
+    """``<out_prefix>_<YYYYMMDD>-<sha256[:8]>.pth``.
+
+    Args:
+        out_prefix (str): path prefix, e.g. ``work_dirs/zoo/td-hm_res18_toy-128x96``.
+        sha256 (str): the file's full hex digest.
+        date (datetime.date, optional): default: today (UTC).
+    """
+    date = date or datetime.datetime.now(datetime.timezone.utc).date()
+    return f'{out_prefix}_{date:%Y%m%d}-{sha256[:8]}.pth'
+
+
+def _non_finite(state_dict):
+    """Names of floating tensors that hold NaN or inf."""
+    import torch
+    bad = []
+    for k, v in state_dict.items():
+        if isinstance(v, torch.Tensor) and v.is_floating_point() and not torch.isfinite(v).all():
+            bad.append(k)
+    return bad
+
+
+def publish_checkpoint(in_path, out_prefix, save_keys=None, date=None):
+    """Strip a training checkpoint for inference and write it under its hashed name.
+
+    Args:
+        in_path (str): an mmengine checkpoint (a dict with ``state_dict``).
+        out_prefix (str): the output path without ``_<date>-<sha8>.pth``.
+        save_keys (Sequence[str], optional): top-level keys to keep, each
+            required and ``state_dict`` among them; default:
+            :data:`DEFAULT_SAVE_KEYS`, where ``meta`` is kept when present.
+        date (datetime.date, optional): the date in the name; default: today (UTC).
+
+    Returns:
+        PublishResult: ``(path, sha256)``; also ``size_in``, ``size_out``,
+        ``kept`` and ``dropped`` (top-level keys).
+
+    Raises:
+        InputError: the input is not a checkpoint, lacks a requested key, or
+            its state dict holds NaN/inf.
+        CheckpointHashError: the input's own hash suffix does not match.
+    """
+    import io
+
+    import torch
+
+    from .fileio import atomic_path
+
+    if not osp.isfile(in_path):
+        raise InputError(f'{in_path}: no such checkpoint file')
+    try:
+        ckpt = load_checkpoint_file(in_path)
+    except CheckpointHashError:
+        raise
+    except Exception as e:  # a pickle error, a zip error, a refused global ...
+        cause = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise InputError(f'{in_path}: not a loadable torch checkpoint ({cause})') from None
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get('state_dict'), dict):
+        what = type(ckpt).__name__ if not isinstance(ckpt, dict) else f'keys {sorted(ckpt)}'
+        raise InputError(f"{in_path}: not an mmengine checkpoint (expected a dict with a "
+                         f"'state_dict' dict, got {what})")
+    if save_keys is None:
+        save_keys = [k for k in DEFAULT_SAVE_KEYS if k in ckpt]
+    save_keys = list(dict.fromkeys(save_keys))
+    if 'state_dict' not in save_keys:
+        raise InputError("save_keys must include 'state_dict'")
+    missing = [k for k in save_keys if k not in ckpt]
+    if missing:
+        raise InputError(f'{in_path}: has no key(s) {missing} to keep (it has {sorted(ckpt)})')
+    bad = _non_finite(ckpt['state_dict'])
+    if bad:
+        more = f' and {len(bad) - 3} more' if len(bad) > 3 else ''
+        raise InputError(f'{in_path}: state_dict holds NaN/inf in {", ".join(bad[:3])}{more}; '
+                         'refusing to publish it')
+
+    out = {k: ckpt[k] for k in save_keys}
+    dropped = [k for k in ckpt if k not in out]
+    buf = io.BytesIO()
+    torch.save(out, buf)
+    data = buf.getvalue()
+    sha = hashlib.sha256(data).hexdigest()
+    path = published_name(out_prefix, sha, date)
+    with atomic_path(path) as tmp, open(tmp, 'wb') as f:
+        f.write(data)
+    return PublishResult(path, sha, size_in=os.path.getsize(in_path), size_out=len(data),
+                         kept=save_keys, dropped=dropped)
+

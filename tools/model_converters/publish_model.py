@@ -1,0 +1,47 @@
+"""Publish a training checkpoint: keep what inference needs, name it by its hash.
+
+    python tools/model_converters/publish_model.py IN.pth OUT_PREFIX
+
+writes ``OUT_PREFIX_<YYYYMMDD>-<sha8>.pth`` holding only ``meta`` and
+``state_dict`` (``--save-keys`` changes that) and prints its path, full
+sha256, the sizes before and after, and the keys dropped. Every later load of
+the file (tools/test.py, tools/train.py's load_from/--resume, init_model,
+init_recognizer) checks its sha256 against the name before unpickling
+(lowlight_mm/checkpoint.py).
+"""
+import argparse
+
+from lowlight_mm.checkpoint import DEFAULT_SAVE_KEYS, publish_checkpoint
+from lowlight_mm.utils.cli import cli_main
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('in_file', help='checkpoint to publish (.pth)')
+    parser.add_argument('out_prefix',
+                        help='output path without the _<YYYYMMDD>-<sha8>.pth suffix')
+    parser.add_argument('--save-keys', nargs='+',
+                        help='top-level keys to keep, each required (default: '
+                        f'{" ".join(DEFAULT_SAVE_KEYS)}, meta only if present)')
+    return parser.parse_args(argv)
+
+
+def _mib(n):
+    return f'{n / 2**20:.2f} MiB'
+
+
+@cli_main
+def main(argv=None):
+    args = parse_args(argv)
+    import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, hash check)
+    res = publish_checkpoint(args.in_file, args.out_prefix, args.save_keys)
+    print(f'path     {res.path}')
+    print(f'sha256   {res.sha256}')
+    print(f'size     {_mib(res.size_in)} -> {_mib(res.size_out)}')
+    print(f'kept     {", ".join(res.kept)}')
+    print(f'dropped  {", ".join(res.dropped) if res.dropped else "(nothing)"}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
