@@ -1,15 +1,21 @@
 """Test (and evaluate) a pose (MMPose) or action (MMAction2) checkpoint.
 
 One script serves both: the config's ``default_scope`` picks the registries.
-``--out`` writes the metrics as JSON; ``--dump`` pickles every prediction.
+``--out`` writes the metrics as JSON, with a ``meta`` entry naming the run
+(config, checkpoint and its sha256, date, --cfg-options) for
+tools/analysis/leaderboard.py and tools/misc/update_metafile.py; ``--dump``
+pickles every prediction.
 """
 import argparse
+import datetime
 import os
 import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
+from lowlight_mm.checkpoint import file_sha256
 from lowlight_mm.compat import init_cpu_distributed
 from lowlight_mm.fileio import atomic_dump_json
+from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 from mmengine.hooks import Hook
 from mmengine.runner import Runner
@@ -62,19 +68,31 @@ def merge_args(cfg, args):
     return cfg
 
 
-class SaveMetricsHook(Hook):
-    """Write the test metrics to a JSON file."""
+def run_meta(args):
+    """What names a test run in its metrics JSON (the ``meta`` entry)."""
+    return dict(config=args.config, checkpoint=args.checkpoint,
+                sha256=file_sha256(args.checkpoint),  # cached: the load hashed it already
+                date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
+                cfg_options=args.cfg_options or {})
 
-    def __init__(self, out):
+
+class SaveMetricsHook(Hook):
+    """Write the test metrics (and ``meta``: what was tested) to a JSON file."""
+
+    def __init__(self, out, meta=None):
         self.out = out
+        self.meta = meta
 
     def after_test_epoch(self, runner, metrics=None):
         if metrics is not None and runner.rank == 0:
+            # Metric names are '<prefix>/<name>'; 'meta' cannot collide with one.
+            out = dict(metrics, meta=self.meta) if self.meta else metrics
             # numpy scalars in metrics become plain numbers
-            atomic_dump_json(metrics, self.out, indent=2,
+            atomic_dump_json(out, self.out, indent=2,
                              default=lambda o: o.item() if hasattr(o, 'item') else str(o))
 
 
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
     for path, what in ((args.config, 'config'), (args.checkpoint, 'checkpoint')):
@@ -84,7 +102,7 @@ def main(argv=None):
     init_cpu_distributed(cfg)
     runner = Runner.from_cfg(cfg)
     if args.out:
-        runner.register_hook(SaveMetricsHook(args.out), 'LOWEST')
+        runner.register_hook(SaveMetricsHook(args.out, run_meta(args)), 'LOWEST')
     runner.test()
     return 0
 

@@ -9,6 +9,7 @@ import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
 from lowlight_mm.compat import init_cpu_distributed
+from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 from mmengine.runner import Runner
 
@@ -106,6 +107,7 @@ def apply_amp(cfg):
         print('--amp: no CUDA device, training with bf16 autocast (BF16OptimWrapper)')
 
 
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
     if not osp.isfile(args.config):
