@@ -21,27 +21,37 @@ def read_requirements(name):
         return [ln.split('#')[0].strip() for ln in f if ln.split('#')[0].strip()]
 
 
+# What ships under lowlight_mm/.mim/, as mmpose's setup.py ships it: configs
+# (with their metafile.yml) and the model-index.yml that `mim search` reads.
+MIM_FILES = ('configs', 'model-index.yml')
+
+
 class BuildPyWithConfigs(build_py):
-    """Ship configs/ as lowlight_mm/.mim/configs, as OpenMMLab packages do.
+    """Ship configs/ and model-index.yml under lowlight_mm/.mim/, as OpenMMLab packages do.
 
     Wheels get a copy inside the build tree (the checkout is not touched);
-    editable installs get a symlink in the checkout, so config edits show up
-    at once. :func:`lowlight_mm.get_config_path` finds them there.
+    editable installs get a symlink in the checkout, so edits show up at
+    once. :func:`lowlight_mm.get_config_path` and mim find them there.
     """
 
     def run(self):
         super().run()
-        src = osp.join(HERE, 'configs')
-        if getattr(self, 'editable_mode', False):
-            link = osp.join(HERE, 'lowlight_mm', '.mim', 'configs')
-            if not osp.lexists(link):
-                os.makedirs(osp.dirname(link), exist_ok=True)
-                os.symlink(osp.relpath(src, osp.dirname(link)), link)
-            return
-        dst = osp.join(self.build_lib, 'lowlight_mm', '.mim', 'configs')
-        if osp.islink(dst):
-            os.remove(dst)
-        shutil.copytree(src, dst, dirs_exist_ok=True)
+        for name in MIM_FILES:
+            src = osp.join(HERE, name)
+            if getattr(self, 'editable_mode', False):
+                link = osp.join(HERE, 'lowlight_mm', '.mim', name)
+                if not osp.lexists(link):
+                    os.makedirs(osp.dirname(link), exist_ok=True)
+                    os.symlink(osp.relpath(src, osp.dirname(link)), link)
+                continue
+            dst = osp.join(self.build_lib, 'lowlight_mm', '.mim', name)
+            if osp.islink(dst):
+                os.remove(dst)
+            if osp.isdir(src):
+                shutil.copytree(src, dst, dirs_exist_ok=True)
+            else:
+                os.makedirs(osp.dirname(dst), exist_ok=True)
+                shutil.copyfile(src, dst)
 
 
 if __name__ == '__main__':

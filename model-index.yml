@@ -1,0 +1,3 @@
+Import:
+- configs/pose/metafile.yml
+- configs/action/metafile.yml
