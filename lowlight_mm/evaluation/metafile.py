@@ -361,6 +361,9 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
     """
     from mmengine.config import Config
     root = repo_root_of(metafile)
+    # The cheap checks first: a bad metrics file fails before a model is built.
+    measured = [read_metrics(p)[0] for p in (
+        [metrics_json] if isinstance(metrics_json, str) else metrics_json or [])]
     if not osp.isfile(config):
         raise InputError(f'{config}: no such config file')
     rel_config = _relative(config, root)
@@ -398,8 +401,7 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
     md.update(extra_metadata or {})
 
     results = list(entry.get('Results') or [])
-    for path in ([metrics_json] if isinstance(metrics_json, str) else metrics_json or []):
-        metrics, _ = read_metrics(path)
+    for metrics in measured:
         for res in results_from_metrics(metrics, TASKS[scope], datasets):
             results = [r for r in results if r.get('Dataset') != res['Dataset']] + [res]
 
@@ -484,12 +486,11 @@ def render_readme_block(index_path='model-index.yml'):
     One row a model: its measured headline (first) metric per dataset, and
     in a separate column what the paper reports.
     """
-    rows = ['| Model | Task | Trained on | Measured here | Reported by the paper '
-            '(not measured here) | Weights |', '|---|---|---|---|---|---|']
+    rows = ['| Model | Trained on | Measured here | Reported by the paper '
+            '(not measured here) | Weights |', '|---|---|---|---|---|']
     for _, _, m in _models(index_path):
-        task = (m.get('Results') or m.get('Paper Results') or [{}])[0].get('Task', '')
         rows.append('| ' + ' | '.join([
-            f'[{m["Name"]}]({m["Config"]})', task,
+            f'[{m["Name"]}]({m["Config"]})',
             m.get('Metadata', {}).get('Training Data', ''),
             _results_cell(m.get('Results'), True) or 'not trained here',
             _paper_cell(m.get('Paper Results')),
