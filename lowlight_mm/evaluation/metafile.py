@@ -508,7 +508,14 @@ def render_model_zoo(index_path='model-index.yml'):
            'reproduced here. Published checkpoints are named `<config>_<date>-<sha8>.pth`; '
            'every load checks the sha256 against the name (`lowlight_mm/checkpoint.py`). '
            'Toy-world entries are trained and tested on the procedural toy world and say '
-           'nothing about real data.', '']
+           'nothing about real data.', '',
+           'Adding a model (each number comes from a tool):', '', '```bash',
+           'python tools/test.py CONFIG CKPT --out metrics.json',
+           'python tools/model_converters/publish_model.py CKPT work_dirs/zoo/NAME',
+           'python tools/misc/update_metafile.py configs/pose/metafile.yml --config CONFIG \\',
+           "    --metrics metrics.json --dataset coco='COCO val2017' \\",
+           '    --checkpoint work_dirs/zoo/NAME_<YYYYMMDD>-<sha8>.pth --render',
+           '```', '']
     for rel, data in load_index(index_path):
         out += [f'## `{rel}`', '']
         for c in data['Collections']:
