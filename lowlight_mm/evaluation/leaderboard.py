@@ -21,8 +21,10 @@ __all__ = ['Row', 'Skipped', 'find_metric_files', 'read_run', 'collect', 'metric
            'sort_rows', 'to_markdown', 'to_csv', 'to_json', 'FORMATS']
 
 _HASH = re.compile(r'-([0-9a-f]{8,64})\.pth$')
-# mmengine's visualizer writes JSON-lines logs here; they are not test metrics.
-_IGNORED_DIRS = {'vis_data'}
+# mmengine's own logs in a work dir: vis_data/ (JSON-lines scalars) and the
+# per-run <YYYYMMDD_HHMMSS>/ log dir, whose <timestamp>.json repeats a test's
+# metrics without saying what was tested. Walking a directory skips both.
+_IGNORED_DIRS = re.compile(r'^(vis_data|\d{8}_\d{6})$')
 
 
 class Skipped(tuple):
@@ -41,7 +43,8 @@ def find_metric_files(patterns):
 
     Args:
         patterns (Sequence[str]): directories (searched recursively for
-            ``*.json``, mmengine's ``vis_data`` skipped), files, or globs.
+            ``*.json``; mmengine's ``vis_data/`` and ``<YYYYMMDD_HHMMSS>/`` log
+            dirs skipped), files, or globs.
 
     Returns:
         tuple[list[str], list[str]]: the files (sorted, unique) and the
@@ -55,7 +58,7 @@ def find_metric_files(patterns):
         for h in hits:
             if osp.isdir(h):
                 for d, dirs, names in os.walk(h):
-                    dirs[:] = sorted(x for x in dirs if x not in _IGNORED_DIRS)
+                    dirs[:] = sorted(x for x in dirs if not _IGNORED_DIRS.match(x))
                     found += [osp.join(d, n) for n in sorted(names) if n.endswith('.json')]
             elif osp.isfile(h):
                 found.append(h)

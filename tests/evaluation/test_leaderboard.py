@@ -34,7 +34,11 @@ def runs(tmp_path):
     _write(tmp_path / 'runC' / 'metrics.json', {'coco/AP': 0.6, 'coco/AP .5': 0.0})
     _write(tmp_path / 'runD' / 'metrics.json', '{"coco/AP": 0.4, ')  # cut short
     # mmengine's JSON-lines scalars and a non-metric JSON: neither a run nor corrupt
-    _write(tmp_path / 'runA' / '20261215' / 'vis_data' / 'scalars.json', '{"a": 1}\n{"b": 2}\n')
+    _write(tmp_path / 'runA' / '20261215_101010' / 'vis_data' / 'scalars.json',
+           '{"a": 1}\n{"b": 2}\n')
+    # mmengine's per-run log: the test metrics again, without what was tested
+    _write(tmp_path / 'runA' / '20261215_101010' / '20261215_101010.json', {'coco/AP': 0.5})
+    _write(tmp_path / 'runE' / 'vis_data' / 'x.json', '{"a": 1}\n{"b": 2}\n')
     _write(tmp_path / 'runA' / 'classes.json', ['drink', 'jump'])
     return tmp_path
 
