@@ -71,7 +71,8 @@ def merge_args(cfg, args):
 def run_meta(args):
     """What names a test run in its metrics JSON (the ``meta`` entry)."""
     return dict(config=args.config, checkpoint=args.checkpoint,
-                sha256=file_sha256(args.checkpoint),  # cached: the load hashed it already
+                # cached: the load hashed it already where its name has a hash suffix
+                sha256=file_sha256(args.checkpoint) if osp.isfile(args.checkpoint) else None,
                 date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
                 cfg_options=args.cfg_options or {})
 
