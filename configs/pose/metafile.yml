@@ -50,3 +50,32 @@ Models:
     Metrics:
       Top 1 Accuracy: 44.05
     Source: 'the paper: ST-GCN top-1 with M_a (trained on COCO and its night twin) poses'
+- Name: td-hm_res18_toy-128x96
+  Config: configs/pose/td-hm_res18_toy-128x96.py
+  In Collection: SimpleBaseline2D
+  Metadata:
+    Architecture:
+    - ResNet
+    - HeatmapHead
+    Training Data: Toy world train (toy-world, procedural)
+    Epochs: 12
+    Batch Size: 32
+    Parameters: 12752337
+    FLOPs: 522780672
+    FLOPs Input: 1x3x128x96
+  Results:
+  - Task: Body 2D Keypoint
+    Dataset: Toy world val (toy-world)
+    Metrics:
+      AP: 0.0919
+      AP .5: 0.3885
+      AP .75: 0.0067
+      AP (M): 0.1413
+      AP (L): 0.0453
+      AR: 0.1671
+      AR .5: 0.5411
+      AR .75: 0.0435
+      AR (M): 0.1644
+      AR (L): 0.1923
+  Weights: work_dirs/zoo/td-hm_res18_toy-128x96_20261215-e1cc52e5.pth
+  Weights SHA256: e1cc52e527fc04266b037fd2207717ecd466bc2668b178ec347925f6a1c707f0
