@@ -294,11 +294,10 @@ class SocialCostmap:
         if static.shape != grid.shape or static.dtype != np.uint8:
             raise InputError(f'static map must be a uint8 array of shape {grid.shape} '
                              f'(height, width), got {static.dtype} {static.shape}')
-        out = np.maximum(static, layer)
-        unknown = static == NO_INFORMATION
+        out = np.maximum(static, layer)  # 255 wins: unknown cells stay unknown ('keep')
         if self.static_unknown == 'overwrite':
-            unknown &= layer == 0
-        out[unknown] = NO_INFORMATION
+            seen = (static == NO_INFORMATION) & (layer > 0)
+            out[seen] = layer[seen]
         return out
 
     compute = __call__
