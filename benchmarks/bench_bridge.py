@@ -38,7 +38,7 @@ import numpy as np
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..')))
 
 from lowlight_mm.bridge.skeleton import VideoJob, convert_videos, write_annotations  # noqa
-from lowlight_mm.bridge.synthetic import alphapose_records, synthetic_tracks  # noqa
+from lowlight_mm.testing.poses import alphapose_records, synthetic_tracks  # noqa
 
 IMG_SHAPE = (240, 320)
 

@@ -1,20 +1,23 @@
 """lowlight_mm: robust skeleton-based action recognition in the dark, for MMPose and MMAction2.
 
-Importing the package applies the upstream work-arounds (:mod:`.compat`) and
-registers every plugin module into the mmpose or mmaction registries, so
-configs need only::
+Importing the package imports neither torch nor any mm* package. It arranges
+for the upstream work-arounds (:mod:`.compat`) and for the registration of
+every plugin module to happen when the upstream modules they concern are
+imported (:mod:`.utils.import_hooks`), or at once where they already are. So
+the pure subpackages (``bridge``, ``thresholds``, ``social``, ``utils``) work
+without the stack, and configs need only::
 
     custom_imports = dict(imports=['lowlight_mm'], allow_failed_imports=False)
 
 Registration is lazy, through mmengine's own mechanism: each registry imports
 the modules named in its ``locations`` on its first lookup (``get``, ``in``,
-``build``), and ``import lowlight_mm`` appends the plugin's modules there. A
-lookup of ``'SIKRHead'`` thus imports ``mmpose.models`` and then
-``lowlight_mm.models``. Eager imports would cost about 2 s of mmpose.datasets
-and mmpose.models that a bridge or threshold user never needs. A registry
-that has already imported its locations gets the plugin's modules imported
-at once. Subpackages are importable as attributes (``lowlight_mm.bridge``).
+``build``), and the plugin's modules are appended there as soon as the
+registry's module is imported. A lookup of ``'SIKRHead'`` thus imports
+``mmpose.models`` and then ``lowlight_mm.models``. A registry that has
+already imported its locations gets the plugin's modules imported at once.
+Subpackages are importable as attributes (``lowlight_mm.bridge``).
 """
+import functools
 import importlib
 import os.path as osp
 
@@ -23,32 +26,42 @@ from .version import __version__
 # First: repairs the upstream stack before any of it is imported (see compat.py).
 from . import compat  # noqa: F401,E402
 
-# (registry module, registry, plugin module whose classes register into it)
+# (registry module, registry, plugin module to import on that registry's first
+# lookup). Pose-side modules register into mmpose's registries, action-side ones
+# into mmaction's. BF16OptimWrapper registers into mmengine's root
+# OPTIM_WRAPPERS, the parent of both, so lowlight_mm.engine imports neither
+# stack; the child registries only name it, so that their first lookup imports it.
 REGISTRATIONS = (
     ('mmpose.registry', 'MODELS', 'lowlight_mm.models'),
-    ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets'),
-    ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.lowlight.transforms'),
+    ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets.coco_night'),
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.datasets.transforms'),
-    ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.transforms'),
+    ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.action'),
+    ('mmengine.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
 )
 
 
+def _add_location(registry_module, name, location):
+    registry = getattr(registry_module, name)
+    if registry._imported:  # its locations were imported already: so must ours be
+        importlib.import_module(location)
+    elif location not in registry._locations:
+        # A new list: mmengine's default `locations=[]` is shared between registries.
+        registry._locations = [*registry._locations, location]
+
+
 def _register():
+    from .utils.import_hooks import when_imported
     for registry_module, name, location in REGISTRATIONS:
-        registry = getattr(importlib.import_module(registry_module), name)
-        if registry._imported:  # its locations were imported already: so must ours be
-            importlib.import_module(location)
-        elif location not in registry._locations:
-            # A new list: mmengine's default `locations=[]` is shared between registries.
-            registry._locations = [*registry._locations, location]
+        when_imported(registry_module, functools.partial(
+            _add_location, name=name, location=location))
 
 
 _register()
 
-_SUBPACKAGES = ('bridge', 'compat', 'datasets', 'engine', 'fileio', 'lowlight', 'models',
-                'thresholds', 'transforms')
+_SUBPACKAGES = ('action', 'apis', 'bridge', 'compat', 'datasets', 'engine', 'evaluation',
+                'fileio', 'lowlight', 'models', 'social', 'testing', 'thresholds', 'utils')
 
 
 def __getattr__(name):

@@ -1,7 +1,10 @@
 """The one place for work-arounds in the upstream OpenMMLab stack.
 
-Imported first by :mod:`lowlight_mm`. Each work-around names the upstream
-defect it answers, and none of them silently changes upstream behaviour:
+Imported first by :mod:`lowlight_mm`, which stays free of torch and mm*:
+each work-around runs when the upstream module it repairs is imported
+(:mod:`lowlight_mm.utils.import_hooks`), or at once if it already is. Each
+names the upstream defect it answers, and none of them silently changes
+upstream behaviour:
 
 1. ``mmaction2 1.2.0``'s wheel and sdist lack ``mmaction/models/localizers/drn/``
    although ``mmaction/models/localizers/__init__.py`` imports ``.drn.drn.DRN``,
@@ -198,5 +201,17 @@ def init_cpu_distributed(cfg):
     return True
 
 
-install_drn_placeholder()
-allow_mmengine_checkpoints()
+def _install_hooks():
+    """Apply each work-around when the upstream module it repairs is imported.
+
+    Not at ``import lowlight_mm``: that must stay free of torch and mm*, so
+    that the pure subpackages work without the stack. ``mmaction.registry``
+    is imported before ``mmaction.models`` imports its localizers, and every
+    mmengine checkpoint load goes through ``mmengine``.
+    """
+    from .utils.import_hooks import when_imported
+    when_imported('mmaction.registry', lambda _: install_drn_placeholder())
+    when_imported('mmengine', lambda _: allow_mmengine_checkpoints())
+
+
+_install_hooks()

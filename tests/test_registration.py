@@ -102,6 +102,33 @@ def test_registry_already_imported_gets_plugin_modules_at_once():
     assert 'ok' in out
 
 
+def test_bf16_wrapper_lives_in_the_root_registry_and_both_stacks_find_it():
+    out = _fresh_python(
+        'import sys, lowlight_mm\n'
+        'from mmengine.registry import OPTIM_WRAPPERS as ROOT\n'
+        'from mmpose.registry import OPTIM_WRAPPERS as P\n'
+        'from mmaction.registry import OPTIM_WRAPPERS as A\n'
+        'cls = P.get("BF16OptimWrapper")\n'
+        'assert cls is not None and A.get("BF16OptimWrapper") is cls\n'
+        'assert ROOT.module_dict["BF16OptimWrapper"] is cls\n'
+        'assert "BF16OptimWrapper" not in P.module_dict and "BF16OptimWrapper" not in A.module_dict\n'
+        'print("ok")\n')
+    assert 'ok' in out
+
+
+def test_pure_subpackages_import_neither_torch_nor_the_mm_stack():
+    # The bridge and the thresholds are documented torch-free: a user fitting a
+    # threshold or converting AlphaPose JSON needs no deep-learning stack.
+    out = _fresh_python(
+        'import sys\n'
+        'import lowlight_mm.bridge, lowlight_mm.thresholds, lowlight_mm.utils, lowlight_mm.testing\n'
+        'import lowlight_mm.datasets.toy, lowlight_mm.datasets.toy_actions\n'
+        'heavy = sorted(m for m in sys.modules if m.split(".")[0] in\n'
+        '               ("torch", "mmengine", "mmcv", "mmpose", "mmaction", "mmdet"))\n'
+        'print("heavy", heavy)\n')
+    assert 'heavy []' in out, out
+
+
 def test_registration_leaves_other_registries_locations_alone():
     from mmengine.registry import MODELS as ROOT_MODELS
     from mmpose.registry import HOOKS, MODELS
@@ -123,10 +150,10 @@ def test_every_registered_plugin_class_is_reachable_lazily():
     out = _fresh_python(
         'import importlib, pkgutil, lowlight_mm\n'
         'from mmengine.registry import Registry\n'
-        'import mmpose.registry as P, mmaction.registry as A\n'
+        'import mmengine.registry as E, mmpose.registry as P, mmaction.registry as A\n'
         'for mod, name, _ in lowlight_mm.REGISTRATIONS:\n'
         '    getattr(importlib.import_module(mod), name).get("NoSuchModule")\n'
-        'regs = [v for m in (P, A) for v in vars(m).values() if isinstance(v, Registry)]\n'
+        'regs = [v for m in (E, P, A) for v in vars(m).values() if isinstance(v, Registry)]\n'
         'before = {id(r): set(r.module_dict) for r in regs}\n'
         'for m in pkgutil.walk_packages(lowlight_mm.__path__, "lowlight_mm."):\n'
         '    importlib.import_module(m.name)\n'

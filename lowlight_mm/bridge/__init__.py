@@ -1,13 +1,17 @@
 """lowlight_mm.bridge: AlphaPose / MMPose keypoints to MMAction2 skeleton annotations.
 
-``formats`` (keypoint layouts, mappings to COCO-17), ``readers`` (the files
-AlphaPose and MMPose write, into :class:`Detections`), ``tracking`` (track
-assembly) and ``skeleton`` (the ``PoseDataset`` annotation writer). numpy,
-scipy and the stdlib only: no torch.
+``formats`` (keypoint layouts, mappings to COCO-17), ``detections`` (the
+:class:`Detections` structure), ``errors`` (:class:`BridgeInputError` and the
+checked parsing both readers share), ``alphapose_reader`` and
+``mmpose_reader`` (the files each tool writes), ``readers`` (one entry,
+:func:`read_poses`), ``tracking`` (track assembly) and ``skeleton`` (the
+``PoseDataset`` annotation writer). numpy, scipy and the stdlib only: no
+torch, no mm* (a test holds it so).
 """
 from .formats import LAYOUTS, get_layout, layout_for_count, to_coco17
-from .readers import (BridgeInputError, Detections, read_alphapose, read_mmpose,
-                      read_poses)
+from .detections import Detections
+from .errors import BridgeInputError
+from .readers import read_alphapose, read_mmpose, read_poses
 from .skeleton import (ConversionStats, VideoJob, build_annotation, convert_videos,
                        load_annotations, write_annotations)
 from .tracking import dedupe, link_tracks, rank_tracks

@@ -1,6 +1,6 @@
 """The MMAction2 skeleton annotation writer.
 
-Turns one video's :class:`~lowlight_mm.bridge.readers.Detections` into the
+Turns one video's :class:`~lowlight_mm.bridge.detections.Detections` into the
 annotation dict that ``mmaction.datasets.PoseDataset`` reads::
 
     dict(frame_dir, label, img_shape=(h, w), original_shape=(h0, w0),
@@ -15,12 +15,14 @@ conversion-time filter is imported lazily.
 import pickle
 from dataclasses import dataclass, field, fields
 from functools import partial
-from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..fileio import atomic_dump_pickle
-from .readers import BridgeInputError, Detections, read_poses
+from .detections import Detections
+from .errors import BridgeInputError
+from .readers import read_poses
 from .tracking import dedupe, link_tracks, rank_tracks
 
 __all__ = ['ConversionStats', 'VideoJob', 'scale_to_short_side', 'build_annotation',
@@ -122,8 +124,8 @@ def build_annotation(det: Detections, frame_dir: str, label: int = -1,
                      img_shape: Optional[Tuple[int, int]] = None,
                      total_frames: Optional[int] = None, num_person: int = 2,
                      short_side: Optional[int] = None, use_track_ids: bool = True,
-                     tracker: Optional[dict] = None, score_thr: Optional[float] = None,
-                     filter_mode: str = 'zero') -> Tuple[dict, ConversionStats]:
+                     tracker: Optional[dict] = None,
+                     keypoint_filter: Optional[Callable] = None) -> Tuple[dict, ConversionStats]:
     """One video's detections to an MMAction2 skeleton annotation.
 
     Steps: map to COCO-17; take the source's track ids (when ``use_track_ids``
@@ -131,8 +133,10 @@ def build_annotation(det: Detections, frame_dir: str, label: int = -1,
     the best record of each (frame, track); keep the ``num_person`` tracks
     with the highest summed keypoint score, best first; scatter them into
     ``(M, T, 17, 2)`` arrays (frames without a detection stay zero); scale by
-    ``short_side``; optionally drop low-score joints with
-    :func:`lowlight_mm.transforms.keypoint_filter.filter_keypoints`.
+    ``short_side``; optionally drop low-score joints with ``keypoint_filter``
+    (typically :func:`lowlight_mm.thresholds.filter_keypoints` with its
+    threshold bound; the bridge does not import the thresholds package, which
+    itself reads files through the bridge).
 
     Args:
         det (Detections): The video's detections, any layout.
@@ -145,8 +149,10 @@ def build_annotation(det: Detections, frame_dir: str, label: int = -1,
         short_side (int, optional): Scale so the short side equals this.
         use_track_ids (bool): Trust the source's track ids when present.
         tracker (dict, optional): Keyword arguments of :func:`link_tracks`.
-        score_thr (float, optional): Conversion-time keypoint score threshold.
-        filter_mode (str): ``'zero'`` or ``'interpolate'`` (see the filter).
+        keypoint_filter (callable, optional): Conversion-time filter,
+            ``f(keypoint (M, T, V, 2), keypoint_score (M, T, V)) ->
+            (keypoint, keypoint_score, num_dropped)``; picklable (a
+            ``functools.partial``) when ``convert_videos`` uses workers.
 
     Returns:
         tuple[dict, ConversionStats]: The annotation and its counts.
@@ -206,10 +212,8 @@ def build_annotation(det: Detections, frame_dir: str, label: int = -1,
     new_shape, factor = scale_to_short_side(original_shape, short_side)
     if factor != 1.0:
         keypoint *= np.float32(factor)
-    if score_thr is not None and len(keypoint):
-        from lowlight_mm.transforms.keypoint_filter import filter_keypoints
-        keypoint, keypoint_score, dropped = filter_keypoints(
-            keypoint, keypoint_score, float(score_thr), mode=filter_mode)
+    if keypoint_filter is not None and len(keypoint):
+        keypoint, keypoint_score, dropped = keypoint_filter(keypoint, keypoint_score)
         stats.filtered_keypoints = int(dropped)
     stats.frames = total_frames
     ann = dict(frame_dir=frame_dir, label=int(label), img_shape=new_shape,

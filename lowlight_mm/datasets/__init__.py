@@ -1,5 +1,22 @@
-"""lowlight_mm.datasets: CocoNightDataset and AlphaPose's box augmentation."""
-from .coco_night import CocoNightDataset
-from .transforms import AlphaPoseBBoxTransform
+"""lowlight_mm.datasets: CocoNightDataset, the toy world, and the pipeline transforms.
 
-__all__ = ['CocoNightDataset', 'AlphaPoseBBoxTransform']
+* :class:`CocoNightDataset` (``mmpose.registry.DATASETS``): COCO plus its
+  synthetic low-light twin;
+* :mod:`.transforms`: every mmpose pipeline transform of the package;
+* :mod:`.toy`, :mod:`.toy_actions`: the procedural toy world (pure numpy/cv2).
+
+The registered classes are imported on first access, so that the pure toy
+world and dataset tables do not pull in mmpose.
+"""
+import importlib
+
+_LAZY = {'CocoNightDataset': '.coco_night', 'AlphaPoseBBoxTransform': '.transforms',
+         'RandomLowLight': '.transforms'}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -14,10 +14,8 @@ from typing import Optional, Sequence
 import torch
 import torch.nn as nn
 from mmengine.optim import OptimWrapper
+from mmengine.registry import OPTIM_WRAPPERS
 from mmengine.runner.amp import autocast
-
-from mmaction.registry import OPTIM_WRAPPERS as ACTION_OPTIM_WRAPPERS
-from mmpose.registry import OPTIM_WRAPPERS as POSE_OPTIM_WRAPPERS
 
 
 def _to_fp32(module, args, output):
@@ -90,5 +88,6 @@ class BF16OptimWrapper(OptimWrapper):
 
 
 # Pose and action configs build optimizer wrappers from their own scope.
-POSE_OPTIM_WRAPPERS.register_module(module=BF16OptimWrapper)
-ACTION_OPTIM_WRAPPERS.register_module(module=BF16OptimWrapper)
+# mmengine's root registry, the parent of mmpose's and mmaction's: both find it
+# there, and this module imports neither stack.
+OPTIM_WRAPPERS.register_module(module=BF16OptimWrapper)

@@ -16,7 +16,7 @@ import numpy as np
 
 __all__ = ['DEFAULT_BINS', 'ThresholdError', 'EmptyScoresError',
            'DegenerateDistributionError', 'NonFiniteScoresError',
-           'ThresholdResult', 'prepare_scores', 'histogram', 'Histogram']
+           'ThresholdResult', 'prepare_scores', 'histogram', 'Histogram', 'otsu_split']
 
 #: A power of two, so that ``score * bins`` is exact in float32 and float64.
 DEFAULT_BINS = 4096
@@ -249,3 +249,36 @@ def hist_from(scores_or_hist, bins, value_range,
         return scores_or_hist, None
     x = prepare_scores(scores_or_hist, nan_policy=nan_policy, value_range=value_range)
     return histogram(x, bins=bins, value_range=value_range), x
+
+
+def otsu_split(counts, centers):
+    """The Otsu split of a histogram.
+
+    Args:
+        counts (np.ndarray): (B,) non-negative bin counts.
+        centers (np.ndarray): (B,) increasing bin centres.
+
+    Returns:
+        tuple[int, np.ndarray]: the index k of the last bin of the lower class
+        (the threshold is ``centers[k]``), and the (B - 1,) between-class
+        variance of every split (NaN where one class would be empty), in
+        units of ``centers`` squared and normalised by the total count.
+    """
+    c = np.asarray(counts, dtype=np.float64)
+    v = np.asarray(centers, dtype=np.float64)
+    between = np.full(max(c.size - 1, 0), np.nan)
+    nz = np.flatnonzero(c > 0)
+    if nz.size < 2:
+        return -1, between
+    # Splits inside [first, last] non-empty bin only, computed in the same
+    # order of operations as skimage so that ties on plateaus (empty bins
+    # between the classes) resolve to the same bin.
+    a, b = nz[0], nz[-1] + 1
+    ct, vt = c[a:b], v[a:b]
+    w1 = np.cumsum(ct)
+    w2 = np.cumsum(ct[::-1])[::-1]
+    mean1 = np.cumsum(ct * vt) / w1
+    mean2 = (np.cumsum((ct * vt)[::-1]) / w2[::-1])[::-1]
+    var12 = w1[:-1] * w2[1:] * (mean1[:-1] - mean2[1:]) ** 2
+    between[a:b - 1] = var12 / (c.sum() ** 2)
+    return int(a + np.argmax(var12)), between

@@ -7,7 +7,7 @@
 - AlphaPose result JSON (the third value of every keypoint triple) and MMPose
   predictions (inferencer JSON, a folder of per-image JSON,
   ``tools/test.py --dump`` pickles), both through the bridge's readers
-  (:func:`lowlight_mm.bridge.readers.read_alphapose` / ``read_mmpose``), so
+  (:func:`lowlight_mm.bridge.read_alphapose` / ``read_mmpose``), so
   that there is one parser per format in the package;
 - plain ``.npy`` arrays of scores (any shape).
 
@@ -23,6 +23,8 @@ from typing import List, Optional, Sequence, Union
 
 import numpy as np
 
+from ..bridge.errors import BridgeInputError
+from ..bridge.readers import read_mmpose, read_poses
 from .common import ThresholdError
 
 __all__ = ['KeypointScores', 'ScoreSource', 'ScoreInputError', 'load_keypoint_scores']
@@ -118,7 +120,6 @@ def _is_mmaction(data):
 
 
 def _from_detections(read, path, coco17):
-    from lowlight_mm.bridge.readers import BridgeInputError
     try:
         det = read(path)
     except BridgeInputError as e:
@@ -136,7 +137,6 @@ def _json_kind(path):
 
 
 def _load_one(path, skip_padding, coco17):
-    from lowlight_mm.bridge.readers import read_mmpose, read_poses
     p = str(path)
     if not osp.exists(p):
         raise ScoreInputError(f'{p}: no such file or folder')

@@ -29,8 +29,7 @@ from scipy.special import betaln, digamma
 from scipy.special import gamma as gamma_fn
 
 from .common import (DEFAULT_BINS, DegenerateDistributionError, Histogram, ThresholdError,
-                     ThresholdResult, hist_from, histogram, prepare_scores)
-from .otsu import otsu_split
+                     ThresholdResult, hist_from, histogram, otsu_split, prepare_scores)
 
 __all__ = ['fit_gmm', 'fit_wmm', 'bimodality', 'gmm_component_pdfs',
            'weibull_component_pdfs', 'component_pdfs', 'weibull_logpdf',

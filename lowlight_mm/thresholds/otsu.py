@@ -9,42 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import DEFAULT_BINS, Histogram, ThresholdResult, hist_from
+from .common import DEFAULT_BINS, Histogram, ThresholdResult, hist_from, otsu_split
+from .mixtures import bimodality
 
 __all__ = ['otsu_split', 'fit_otsu']
-
-
-def otsu_split(counts, centers):
-    """The Otsu split of a histogram.
-
-    Args:
-        counts (np.ndarray): (B,) non-negative bin counts.
-        centers (np.ndarray): (B,) increasing bin centres.
-
-    Returns:
-        tuple[int, np.ndarray]: the index k of the last bin of the lower class
-        (the threshold is ``centers[k]``), and the (B - 1,) between-class
-        variance of every split (NaN where one class would be empty), in
-        units of ``centers`` squared and normalised by the total count.
-    """
-    c = np.asarray(counts, dtype=np.float64)
-    v = np.asarray(centers, dtype=np.float64)
-    between = np.full(max(c.size - 1, 0), np.nan)
-    nz = np.flatnonzero(c > 0)
-    if nz.size < 2:
-        return -1, between
-    # Splits inside [first, last] non-empty bin only, computed in the same
-    # order of operations as skimage so that ties on plateaus (empty bins
-    # between the classes) resolve to the same bin.
-    a, b = nz[0], nz[-1] + 1
-    ct, vt = c[a:b], v[a:b]
-    w1 = np.cumsum(ct)
-    w2 = np.cumsum(ct[::-1])[::-1]
-    mean1 = np.cumsum(ct * vt) / w1
-    mean2 = (np.cumsum((ct * vt)[::-1]) / w2[::-1])[::-1]
-    var12 = w1[:-1] * w2[1:] * (mean1[:-1] - mean2[1:]) ** 2
-    between[a:b - 1] = var12 / (c.sum() ** 2)
-    return int(a + np.argmax(var12)), between
 
 
 def fit_otsu(scores, bins=DEFAULT_BINS, value_range=(0.0, 1.0), nan_policy='raise',
@@ -104,7 +72,6 @@ def _otsu_on_hist(hist: Histogram, check_bimodal: bool) -> ThresholdResult:
                        separability=float(between[k] / var_all) if var_all > 0 else 1.0)
     bimodal = False
     if check_bimodal:
-        from .mixtures import bimodality  # here, as mixtures imports this module
         factor = max(1, c.size // 256)
         coarse = hist.coarsen(factor) if c.size % factor == 0 else hist
         bim = bimodality(coarse)

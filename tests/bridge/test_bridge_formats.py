@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from lowlight_mm.bridge.formats import (COCO17_NAMES, HALPE26_EXTRA_NAMES, LAYOUTS,
-                                        OPENPOSE18_NAMES, coco17_to_openpose18,
-                                        get_layout, layout_for_count, to_coco17)
+                                        OPENPOSE18_NAMES, coco17_to_openpose18, get_layout,
+                                        layout_for_count, to_coco17)
 
 
 @pytest.mark.parametrize('k,name', [(17, 'coco17'), (18, 'openpose18'), (26, 'halpe26'),
@@ -79,13 +79,17 @@ def test_to_coco17_wrong_size():
 def test_bridge_modules_import_no_torch_or_openmmlab():
     # The bridge stays light: numpy, scipy and the stdlib at module level.
     import ast
+    import glob
     import os.path as osp
 
     import lowlight_mm.bridge as bridge
     folder = osp.dirname(bridge.__file__)
     heavy = {'torch', 'mmaction', 'mmpose', 'mmengine', 'mmcv', 'mmdet'}
-    for name in ('__init__', 'formats', 'readers', 'tracking', 'skeleton', 'synthetic'):
-        with open(osp.join(folder, name + '.py')) as f:
+    modules = sorted(glob.glob(osp.join(folder, '*.py')))
+    assert len(modules) >= 9, modules  # every module of the package, not a list to forget
+    for path in modules:
+        name = osp.basename(path)[:-3]
+        with open(path) as f:
             tree = ast.parse(f.read())
         for node in tree.body:  # module level only; lazy imports inside functions are fine
             if isinstance(node, ast.Import):

@@ -6,12 +6,12 @@ import pickle
 import numpy as np
 import pytest
 
-from lowlight_mm.bridge.readers import (BridgeInputError, Detections, frame_index,
-                                        read_alphapose, read_mmpose, read_poses)
-from lowlight_mm.bridge.synthetic import (alphapose_records, dump_json,
-                                          mmpose_dump_samples, mmpose_video_json,
-                                          openpose_dict, pose_inference_results,
-                                          synthetic_tracks)
+from lowlight_mm.bridge import (BridgeInputError, Detections, read_alphapose, read_mmpose,
+                                read_poses)
+from lowlight_mm.bridge.errors import frame_index
+from lowlight_mm.testing.poses import (alphapose_records, dump_json, mmpose_dump_samples,
+                                       mmpose_video_json, openpose_dict,
+                                       pose_inference_results, synthetic_tracks)
 
 
 @pytest.fixture

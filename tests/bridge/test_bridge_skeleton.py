@@ -1,18 +1,19 @@
 """The MMAction2 skeleton annotation writer, and the round trip through it."""
 import os
 import pickle
+from functools import partial
 
 import numpy as np
 import pytest
 
-from lowlight_mm.bridge.readers import Detections, read_alphapose, read_mmpose, read_poses
+from lowlight_mm.bridge import Detections, read_alphapose, read_mmpose, read_poses
 from lowlight_mm.bridge.skeleton import (ConversionStats, VideoJob, build_annotation,
-                                         convert_videos, load_annotations,
-                                         scale_to_short_side, write_annotations)
-from lowlight_mm.bridge.synthetic import (alphapose_records, dump_json,
-                                          mmpose_dump_samples, mmpose_video_json,
-                                          openpose_dict, pose_inference_results,
-                                          synthetic_tracks)
+                                         convert_videos, load_annotations, scale_to_short_side,
+                                         write_annotations)
+from lowlight_mm.testing.poses import (alphapose_records, dump_json, mmpose_dump_samples,
+                                       mmpose_video_json, openpose_dict,
+                                       pose_inference_results, synthetic_tracks)
+from lowlight_mm.thresholds import filter_keypoints
 
 IMG = (240, 320)
 
@@ -154,7 +155,8 @@ def test_conversion_time_score_filter(tmp_path):
     kp, sc, pr = synthetic_tracks(10, 2, IMG, seed=9)
     det = read_alphapose(_write_layout(tmp_path, 'coco17', kp, sc, pr, True))
     thr = 0.8
-    ann, stats = build_annotation(det, 'v', 0, IMG, score_thr=thr)
+    ann, stats = build_annotation(det, 'v', 0, IMG,
+                                  keypoint_filter=partial(filter_keypoints, threshold=thr))
     low = sc < thr
     assert stats.filtered_keypoints == int(low.sum()) > 0
     assert (ann['keypoint_score'][low] == 0).all() and (ann['keypoint'][low] == 0).all()
@@ -220,9 +222,10 @@ def test_stats_add_up():
 
 @pytest.mark.slow
 def test_output_runs_through_posedataset_and_the_stgcn_test_pipeline(tmp_path):
-    import lowlight_mm  # noqa: F401  (compat before mmaction)
     from mmaction.datasets import PoseDataset
     from mmengine.registry import init_default_scope
+
+    import lowlight_mm  # noqa: F401  (compat before mmaction)
     init_default_scope('mmaction')
 
     kp, sc, pr = synthetic_tracks(37, 2, IMG, num_keypoints=26, missing=0.1, seed=11)

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from lowlight_mm.bridge.synthetic import synthetic_tracks
 from lowlight_mm.bridge.tracking import (box_iou_pairs, dedupe, link_tracks, oks_pairs,
                                          rank_tracks)
+from lowlight_mm.testing.poses import synthetic_tracks
 
 
 def _flatten(kp, sc, pr, seed=0):

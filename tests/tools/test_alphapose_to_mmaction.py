@@ -5,11 +5,9 @@ import pickle
 
 import numpy as np
 import pytest
-
-from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
-
 from helpers import load_tool
 
+from lowlight_mm.testing.poses import alphapose_records, dump_json, synthetic_tracks
 
 tool = load_tool('dataset_converters/alphapose_to_mmaction.py')
 
@@ -197,7 +195,7 @@ def test_frame_map(tmp_path, results, capsys):
 
 def test_per_frame_dirs_of_mmpose_predictions(tmp_path):
     """The inferencer's pred_out_dir for folders of frames: one .json per frame."""
-    from lowlight_mm.bridge.synthetic import mmpose_video_json
+    from lowlight_mm.testing.poses import mmpose_video_json
     root = tmp_path / 'preds'
     truth = {}
     for i, name in enumerate(['Jump/Jump_1_1', 'Sit/Sit_2_3']):

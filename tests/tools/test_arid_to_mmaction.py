@@ -3,11 +3,9 @@ import json
 import pickle
 
 import pytest
-
-from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
-
 from helpers import load_tool
 
+from lowlight_mm.testing.poses import alphapose_records, dump_json, synthetic_tracks
 
 tool = load_tool('dataset_converters/arid_to_mmaction.py')
 

@@ -28,6 +28,7 @@ import glob
 import json
 import os.path as osp
 import sys
+from functools import partial
 from typing import Dict, List, Optional, Sequence, Tuple
 
 # Runnable as a script from anywhere in the repository.
@@ -35,6 +36,7 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
 from lowlight_mm.bridge.skeleton import (VideoJob, convert_videos,  # noqa: E402
                                          write_annotations)
+from lowlight_mm.thresholds.filter import filter_keypoints  # noqa: E402
 
 RESULT_EXTS = ('.json', '.pkl', '.pickle')
 STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
@@ -292,7 +294,8 @@ def run(args, jobs: List[VideoJob], errors: List[str],
         read_kwargs=dict(frame_base=args.frame_base), num_person=args.num_person,
         short_side=args.short_side, use_track_ids=not args.ignore_track_ids,
         tracker=dict(method=args.tracker, max_gap=args.max_gap),
-        score_thr=args.score_thr, filter_mode=args.filter_mode)
+        keypoint_filter=(None if args.score_thr is None else partial(
+            filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)))
     errors = errors + conv_errors
     stats.failed = len(errors)
     if not anns:

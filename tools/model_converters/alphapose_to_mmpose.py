@@ -16,7 +16,7 @@ import torch
 
 import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, registry)
 from lowlight_mm.fileio import atomic_path
-from lowlight_mm.models.alphapose import (KEYPOINT_DATASETS,
+from lowlight_mm.models.utils.alphapose_keys import (KEYPOINT_DATASETS,
                                           AlphaPoseConversionError,
                                           convert_fastpose_state_dict)
 

@@ -146,7 +146,7 @@ def expected_mmpose_shapes(arch: dict) -> Dict[str, Tuple[int, ...]]:
     """
     from mmpose.registry import MODELS
 
-    from . import backbones, heads, necks  # noqa: F401  (registration)
+    from .. import backbones, heads, necks  # noqa: F401  (registration)
     shapes = OrderedDict()
     with torch.device('meta'):
         for prefix, cfg in zip(('backbone', 'neck', 'head'),

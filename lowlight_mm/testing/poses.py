@@ -1,4 +1,4 @@
-"""Synthetic pose tracks, and writers for the files AlphaPose and MMPose emit.
+"""Synthetic pose tracks, and writers for the files AlphaPose and MMPose emit (test data).
 
 The tests and ``benchmarks/bench_bridge.py`` generate their inputs here: people
 walking with a plausible COCO-17 skeleton, written exactly in the record
@@ -11,7 +11,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
-from .formats import coco17_to_openpose18
+from ..bridge.formats import coco17_to_openpose18
 
 __all__ = ['COCO17_TEMPLATE', 'synthetic_tracks', 'alphapose_records', 'openpose_dict',
            'mmpose_video_json', 'mmpose_dump_samples', 'pose_inference_results',

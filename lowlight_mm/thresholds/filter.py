@@ -1,23 +1,27 @@
-"""Discard unreliable keypoints: the pure filter and its MMAction2 transform.
+"""Discard unreliable keypoints: the pure numpy filter.
 
 The method drops every joint whose confidence is below a threshold ``T``
-(fitted on the bimodal score distribution, see :mod:`lowlight_mm.thresholds`)
-before the skeleton reaches the action recogniser. :func:`filter_keypoints` is
-the numpy core, shared by the bridge (at conversion time) and by
-:class:`KeypointScoreFilter` (in the skeleton pipeline, after
-``PreNormalize2D``). :func:`filter_pose_instances` applies the same rule to
-MMPose predictions.
+(fitted on the bimodal score distribution) before the skeleton reaches the
+action recogniser. :func:`filter_keypoints` is the core, used at conversion
+time (``tools/dataset_converters/alphapose_to_mmaction.py --score-thr``), by
+the streaming recogniser, and by the thin MMAction2 adapter
+:class:`lowlight_mm.action.KeypointScoreFilter` (in the skeleton pipeline,
+after ``PreNormalize2D``). :func:`filter_pose_instances` applies the same rule
+to MMPose predictions. :func:`threshold_spec` turns the threshold settings a
+config gives (a number, a thresholds file, a per-clip fit) into one
+:class:`ThresholdSpec`. numpy only.
 """
 from __future__ import annotations
 
 import os.path as osp
 
 import numpy as np
-from mmcv.transforms import BaseTransform
-from mmaction.registry import TRANSFORMS
+
+from .api import fit_threshold, load_threshold
+from .common import ThresholdError
 
 __all__ = ['FILTER_MODES', 'filter_keypoints', 'filter_pose_instances',
-           'clip_threshold', 'KeypointScoreFilter']
+           'clip_threshold', 'ThresholdSpec', 'threshold_spec']
 
 FILTER_MODES = ('zero', 'interpolate')
 
@@ -188,7 +192,6 @@ def clip_threshold(keypoint_score, method='otsu', default=None, require_bimodal=
         tuple[float, str]: the threshold and where it came from, ``'clip'``
         or ``'default: <cause>'``.
     """
-    from lowlight_mm.thresholds import ThresholdError, fit_threshold
     s = np.asarray(keypoint_score)
     if s.ndim >= 1 and s.size:
         s = s[np.any(s != 0, axis=-1)]
@@ -208,105 +211,76 @@ def clip_threshold(keypoint_score, method='otsu', default=None, require_bimodal=
     return float(default), f'default: {cause}'
 
 
-@TRANSFORMS.register_module()
-class KeypointScoreFilter(BaseTransform):
-    """Discard keypoints whose confidence is below a threshold (skeleton pipeline).
+class ThresholdSpec:
+    """Where a filter's threshold comes from: fixed, a thresholds file, or each clip.
 
-    Place it after ``PreNormalize2D`` and before ``GenSkeFeat``::
+    Build it with :func:`threshold_spec`. ``resolve(keypoint_score)`` gives
+    the threshold for one clip and its source.
 
-        dict(type='PreNormalize2D'),
-        dict(type='KeypointScoreFilter', threshold=0.507),
-        dict(type='GenSkeFeat', dataset='coco', feats=['j']),
+    Attributes:
+        value (float | None): the threshold, None when fitted per clip.
+        source (str): 'fixed', 'file' or 'clip'.
+        clip (dict | None): the per-clip fit's settings
+            (:func:`clip_threshold`'s keyword arguments).
+    """
 
-    Required Keys:
+    def __init__(self, value, source, clip=None):
+        self.value, self.source, self.clip = value, source, clip
 
-        - keypoint (M, T, V, C)
-        - keypoint_score (M, T, V)
+    def resolve(self, keypoint_score):
+        """The threshold for one clip.
 
-    Modified Keys:
+        Args:
+            keypoint_score (np.ndarray): (M, T, V) the clip's confidences;
+                read only when the threshold is fitted per clip.
 
-        - keypoint
-        - keypoint_score
+        Returns:
+            tuple[float, str]: the threshold and its source ('fixed', 'file',
+            'clip' or 'default: <cause>').
+        """
+        if self.clip is not None:
+            return clip_threshold(keypoint_score, **self.clip)
+        return self.value, self.source
 
-    Added Keys:
 
-        - num_dropped_keypoints (int): detected joints (score > 0) dropped.
-        - keypoint_threshold (float): the threshold used.
-        - keypoint_threshold_source (str): 'fixed', 'file', 'clip' or
-          'default: <cause>' (a per-clip fit fell back).
+def threshold_spec(threshold):
+    """Parse a filter's ``threshold`` setting.
 
     Args:
         threshold (float | dict): a float; ``dict(file='thresholds.json',
             method='otsu')``, read once from a file that
             ``tools/analysis/fit_threshold.py`` wrote; or
             ``dict(method='otsu', scope='clip', default=0.5)``, fitted on each
-            clip's own scores (adapting to its lighting), with ``default``
-            used when the clip's distribution is degenerate or (unless
-            ``require_bimodal=False`` is in the dict) not bimodal. Other keys
-            of a clip dict (``bins``, ...) go to the fitter.
-        mode (str): 'zero' (coordinates and score of a dropped joint become 0,
-            MMAction2's padding values) or 'interpolate' (linear in time
-            between the nearest kept detections of the same person and joint);
-            see :func:`filter_keypoints`.
+            clip's own scores, with ``default`` used when the clip's
+            distribution is degenerate or (unless ``require_bimodal=False``)
+            not bimodal. Other keys of a clip dict (``bins``, ...) go to the
+            fitter.
+
+    Returns:
+        ThresholdSpec: the parsed setting.
+
+    Raises:
+        ValueError: on a malformed setting or a threshold outside [0, 1].
     """
+    if not isinstance(threshold, dict):
+        return ThresholdSpec(_check_threshold(threshold), 'fixed')
+    cfg = dict(threshold)
+    scope = cfg.pop('scope', 'file' if 'file' in cfg else None)
+    if scope == 'clip':
+        if 'file' in cfg:
+            raise ValueError("threshold: give either 'file' or scope='clip', not both")
+        method = cfg.pop('method', 'otsu')
+        clip = dict(method=method, default=cfg.pop('default', None),
+                    require_bimodal=cfg.pop('require_bimodal', True), **cfg)
+        if clip['default'] is not None:
+            clip['default'] = _check_threshold(clip['default'])
+        return ThresholdSpec(None, 'clip', clip)
+    if scope == 'file':
+        unknown = set(cfg) - {'file', 'method'}
+        if unknown or 'file' not in cfg:
+            raise ValueError("threshold dict from a file takes keys 'file' and "
+                             f"'method', got {sorted(threshold)}")
+        path = osp.expanduser(cfg['file'])
+        return ThresholdSpec(load_threshold(path, cfg.get('method', 'otsu')), 'file')
+    raise ValueError(f"threshold dict needs 'file' or scope='clip', got {threshold!r}")
 
-    def __init__(self, threshold, mode='zero'):
-        if mode not in FILTER_MODES:
-            raise ValueError(f'mode must be one of {FILTER_MODES}, got {mode!r}')
-        self.mode = mode
-        self.threshold = threshold
-        self._clip = None
-        if isinstance(threshold, dict):
-            cfg = dict(threshold)
-            scope = cfg.pop('scope', 'file' if 'file' in cfg else None)
-            if scope == 'clip':
-                if 'file' in cfg:
-                    raise ValueError("threshold: give either 'file' or scope='clip', not both")
-                method = cfg.pop('method', 'otsu')
-                self._clip = dict(method=method, default=cfg.pop('default', None),
-                                  require_bimodal=cfg.pop('require_bimodal', True), **cfg)
-                if self._clip['default'] is not None:
-                    self._clip['default'] = _check_threshold(self._clip['default'])
-                self._value, self._source = None, 'clip'
-            elif scope == 'file':
-                unknown = set(cfg) - {'file', 'method'}
-                if unknown or 'file' not in cfg:
-                    raise ValueError("threshold dict from a file takes keys 'file' and "
-                                     f"'method', got {sorted(threshold)}")
-                from lowlight_mm.thresholds import load_threshold
-                path = osp.expanduser(cfg['file'])
-                self._value = load_threshold(path, cfg.get('method', 'otsu'))
-                self._source = 'file'
-            else:
-                raise ValueError("threshold dict needs 'file' or scope='clip', got "
-                                 f'{threshold!r}')
-        else:
-            self._value, self._source = _check_threshold(threshold), 'fixed'
-
-    def transform(self, results):
-        """Filter ``results['keypoint']`` and ``results['keypoint_score']``.
-
-        Args:
-            results (dict): the pipeline's result dict.
-
-        Returns:
-            dict: the same dict, filtered, with the added keys above.
-        """
-        if 'keypoint' not in results or 'keypoint_score' not in results:
-            raise KeyError('KeypointScoreFilter needs results["keypoint"] (M, T, V, C) and '
-                           'results["keypoint_score"] (M, T, V); put it before GenSkeFeat, '
-                           'which merges the score into the keypoint array')
-        if self._clip is not None:
-            t, source = clip_threshold(results['keypoint_score'], **self._clip)
-        else:
-            t, source = self._value, self._source
-        kp, sc, n = filter_keypoints(results['keypoint'], results['keypoint_score'], t,
-                                     self.mode)
-        results['keypoint'], results['keypoint_score'] = kp, sc
-        results['num_dropped_keypoints'] = n
-        results['keypoint_threshold'] = t
-        results['keypoint_threshold_source'] = source
-        return results
-
-    def __repr__(self):
-        return f'{self.__class__.__name__}(threshold={self.threshold!r}, mode={self.mode!r})'

@@ -3,7 +3,7 @@ import numpy as np
 from mmcv.transforms import BaseTransform
 from mmpose.registry import TRANSFORMS
 
-from . import isp
+from ...lowlight import isp
 
 __all__ = ['RandomLowLight', 'sample_key']
 

@@ -9,7 +9,7 @@ from mmpose.registry import TRANSFORMS
 import lowlight_mm  # noqa: F401  (registers the transform)
 from lowlight_mm.datasets import toy
 from lowlight_mm.lowlight import isp
-from lowlight_mm.lowlight.transforms import RandomLowLight
+from lowlight_mm.datasets.transforms import RandomLowLight
 
 
 @pytest.fixture(scope='module')

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import lowlight_mm  # noqa: F401  (compat first, then registration)
-from lowlight_mm.thresholds import ThresholdError, ThresholdResult, save_thresholds
-from lowlight_mm.transforms import (KeypointScoreFilter, clip_threshold, filter_keypoints,
-                                    filter_pose_instances)
+from lowlight_mm.action import KeypointScoreFilter
+from lowlight_mm.thresholds import (ThresholdError, ThresholdResult, clip_threshold,
+                                    filter_keypoints, filter_pose_instances, save_thresholds)
 
 H, W = 100, 200  # img_shape: x_norm = (x - 100) / 100, y_norm = (y - 50) / 50
 T, V = 6, 17

@@ -1,0 +1,117 @@
+"""``Detections``: one video's person detections as numpy arrays, one row per instance.
+
+Every reader returns one, in the source's own keypoint layout (see
+:mod:`lowlight_mm.bridge.formats`). Pure numpy and the stdlib.
+"""
+from dataclasses import dataclass, replace
+from typing import Optional
+
+import numpy as np
+
+from .formats import get_layout, to_coco17
+
+__all__ = ['Detections', 'sanitize']
+
+
+@dataclass
+class Detections:
+    """Person detections of one video, one row per instance.
+
+    Attributes:
+        frame (np.ndarray): ``(N,)`` int64 frame index of each instance.
+        keypoints (np.ndarray): ``(N, K, 2)`` float32 pixel coordinates.
+        scores (np.ndarray): ``(N, K)`` float32 keypoint confidences in [0, 1];
+            invalid keypoints (see :func:`sanitize`) are already zero.
+        boxes (np.ndarray): ``(N, 4)`` float32 boxes, xywh in pixels.
+        box_scores (np.ndarray): ``(N,)`` float32 detector box scores.
+        track_ids (np.ndarray): ``(N,)`` int64 track ids, -1 when unknown.
+        layout (str): Keypoint layout name (``'coco17'``, ``'halpe26'``, ...).
+        source (str): The file these came from.
+        total_frames (int | None): The video's frame count, when the source
+            says (it rarely does).
+        num_invalid (int): Keypoints that were NaN, had negative coordinates
+            or a score outside [0, 1], and were zero-scored.
+    """
+    frame: np.ndarray
+    keypoints: np.ndarray
+    scores: np.ndarray
+    boxes: np.ndarray
+    box_scores: np.ndarray
+    track_ids: np.ndarray
+    layout: str = 'coco17'
+    source: str = ''
+    total_frames: Optional[int] = None
+    num_invalid: int = 0
+
+    def __len__(self) -> int:
+        return int(self.frame.shape[0])
+
+    @property
+    def num_keypoints(self) -> int:
+        """K, keypoints per instance."""
+        return int(self.keypoints.shape[1])
+
+    @property
+    def has_track_ids(self) -> bool:
+        """True when every instance carries a real track id."""
+        return len(self) > 0 and bool((self.track_ids >= 0).all())
+
+    @classmethod
+    def empty(cls, layout: str = 'coco17', source: str = '') -> 'Detections':
+        """No detections, in ``layout``."""
+        k = get_layout(layout).num_keypoints
+        return cls(np.zeros(0, np.int64), np.zeros((0, k, 2), np.float32),
+                   np.zeros((0, k), np.float32), np.zeros((0, 4), np.float32),
+                   np.zeros(0, np.float32), np.zeros(0, np.int64), layout, source)
+
+    def take(self, index: np.ndarray) -> 'Detections':
+        """The instances at ``index`` (an int array or a boolean mask)."""
+        return replace(self, frame=self.frame[index],
+                       keypoints=self.keypoints[index], scores=self.scores[index],
+                       boxes=self.boxes[index], box_scores=self.box_scores[index],
+                       track_ids=self.track_ids[index])
+
+    def to_coco17(self) -> 'Detections':
+        """The same instances with only the COCO-17 joints, in COCO order."""
+        if self.layout == 'coco17':
+            return self
+        return replace(self, keypoints=to_coco17(self.keypoints, self.layout, -2),
+                       scores=to_coco17(self.scores, self.layout, -1),
+                       layout='coco17')
+
+
+def sanitize(keypoints: np.ndarray, scores: np.ndarray) -> int:
+    """Zero-score invalid keypoints, in place, and count them.
+
+    A keypoint is invalid when a coordinate is NaN/inf or negative, or its
+    score is NaN or outside [0, 1]. Its score becomes 0 and non-finite
+    coordinates become 0, so nothing invalid reaches the skeleton arrays.
+
+    Args:
+        keypoints (np.ndarray): ``(N, K, 2)`` coordinates, modified in place.
+        scores (np.ndarray): ``(N, K)`` scores, modified in place.
+
+    Returns:
+        int: The number of invalid keypoints.
+    """
+    with np.errstate(invalid='ignore'):
+        # Comparisons with NaN are False, so NaN fails both range tests.
+        ok = (keypoints >= 0) & (keypoints < np.inf)
+        bad = ~(ok[..., 0] & ok[..., 1] & (scores >= 0) & (scores <= 1))
+    n = int(np.count_nonzero(bad))
+    if n:
+        scores[bad] = 0
+        keypoints[~np.isfinite(keypoints)] = 0
+    return n
+
+
+def _boxes_from_keypoints(kpts: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """xywh boxes around the scored keypoints, ``(N, K, 2) -> (N, 4)``."""
+    vis = scores > 0
+    big = np.float32(np.inf)
+    lo = np.where(vis[..., None], kpts, big).min(1)
+    hi = np.where(vis[..., None], kpts, -big).max(1)
+    none = ~vis.any(1)
+    lo[none] = 0
+    hi[none] = 0
+    return np.concatenate([lo, hi - lo], 1).astype(np.float32)
