@@ -5,21 +5,17 @@ import sys
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 
-# The package's own __init__ registers into mm* registries; load social with a bare
-# parent package so the test sees only what social itself pulls in.
-CODE = f'''
-import sys, types
-pkg = types.ModuleType('lowlight_mm'); pkg.__path__ = [{osp.join(ROOT, 'lowlight_mm')!r}]
-sys.modules['lowlight_mm'] = pkg
+CODE = '''
+import sys
 import lowlight_mm.social
 heavy = sorted(m for m in sys.modules
                if m.split('.')[0] in ('torch', 'cv2', 'yaml', 'mmengine', 'mmcv', 'mmpose',
                                       'mmaction', 'mmdet'))
-print(','.join(heavy))
+print('heavy', heavy)
 '''
 
 
 def test_social_is_light():
-    out = subprocess.run([sys.executable, '-c', CODE], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == ''
+    out = subprocess.run([sys.executable, '-c', CODE], cwd=ROOT, capture_output=True,
+                         text=True, check=True, timeout=120)
+    assert out.stdout.strip() == 'heavy []', out.stdout + out.stderr
