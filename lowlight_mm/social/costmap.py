@@ -261,6 +261,19 @@ class SocialCostmap:
         self.convention = convention
         self.static_unknown = static_unknown
 
+    @classmethod
+    def from_config(cls, cfg=None):
+        """Build from a plain (or mmengine Config) dict of this class's arguments,
+        e.g. ``social_costmap`` of ``configs/social/proxemic_arid5.py``."""
+        if cfg is None:
+            return cls()
+        cfg = dict(cfg)
+        allowed = {'profiles', 'cutoff', 'speed_threshold', 'convention', 'static_unknown'}
+        if set(cfg) - allowed:
+            raise InputError(f'social costmap config: unknown keys {sorted(set(cfg) - allowed)}, '
+                             f'expected some of {sorted(allowed)}')
+        return cls(**cfg)
+
     def profile_of(self, person: Person, speed: float) -> ProxemicProfile:
         """The (blended) profile this layer gives ``person`` moving at ``speed``."""
         if self.uniform is not None:

@@ -93,3 +93,18 @@ def test_bad_profiles():
         ProxemicProfile(100, 0.0, 0.2, 0.2)
     with pytest.raises(InputError, match="'jump': expected keys"):
         ActionProfiles({'jump': dict(amplitude=100, width=2)})
+
+
+def test_shipped_config_is_the_documented_default():
+    import os.path as osp
+
+    from mmengine.config import Config
+
+    from lowlight_mm.social.costmap import SocialCostmap
+    root = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
+    cfg = Config.fromfile(osp.join(root, 'configs', 'social', 'proxemic_arid5.py'))
+    layer = SocialCostmap.from_config(cfg.social_costmap)
+    assert layer.profiles.profiles == ActionProfiles().profiles
+    assert (layer.cutoff, layer.speed_threshold, layer.profiles.confidence) == (10, 0.1, 0.6)
+    with pytest.raises(InputError, match="unknown keys \\['amplitude'\\]"):
+        SocialCostmap.from_config({'amplitude': 77})
