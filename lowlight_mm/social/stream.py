@@ -15,12 +15,14 @@ them the velocity in m/s (least-squares slope). The event's own ``velocity``
 is in pixels per second, which perspective makes meaningless on the floor;
 it is not used. A person who stops keeps their last heading.
 
-Every ``every`` frames it writes ``<prefix>_<frame:06d>.yaml/.pgm`` (nav2
-map_server) and ``.png`` (the picture) into ``out_dir``, each atomically,
-and, when ``video`` is given, appends ``camera frame | latest costmap
-picture`` to that video for every event that comes with its frame. The video goes to a temporary file that is
-renamed onto ``video`` by :meth:`CostmapWriter.close` (also on leaving a
-``with`` block), so a video path never holds a half-written file.
+Every ``every`` frames (from the first event on) it writes
+``<prefix>_<frame:06d>.yaml/.pgm`` (nav2 map_server) and ``.png`` (the
+picture) into ``out_dir``, each atomically, and, when ``video`` is given,
+appends ``camera frame | latest costmap picture`` to that video for every
+event that comes with its frame. The
+video goes to a temporary file that is renamed onto ``video`` by
+:meth:`CostmapWriter.close` (also on leaving a ``with`` block), so a video
+path never holds a half-written file.
 
 People whose foot point has no floor point (above the horizon) are left out
 of that frame and counted in :attr:`CostmapWriter.dropped`.
@@ -67,8 +69,8 @@ class CostmapWriter:
         layer (SocialCostmap, optional): the cost layer; default the action
             profiles with nav2_social_costmap_plugin's 0.1 m/s still-threshold
             (tracked foot points jitter).
-        every (int): write a map every this many frames (frames whose number
-            is a multiple of it).
+        every (int): write a map on the first event and then whenever at
+            least this many frames have passed since the last map.
         static_map (np.ndarray, optional): ``(height, width)`` uint8 costs.
         mode (str): nav2 map mode, ``'trinary'``, ``'scale'`` or ``'raw'``
             (raw keeps every occupancy level; see :mod:`.nav2`).
@@ -108,6 +110,7 @@ class CostmapWriter:
         self._vtmp = None
         self._vsize = None
         self._picture = None
+        self._last_map = None
         os.makedirs(out_dir, exist_ok=True)
 
     # -- context manager ---------------------------------------------------
@@ -167,7 +170,10 @@ class CostmapWriter:
         frame, people = self._people(event)
         self.people = people
         cost = None
-        if frame % self.every == 0:
+        # frames since the last map, not frame % every: a stream that skips
+        # frames (a stride, a dropped frame) still gets a map every N frames
+        if self._last_map is None or frame - self._last_map >= self.every:
+            self._last_map = frame
             cost = self.layer(people, self.grid, self.static_map)
             stem = osp.join(self.out_dir, f'{self.prefix}_{frame:06d}')
             save_map(stem + '.yaml', cost, self.grid, **self.map_kwargs)

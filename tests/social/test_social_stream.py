@@ -94,3 +94,12 @@ def test_writer_bad_event(tmp_path):
         w.update({'frame': 3, 'time': 0.3, 'tracks': [{'id': 1}]})
     w.close()
     w.close()
+
+
+def test_writer_every_n_frames_with_a_strided_stream(tmp_path):
+    w = CostmapWriter(str(tmp_path), CAM, GRID, every=5, write_png=False)
+    for ev in _events(30):
+        if ev['frame'] % 3 == 0:             # the stream only delivers every third frame
+            w.update(ev)
+    w.close()
+    assert [int(p[-11:-5]) for p in w.written] == [0, 6, 12, 18, 24]
