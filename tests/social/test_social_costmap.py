@@ -178,7 +178,8 @@ def test_exact_convention_matches_full_grid_evaluation_for_asymmetric_profile():
     prof = ProxemicProfile(amplitude=200, front=0.5, rear=0.2, side=0.35, factor=3,
                            lethal_radius=0.3)
     grid = GridSpec(0.1, -3.0, -2.0, 60, 50)
-    kin = [(0.3, 0.4, 0.7, 1.2), (-1.5, 1.1, -2.5, 0.0), (2.6, -1.8, 3.0, 0.5)]
+    kin = [(0.3, 0.4, 0.7, 1.2), (-1.5, 1.1, -2.5, 0.0), (2.6, -1.8, 3.0, 0.5),
+           (-3.2, 2.9, 0.3, 0.8), (50.0, 50.0, 0.0, 0.0)]   # over the corner; far off
     people = [Person(x, y, heading=th, velocity=s) for x, y, th, s in kin]
     ours = SocialCostmap(prof, convention='exact')(people, grid)
     ref = _exact_reference(kin, prof, grid)
