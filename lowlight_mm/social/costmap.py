@@ -404,7 +404,8 @@ def proxemic_costmap(people, grid: GridSpec, amplitude: float = 77.0, covariance
         people: as for :meth:`SocialCostmap.__call__` (action ignored).
         grid (GridSpec): the grid.
         amplitude, covariance, factor, cutoff: ProxemicLayer's parameters
-            (defaults: its own).
+            (defaults: its own). ``amplitude`` must stay <= 252: nav2 gives
+            253..255 special meanings, which a bump's peak must not take.
         static_map (np.ndarray, optional): the master grid it is merged into.
 
     Returns:
