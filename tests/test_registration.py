@@ -122,6 +122,7 @@ def test_pure_subpackages_import_neither_torch_nor_the_mm_stack():
     out = _fresh_python(
         'import sys\n'
         'import lowlight_mm.bridge, lowlight_mm.thresholds, lowlight_mm.utils, lowlight_mm.testing\n'
+        'import lowlight_mm.social\n'
         'import lowlight_mm.datasets.toy, lowlight_mm.datasets.toy_actions\n'
         'heavy = sorted(m for m in sys.modules if m.split(".")[0] in\n'
         '               ("torch", "mmengine", "mmcv", "mmpose", "mmaction", "mmdet"))\n'
