@@ -206,7 +206,12 @@ def load_checkpoint_file(path, map_location='cpu'):
         CheckpointHashError: see :func:`verify_checkpoint_file`.
     """
     import torch
+
+    from .compat import allow_mmengine_checkpoints
     verify_checkpoint_file(path)
+    # mmengine's checkpoints hold HistoryBuffers and numpy scalars: allowlisted
+    # here too, as this load may come before anything imported mmengine.
+    allow_mmengine_checkpoints()
     return torch.load(path, map_location=map_location, weights_only=True)
 
 

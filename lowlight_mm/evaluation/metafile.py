@@ -291,7 +291,7 @@ def config_metadata(config, checkpoint_meta=None, flops=True):
 
 def _checkpoint_facts(checkpoint, sha256):
     """(Weights, sha256, meta) of a published checkpoint path or URL."""
-    from ..checkpoint import expected_hash_prefix, file_sha256, verify_checkpoint_file
+    from ..checkpoint import expected_hash_prefix, file_sha256, load_checkpoint_file
     if '://' in checkpoint:
         if not sha256:
             raise InputError(f'{checkpoint}: a URL needs --sha256 (the full digest '
@@ -300,13 +300,11 @@ def _checkpoint_facts(checkpoint, sha256):
     else:
         if not osp.isfile(checkpoint):
             raise InputError(f'{checkpoint}: no such checkpoint file')
-        verify_checkpoint_file(checkpoint)
+        ckpt = load_checkpoint_file(checkpoint)  # verifies the name's hash first
         actual = file_sha256(checkpoint)
         if sha256 and sha256 != actual:
             raise InputError(f'{checkpoint}: sha256 is {actual}, not the given {sha256}')
         sha256 = actual
-        import torch
-        ckpt = torch.load(checkpoint, map_location='cpu', weights_only=True)
         meta = ckpt.get('meta') if isinstance(ckpt, dict) else None
     if not re.fullmatch(r'[0-9a-f]{64}', sha256 or ''):
         raise InputError(f'{checkpoint}: {sha256!r} is not a full sha256 hex digest')

@@ -136,3 +136,21 @@ def test_tools_train_refuses_a_tampered_checkpoint(how, tampered, toy_world, tmp
                        '--cfg-options', 'train_cfg.max_epochs=1', *opts])
     _assert_refused(code, capsys.readouterr().err, tampered)
     assert not (tmp_path / 'w' / 'epoch_1.pth').exists()
+
+
+def test_publish_model_in_a_fresh_process(tmp_path):
+    """As a user runs it: nothing imported mmengine before the weights-only load of a
+    checkpoint whose message hub holds HistoryBuffers."""
+    import subprocess
+    import sys
+    from mmengine.logging import MessageHub
+    hub = MessageHub.get_instance('publish-fresh')
+    hub.update_scalar('train/loss', 0.25)
+    torch.save({'meta': {'epoch': 1}, 'state_dict': {'w': torch.ones(3)},
+                'message_hub': hub.state_dict()}, tmp_path / 'e.pth')
+    env = dict(__import__('os').environ, PYTHONPATH=ROOT)
+    res = subprocess.run([sys.executable, osp.join(ROOT, 'tools/model_converters/publish_model.py'),
+                          str(tmp_path / 'e.pth'), str(tmp_path / 'p')],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert 'dropped  message_hub' in res.stdout
