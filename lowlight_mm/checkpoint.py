@@ -191,9 +191,13 @@ def install_checkpoint_verification():
 
 
 def load_checkpoint_file(path, map_location='cpu'):
-    """``torch.load`` a local checkpoint, weights-only, after the hash check.
+    """Load a local checkpoint the way every mmengine load does, hash check included.
 
-    For converters that read a file without mmengine's loader.
+    Through mmengine's ``CheckpointLoader`` (weights-only ``torch.load``):
+    importing it applies compat's hooks (the allowlist for the HistoryBuffers
+    and numpy scalars of mmengine checkpoints, and the hash check), so this
+    works before anything else imported mmengine. For converters and tools
+    that read a file without building a model.
 
     Args:
         path (str): the checkpoint.
@@ -205,14 +209,8 @@ def load_checkpoint_file(path, map_location='cpu'):
     Raises:
         CheckpointHashError: see :func:`verify_checkpoint_file`.
     """
-    import torch
-
-    from .compat import allow_mmengine_checkpoints
-    verify_checkpoint_file(path)
-    # mmengine's checkpoints hold HistoryBuffers and numpy scalars: allowlisted
-    # here too, as this load may come before anything imported mmengine.
-    allow_mmengine_checkpoints()
-    return torch.load(path, map_location=map_location, weights_only=True)
+    from mmengine.runner.checkpoint import CheckpointLoader
+    return CheckpointLoader.load_checkpoint(path, map_location, logger='silent')
 
 
 # ---------------------------------------------------------------------------
