@@ -149,7 +149,8 @@ def test_openmim_reads_the_shipped_index_and_finds_every_model(tmp_path):
     from mim.commands.search import convert2df
     from modelindex.load_model_index import load
     build = tmp_path / 'build'
-    res = subprocess.run([sys.executable, 'setup.py', '-q', 'build_py', '--build-lib', str(build)],
+    res = subprocess.run([sys.executable, 'setup.py', '-q', 'egg_info', '--egg-base', str(tmp_path),
+                          'build_py', '--build-lib', str(build)],  # nothing written in the checkout
                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     mim_dir = build / 'lowlight_mm' / '.mim'
