@@ -220,3 +220,15 @@ def test_docs_and_readme_agree_with_the_metafiles():
     if mf.MARK_START in readme:
         assert mf.replace_block(readme, mf.render_readme_block(index)) == readme, \
             "README's model-zoo block is stale: run tools/misc/update_metafile.py --render"
+
+
+@pytest.mark.parametrize('config, shape', [
+    # TopdownAffine input_size=(96, 128) is (w, h)
+    ('configs/pose/td-hm_res18_toy-128x96.py', (1, 3, 128, 96)),
+    # 1 clip, FormatGCNInput num_person=2, clip_len=48, COCO layout: 17 joints, (x, y, score)
+    ('configs/action/stgcn_toy5-keypoint-2d.py', (1, 1, 2, 48, 17, 3)),
+])
+def test_flops_input_follows_the_test_pipeline(config, shape):
+    from mmengine.config import Config
+    (x, _), reason = mf._flops_input(Config.fromfile(osp.join(ROOT, config)))
+    assert reason is None and tuple(x.shape) == shape
