@@ -20,7 +20,8 @@ Steps, on linear values in [0, 1]:
 2. darken: ``x * k``;
 3. sensor noise: ``x + N(0, x * shot + read)``;
 4. quantise to ``bits`` bits;
-5. process: white balance, camera->sRGB (the inverse CCM), gamma ``1/gamma``,
+5. process: white balance (the per-pixel inverse of step 1's protected gains),
+   camera->sRGB (the inverse CCM), gamma ``1/gamma``,
    clip.
 
 Sampling and applying are separate (:func:`sample_params`, :func:`apply`), so
@@ -255,7 +256,36 @@ _INFLECTION = 0.9  # Brooks et al.'s highlight protection threshold
 
 
 def _highlight_mask(gray):
+    """Brooks et al.'s ``(max(gray - 0.9, 0) / 0.1) ** 2``: 0 below the
+    inflection point, 1 at white."""
     return np.square(np.maximum(gray - _INFLECTION, 0.0) / (1.0 - _INFLECTION))
+
+
+def _safe_inverse_gains(gray, params):
+    """Brooks et al.'s highlight-protected inverse gains (``safe_invert_gains``).
+
+    ``max(m + (1 - m) / g, 1 / g)`` with ``m`` the highlight mask of the
+    camera image's gray, so a clipped white pixel keeps its raw value instead
+    of being dimmed by ``1 / g``.
+
+    Processing divides by these same per-pixel gains rather than multiplying
+    by the plain gains ``g``. Brooks et al.'s ``process`` multiplies by ``g``
+    and then clips to 1, which returns a raw white ``(1, 1, 1)`` to white;
+    here the darkening ``k`` comes between, the clip no longer acts, and
+    ``g`` alone would turn a clipped white (raw ``k * (1, 1, 1)``) into
+    ``k * g``: magenta. With the per-pixel inverse the colour round trip is
+    exact for every pixel, so saturated pixels stay neutral.
+
+    Args:
+        gray (np.ndarray): (..., 1) mean of the camera image's channels.
+        params (dict): from :func:`sample_params`.
+
+    Returns:
+        np.ndarray: (..., 3) float64 gains, in RGB order.
+    """
+    inv = 1.0 / _gains(params)
+    mask = _highlight_mask(gray)
+    return np.maximum(mask + (1.0 - mask) * inv, inv)
 
 
 # ---------------------------------------------------------------------------
@@ -284,9 +314,8 @@ def apply_reference(img, params, rng, channel_order='rgb'):
     x = inverse_tonemap(x)
     x = np.maximum(x, 1e-8) ** gamma
     x = x @ rgb2cam.T
-    inv = 1.0 / _gains(params)
-    mask = _highlight_mask(x.mean(axis=-1, keepdims=True))
-    x = x * np.maximum(mask + (1.0 - mask) * inv, inv)
+    safe = _safe_inverse_gains(x.mean(axis=-1, keepdims=True), params)
+    x = x * safe
     # 2. darken
     x = x * params['k']
     # 3. shot and read noise
@@ -295,8 +324,9 @@ def apply_reference(img, params, rng, channel_order='rgb'):
     # 4. quantise
     levels = 2.0 ** params['bits'] - 1
     x = np.round(np.clip(x, 0.0, 1.0) * levels) / levels
-    # 5. process
-    x = x * _gains(params)
+    # 5. process: undo the protected gains of step 1, pixel by pixel
+    # (plain gains would turn clipped white magenta, see _safe_inverse_gains).
+    x = x / safe
     x = np.clip(x, 0.0, 1.0) @ np.linalg.inv(rgb2cam).T
     x = np.clip(x, 0.0, 1.0) ** (1.0 / gamma)
     if channel_order == 'bgr':
@@ -469,6 +499,9 @@ def apply(img, params, rng, channel_order='rgb'):
         # the same, with 1/levels folded in and scaled to the output LUT's
         # 16-bit index (the fused uint8 path, levels <= 2**16 - 1).
         m2_u16=(process * (_U16_MAX / levels)).astype(np.float32),
+        # highlight pixels undo their own protected gains (see
+        # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
+        cam2rgb=np.linalg.inv(rgb2cam),
         gray_w=gray_w[None].astype(np.float32),
         bound=_INFLECTION / gray_w[gray_w > 0].sum(),
         shot=float(params['shot']), read=float(params['read']), levels=levels)
@@ -495,6 +528,7 @@ def _apply_block(img, c, rng):
         cv2.pow(lin, gamma, dst=lin)
         maybe = True
     x = cv2.transform(lin, c['m1'])
+    hi = ()
     if maybe:
         gray = cv2.transform(lin, c['gray_w'])
         hi = np.flatnonzero(gray > _INFLECTION)
@@ -504,6 +538,8 @@ def _apply_block(img, c, rng):
             cam = lin.reshape(-1, 3)[hi].astype(np.float64) @ c['rgb2cam'].T
             eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
             x.reshape(-1, 3)[hi] = (c['k'] * cam * eff).astype(np.float32)
+            # step 5 of these pixels: divide by eff, then the inverse CCM.
+            hi_m = (1.0 / eff)[:, None, :] * c['cam2rgb'][None]
 
     # 3. noise with variance x * shot + read.
     n = normal_noise(rng, x.size).reshape(x.shape)
@@ -523,6 +559,10 @@ def _apply_block(img, c, rng):
         # of the output LUT (the transform rounds and saturates to [0, 1]);
         # gamma and the 8-bit rounding are in the LUT.
         idx = cv2.transform(q, c['m2_u16'])
+        if len(hi):
+            v = np.einsum('nij,nj->ni', hi_m, q.reshape(-1, 3)[hi]) * \
+                (_U16_MAX / levels)
+            idx.reshape(-1, 3)[hi] = np.clip(np.rint(v), 0, _U16_MAX)
         return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
 
     # 4. quantise. 1/levels is not folded into the next matrix: cv2.transform
@@ -534,7 +574,11 @@ def _apply_block(img, c, rng):
 
     # 5. process. The reference clips between the gains and the CCM; only
     # saturated pixels differ.
+    xq = x
     x = cv2.transform(x, c['m2'])
+    if len(hi):
+        x.reshape(-1, 3)[hi] = np.einsum('nij,nj->ni', hi_m,
+                                         xq.reshape(-1, 3)[hi])
     if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
         idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
         return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass

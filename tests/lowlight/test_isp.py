@@ -233,3 +233,128 @@ def test_output_lut_is_the_rounded_gamma_curve(gamma):
     assert lut.shape == (65536,) and lut.dtype == np.uint8
     assert lut[0] == 0 and lut[-1] == 255
     assert d.max() <= 1 and (d == 0).mean() > 0.999
+
+
+def _gray_ramp(levels=(200, 230, 250, 255), size=48):
+    """(size, size * len(levels), 3) uint8: one flat gray patch per level."""
+    return np.concatenate([np.full((size, size, 3), v, np.uint8)
+                           for v in levels], axis=1)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_clipped_white_stays_neutral(seed):
+    """A saturated gray (255) must come out gray, as 250 does: the protected
+    inverse gains of unprocessing must be undone, not the plain gains
+    applied (which turned 255 magenta, e.g. (234, 122, 195)). Darker grays
+    are not asserted: with noise, the per-channel gains and the concave
+    gamma give darker grays (250 included, by a few percent at some seeds) a
+    physical colour cast."""
+    img = _gray_ramp((250, 255))
+    out, _ = isp.synthesize(img, seed, 0, channel_order='rgb')
+    for i, v in enumerate((255, )):
+        r, g, b = out[:, 48:].reshape(-1, 3).mean(axis=0)
+        assert abs(r - g) <= 0.03 * g and abs(b - g) <= 0.03 * g, (v, r, g, b)
+
+
+@pytest.mark.parametrize('order', ['rgb', 'bgr'])
+def test_clipped_white_stays_neutral_without_noise_in_both_paths(order):
+    img = _gray_ramp((240, 250, 253, 255), size=8)
+    for i in range(6):
+        p = _quiet(isp.sample_params(isp.derive_rng(i, 0)))
+        for f in (isp.apply, isp.apply_reference):
+            out = f(img, p, isp.derive_rng(0), channel_order=order)
+            white = out[:, -8:].reshape(-1, 3).astype(int)
+            g = white[:, 1]
+            assert (np.abs(white[:, 0] - g) <= 0.03 * g + 1).all(), (f, i, white[0])
+            assert (np.abs(white[:, 2] - g) <= 0.03 * g + 1).all(), (f, i, white[0])
+        fimg = img.astype(np.float32) / 255
+        for f in (isp.apply, isp.apply_reference):
+            white = f(fimg, p, isp.derive_rng(0), channel_order=order)[:, -8:]
+            np.testing.assert_allclose(white[..., 0], white[..., 1], rtol=0.03)
+            np.testing.assert_allclose(white[..., 2], white[..., 1], rtol=0.03)
+
+
+def test_inverse_tonemap_inverts_the_smoothstep():
+    """Closed form: the tone curve is smoothstep s(x) = 3x^2 - 2x^3; its
+    inverse on [0, 1] is 0.5 - sin(asin(1 - 2y) / 3)."""
+    x = np.linspace(0.0, 1.0, 1001)
+    y = 3 * x ** 2 - 2 * x ** 3
+    np.testing.assert_allclose(isp.inverse_tonemap(y), x, atol=1e-7)
+    # and hand-worked points: s(0.5) = 0.5, s(0.25) = 0.15625
+    assert isp.inverse_tonemap(np.float64(0.15625)) == pytest.approx(0.25)
+    assert isp.inverse_tonemap(np.float64(0.5)) == pytest.approx(0.5)
+
+
+def test_gains_and_highlight_mask_follow_brooks():
+    """Brooks et al. (unprocess.py): inverse gains (1/red, 1, 1/blue) / rgb_gain;
+    mask ((gray - 0.9) / 0.1)^2 above 0.9, 0 below; protected gains
+    max(mask + (1 - mask) * inv, inv)."""
+    p = dict(rgb_gain=1.25, red_gain=2.0, blue_gain=1.6)
+    inv = np.array([1 / 2.0, 1.0, 1 / 1.6]) / 1.25
+    np.testing.assert_allclose(1.0 / isp._gains(p), inv, rtol=1e-12)
+    gray = np.array([0.0, 0.5, 0.9, 0.95, 0.99, 1.0])
+    np.testing.assert_allclose(isp._highlight_mask(gray),
+                               [0, 0, 0, 0.25, 0.81, 1.0], atol=1e-12)
+    safe = isp._safe_inverse_gains(gray[:, None], p)
+    np.testing.assert_allclose(safe[0], inv, rtol=1e-12)
+    np.testing.assert_allclose(safe[3], 0.25 + 0.75 * inv, rtol=1e-12)
+    np.testing.assert_allclose(safe[-1], 1.0, rtol=1e-12)
+
+
+def _fast_bound(params, ref):
+    """Per-pixel bound on |fast - reference| (8-bit levels), noise off.
+
+    The fast uint8 path differs from the reference in two roundings of the
+    linear output value before the gamma: the output LUT's 16-bit index
+    (``+- 0.5 / 65535``) and a raw quantisation level that float32 may round
+    the other way (``+- 1 / levels`` in each camera channel, which the
+    white balance and inverse CCM carry into at most ``max_i sum_j |M_ij|``
+    times that, M = inv(rgb2cam) diag(gains)). A reference output ``r``
+    stands for a linear value within ``((r -+ 0.5) / 255) ** gamma``; the
+    bound is the spread of ``255 * lin ** (1 / gamma)`` over that interval
+    widened by both roundings, plus one level for the final rounding.
+    """
+    g = params['gamma']
+    m = np.linalg.inv(np.asarray(params['rgb2cam'])) * isp._gains(params)[None]
+    delta = 0.5 / 65535 + np.abs(m).sum(axis=1).max() / (2.0 ** params['bits'] - 1)
+    r = ref.astype(np.float64)
+    hi = np.minimum(((r + 0.5) / 255) ** g + delta, 1.0)
+    lo = np.maximum(((np.maximum(r - 0.5, 0)) / 255) ** g - delta, 0.0)
+    return 255 * (hi ** (1 / g) - lo ** (1 / g)) + 1
+
+
+@pytest.mark.parametrize('order', ['rgb', 'bgr'])
+def test_fast_path_max_difference_is_bounded(order):
+    """Noise off, every pixel of the fast path lies within the bound derived
+    from its two documented roundings (:func:`_fast_bound`); in mid-tones
+    (reference 64..250) that bound is one or two levels. The float path
+    (no LUT) agrees to float32 precision."""
+    img = _img(1)
+    for i in range(6):
+        p = _quiet(isp.sample_params(isp.derive_rng(5, i)))
+        for bits in (24, 16, 12):
+            q = dict(p, bits=bits)
+            fast = isp.apply(img, q, isp.derive_rng(0), channel_order=order)
+            ref = isp.apply_reference(img, q, isp.derive_rng(0),
+                                      channel_order=order)
+            d = np.abs(fast.astype(int) - ref.astype(int))
+            bound = _fast_bound(q, ref)
+            assert (d <= bound).all(), (i, bits, d.max(), bound[d > bound])
+            mid = (ref >= 64) & (ref <= 250)
+            assert d[mid].max() <= 2, (i, bits, d[mid].max())
+        fimg = img.astype(np.float32) / 255
+        q = dict(p, bits=24)
+        fast = isp.apply(fimg, q, isp.derive_rng(0), channel_order=order)
+        ref = isp.apply_reference(fimg, q, isp.derive_rng(0), channel_order=order)
+        # float32 roundoff before the gamma, whose slope is unbounded at 0:
+        # 16 ulps (2**-19) of the largest term of the inverse CCM sums, whose
+        # terms are at most k * sum_j |M_ij| (camera values <= k).
+        g = q['gamma']
+        m = np.linalg.inv(np.asarray(q['rgb2cam'])) * isp._gains(q)[None]
+        delta = 2.0 ** -19 * np.abs(m).sum(axis=1).max() * q['k']
+        r = ref.astype(np.float64)
+        bound = (np.minimum(r ** g + delta, 1) ** (1 / g)
+                 - np.maximum(r ** g - delta, 0) ** (1 / g)) + 1e-5
+        d = np.abs(fast - ref)
+        assert (d <= bound).all(), (i, d.max(), bound[d > bound])
+        assert d[r > 0.25].max() < 1e-4, (i, d[r > 0.25].max())
