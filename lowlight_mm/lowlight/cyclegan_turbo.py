@@ -8,8 +8,9 @@ GPU; its README gives 0.29 s per image on an A6000. The model was trained on
 BDD100K driving scenes, so COCO is outside its domain.
 
 This module drives the user's own checkout; nothing is downloaded (the hub is
-switched to offline mode and ``stabilityai/sd-turbo`` is redirected to the
-local copy). It follows the repository's ``src/inference_unpaired.py``:
+switched to offline mode and every ``from_pretrained("stabilityai/sd-turbo")``
+of the checkout's modules, ``model.py``'s scheduler load included, is
+redirected to the local copy). It follows the repository's ``src/inference_unpaired.py``:
 resize to 512x512 with Lanczos, ``ToTensor``, ``Normalize([0.5], [0.5])``,
 ``model(x_t, direction='a2b', caption='driving in the night')`` (one
 caption per image of a batch), then
@@ -17,9 +18,10 @@ caption per image of a batch), then
 size, so annotations stay valid. Batches run on the GPU, optionally in fp16.
 
 Only the adapter logic has been exercised: the tests drive it with a stand-in
-module of the same call interface (``CycleGAN_Turbo(pretrained_name=None,
-pretrained_path=...)`` and ``model(x_t, direction=..., caption=...)``), as
-in img2img-turbo's current ``src/cyclegan_turbo.py``. The real model has not
+checkout of the same layout and call interface (``cyclegan_turbo.py``
+importing ``make_1step_sched`` from ``model.py``, ``CycleGAN_Turbo(
+pretrained_name=None, pretrained_path=...)`` and ``model(x_t, direction=...,
+caption=...)``), as in img2img-turbo's current ``src/``. The real model has not
 been run here (no weights, no GPU).
 """
 import importlib
@@ -34,7 +36,10 @@ import numpy as np
 __all__ = ['CycleGANTurboTranslator', 'MissingCycleGANTurboError']
 
 SD_TURBO_HUB_NAME = 'stabilityai/sd-turbo'
-SD_TURBO_SUBFOLDERS = ('tokenizer', 'text_encoder', 'vae', 'unet')
+# Every subfolder img2img-turbo loads: the tokenizer, text encoder, VAE and
+# UNet in src/cyclegan_turbo.py, the scheduler in src/model.py's
+# make_1step_sched().
+SD_TURBO_SUBFOLDERS = ('tokenizer', 'text_encoder', 'vae', 'unet', 'scheduler')
 
 
 class MissingCycleGANTurboError(RuntimeError):
@@ -44,21 +49,51 @@ class MissingCycleGANTurboError(RuntimeError):
 class _LocalPretrained:
     """Wraps a ``from_pretrained`` class so the hub name maps to a local dir.
 
-    img2img-turbo hard-codes ``from_pretrained("stabilityai/sd-turbo", ...)``;
-    swapping these names in its module namespace points it at the user's
-    copy without editing their checkout.
+    img2img-turbo hard-codes ``from_pretrained("stabilityai/sd-turbo", ...)``
+    in several modules; swapping these names in its module namespaces points
+    it at the user's copy without editing their checkout.
     """
 
     def __init__(self, cls, local_dir):
         self._cls, self._local_dir = cls, local_dir
 
-    def from_pretrained(self, name, *args, **kwargs):
-        if name == SD_TURBO_HUB_NAME:
-            name = self._local_dir
-        return self._cls.from_pretrained(name, *args, **kwargs)
+    def from_pretrained(self, *args, **kwargs):
+        key = 'pretrained_model_name_or_path'
+        if args and args[0] == SD_TURBO_HUB_NAME:
+            args = (self._local_dir, ) + args[1:]
+        elif kwargs.get(key) == SD_TURBO_HUB_NAME:
+            kwargs[key] = self._local_dir
+        return self._cls.from_pretrained(*args, **kwargs)
 
     def __getattr__(self, item):
         return getattr(self._cls, item)
+
+
+def _redirect_hub_loads(src, local_dir):
+    """Point every ``from_pretrained`` class of the checkout at ``local_dir``.
+
+    Upstream makes hub loads in more than one module (``cyclegan_turbo.py``
+    loads the tokenizer, text encoder, VAE and UNet; ``model.py``'s
+    ``make_1step_sched()``, imported by name, loads the scheduler through
+    model.py's own ``DDPMScheduler``), so every imported module whose file
+    lies under ``src`` gets its names wrapped, not only ``cyclegan_turbo``.
+
+    Returns:
+        list[str]: ``module.name`` of every wrapped class.
+    """
+    root = osp.realpath(src) + os.sep
+    wrapped = []
+    for mod_name, mod in list(sys.modules.items()):
+        path = getattr(mod, '__file__', None)
+        if not path or not osp.realpath(path).startswith(root):
+            continue
+        for name, obj in list(vars(mod).items()):
+            if isinstance(obj, _LocalPretrained) or not isinstance(obj, type):
+                continue
+            if callable(getattr(obj, 'from_pretrained', None)):
+                setattr(mod, name, _LocalPretrained(obj, local_dir))
+                wrapped.append(f'{mod_name}.{name}')
+    return wrapped
 
 
 def _have_package(name):
@@ -76,7 +111,7 @@ def load_official_model(repo, sd_turbo, checkpoint, device='cuda'):
     Args:
         repo (str): img2img-turbo checkout (holds ``src/cyclegan_turbo.py``).
         sd_turbo (str): local sd-turbo snapshot with ``tokenizer/``,
-            ``text_encoder/``, ``vae/`` and ``unet/``.
+            ``text_encoder/``, ``vae/``, ``unet/`` and ``scheduler/``.
         checkpoint (str): ``day2night.pkl``.
         device (str): where the model must run; img2img-turbo needs CUDA.
 
@@ -90,10 +125,12 @@ def load_official_model(repo, sd_turbo, checkpoint, device='cuda'):
     _require(repo and osp.isfile(osp.join(src, 'cyclegan_turbo.py')),
              f'CycleGAN-Turbo: no img2img-turbo checkout at {repo!r}; clone '
              'https://github.com/GaParmar/img2img-turbo and pass its path')
-    _require(sd_turbo and all(osp.isdir(osp.join(sd_turbo, s))
-                              for s in SD_TURBO_SUBFOLDERS),
+    missing = [s for s in SD_TURBO_SUBFOLDERS
+               if not (sd_turbo and osp.isdir(osp.join(sd_turbo, s)))]
+    _require(not missing,
              f'CycleGAN-Turbo: {sd_turbo!r} is not a local sd-turbo snapshot '
-             f'(needs {", ".join(SD_TURBO_SUBFOLDERS)}/); download '
+             f'(no {", ".join(repr(m + "/") for m in missing)}; needs '
+             f'{", ".join(SD_TURBO_SUBFOLDERS)}); download '
              f'{SD_TURBO_HUB_NAME} from the Hugging Face hub')
     _require(checkpoint and osp.isfile(checkpoint),
              f'CycleGAN-Turbo: checkpoint {checkpoint!r} not found; download '
@@ -112,11 +149,7 @@ def load_official_model(repo, sd_turbo, checkpoint, device='cuda'):
     if src not in sys.path:
         sys.path.insert(0, src)
     mod = importlib.import_module('cyclegan_turbo')
-    for name in ('AutoTokenizer', 'CLIPTextModel', 'AutoencoderKL',
-                 'UNet2DConditionModel'):
-        if hasattr(mod, name) and not isinstance(getattr(mod, name),
-                                                 _LocalPretrained):
-            setattr(mod, name, _LocalPretrained(getattr(mod, name), sd_turbo))
+    _redirect_hub_loads(src, sd_turbo)
     cls = mod.CycleGAN_Turbo
     _require('pretrained_path' in inspect.signature(cls.__init__).parameters,
              f'CycleGAN-Turbo: the checkout at {repo} is too old (its '

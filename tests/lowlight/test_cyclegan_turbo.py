@@ -4,6 +4,8 @@ The real CycleGAN-Turbo (sd-turbo weights, day2night.pkl, CUDA) cannot run
 here; these tests exercise only the adapter: pre/post-processing, batching,
 fp16, geometry checks, loading from a checkout and the error messages.
 """
+import os
+import os.path as osp
 import sys
 import textwrap
 
@@ -94,19 +96,47 @@ def test_bad_inputs_and_outputs():
 
 
 def _fake_checkout(tmp_path):
+    """A stand-in checkout with img2img-turbo's module layout: ``model.py``
+    holds ``make_1step_sched()``, which loads the scheduler from the
+    hard-coded hub name through model.py's own ``DDPMScheduler``;
+    ``cyclegan_turbo.py`` imports it (and its transformers/diffusers classes)
+    by name. Every ``from_pretrained`` of the stand-in behaves like the hub in
+    offline mode: a name that is not a local directory with the subfolder
+    fails."""
     repo = tmp_path / 'img2img-turbo'
     (repo / 'src').mkdir(parents=True)
-    (repo / 'src' / 'model.py').write_text('ONE_STEP = True\n')
-    (repo / 'src' / 'cyclegan_turbo.py').write_text(textwrap.dedent('''
-        import torch
-        from model import ONE_STEP
+    (repo / 'src' / 'hub.py').write_text(textwrap.dedent('''
+        import os
         LOADED = []
 
-        class AutoTokenizer:
+        class Pretrained:
             @classmethod
             def from_pretrained(cls, name, subfolder=None):
-                LOADED.append((name, subfolder))
+                if not os.path.isdir(os.path.join(name, subfolder or "")):
+                    raise OSError(f"offline: {name}/{subfolder} is not cached")
+                LOADED.append((cls.__name__, name, subfolder))
                 return cls()
+        '''))
+    (repo / 'src' / 'model.py').write_text(textwrap.dedent('''
+        from hub import Pretrained
+
+        class DDPMScheduler(Pretrained):
+            pass
+
+        def make_1step_sched():
+            return DDPMScheduler.from_pretrained("stabilityai/sd-turbo",
+                                                 subfolder="scheduler")
+        '''))
+    (repo / 'src' / 'cyclegan_turbo.py').write_text(textwrap.dedent('''
+        import torch
+        from hub import Pretrained
+        from model import make_1step_sched
+
+        class AutoTokenizer(Pretrained):
+            pass
+
+        class UNet2DConditionModel(Pretrained):
+            pass
 
         class CycleGAN_Turbo(torch.nn.Module):
             def __init__(self, pretrained_name=None, pretrained_path=None,
@@ -115,40 +145,48 @@ def _fake_checkout(tmp_path):
                 super().__init__()
                 self.tok = AutoTokenizer.from_pretrained(
                     "stabilityai/sd-turbo", subfolder="tokenizer")
+                self.sched = make_1step_sched()
+                self.unet = UNet2DConditionModel.from_pretrained(
+                    "stabilityai/sd-turbo", subfolder="unet")
                 self.pretrained_path = pretrained_path
 
             def forward(self, x_t, direction=None, caption=None):
                 return -x_t
         '''))
     sd = tmp_path / 'sd-turbo'
-    for sub in ct.SD_TURBO_SUBFOLDERS:
+    for sub in ('tokenizer', 'text_encoder', 'vae', 'unet', 'scheduler'):
         (sd / sub).mkdir(parents=True)
     ckpt = tmp_path / 'day2night.pkl'
     ckpt.write_bytes(b'x')
     return str(repo), str(sd), str(ckpt)
 
 
+_STAND_IN_MODULES = ('cyclegan_turbo', 'model', 'hub')
+
+
 def test_loads_a_checkout_with_local_weights_only(tmp_path, monkeypatch):
     repo, sd, ckpt = _fake_checkout(tmp_path)
     monkeypatch.setattr(ct, '_have_package', lambda name: True)
     monkeypatch.setattr(sys, 'path', list(sys.path))
-    for mod in ('cyclegan_turbo', 'model'):
+    for mod in _STAND_IN_MODULES:
         monkeypatch.delitem(sys.modules, mod, raising=False)
     monkeypatch.delenv('HF_HUB_OFFLINE', raising=False)
     try:
         tr = CycleGANTurboTranslator(repo=repo, sd_turbo=sd, checkpoint=ckpt,
                                      device='cpu', size=16)
-        mod = sys.modules['cyclegan_turbo']
-        # The hard-coded hub name was redirected to the local snapshot.
-        assert mod.LOADED == [(sd, 'tokenizer')]
+        # Every hard-coded hub load was redirected to the local snapshot,
+        # the scheduler's (made in model.py) included.
+        assert sys.modules['hub'].LOADED == [
+            ('AutoTokenizer', sd, 'tokenizer'), ('DDPMScheduler', sd, 'scheduler'),
+            ('UNet2DConditionModel', sd, 'unet')]
         assert tr.model.pretrained_path == ckpt and not tr.model.training
         import os
         assert os.environ['HF_HUB_OFFLINE'] == '1'
         out = tr([np.full((10, 12, 3), 255, np.uint8)])[0]
         assert out.shape == (10, 12, 3) and out.max() == 0  # -x: white -> black
     finally:
-        sys.modules.pop('cyclegan_turbo', None)
-        sys.modules.pop('model', None)
+        for mod in _STAND_IN_MODULES:
+            sys.modules.pop(mod, None)
 
 
 def test_missing_pieces_fail_with_one_clear_line(tmp_path, monkeypatch):
@@ -165,6 +203,11 @@ def test_missing_pieces_fail_with_one_clear_line(tmp_path, monkeypatch):
 
     assert 'no img2img-turbo checkout' in err(repo=str(tmp_path / 'nope'))
     assert 'not a local sd-turbo snapshot' in err(sd_turbo=str(tmp_path))
+    import shutil
+    shutil.rmtree(osp.join(sd, 'scheduler'))
+    msg = err()
+    assert 'not a local sd-turbo snapshot' in msg and "no 'scheduler/'" in msg
+    os.makedirs(osp.join(sd, 'scheduler'))
     assert 'day2night.pkl' in err(checkpoint=str(tmp_path / 'missing.pkl'))
     monkeypatch.setattr(ct, '_have_package', lambda name: name != 'peft')
     assert "package 'peft' is missing" in err()
