@@ -33,6 +33,8 @@ import sys
 
 import numpy as np
 
+from ..utils.cli import InputError
+
 __all__ = ['CycleGANTurboTranslator', 'MissingCycleGANTurboError']
 
 SD_TURBO_HUB_NAME = 'stabilityai/sd-turbo'
@@ -42,8 +44,12 @@ SD_TURBO_HUB_NAME = 'stabilityai/sd-turbo'
 SD_TURBO_SUBFOLDERS = ('tokenizer', 'text_encoder', 'vae', 'unet', 'scheduler')
 
 
-class MissingCycleGANTurboError(RuntimeError):
-    """Something CycleGAN-Turbo needs is not installed or not on disk."""
+class MissingCycleGANTurboError(InputError, RuntimeError):
+    """Something CycleGAN-Turbo needs is not installed or not on disk.
+
+    An :class:`~lowlight_mm.utils.cli.InputError` (the user's paths or
+    installation), so a tool reports it as one line and exit code 2.
+    """
 
 
 class _LocalPretrained:
@@ -203,12 +209,20 @@ class CycleGANTurboTranslator:
         self.size, self.seed = int(size), int(seed)
         self.channel_order = channel_order
 
+    @staticmethod
+    def settings_of(fp16=False, batch_size=4, caption='driving in the night',
+                    direction='a2b', size=512, seed=0, **_):
+        """:meth:`describe` of a translator built with these arguments,
+        without building it (the others, paths and device, do not change
+        the output)."""
+        return dict(backend='cyclegan_turbo', caption=caption,
+                    direction=direction, size=int(size), fp16=bool(fp16),
+                    batch_size=int(batch_size), seed=int(seed))
+
     def describe(self):
         """The settings to record next to the outputs (JSON-serialisable)."""
-        return dict(backend='cyclegan_turbo', caption=self.caption,
-                    direction=self.direction, size=self.size,
-                    fp16=self.fp16, batch_size=self.batch_size,
-                    seed=self.seed)
+        return self.settings_of(self.fp16, self.batch_size, self.caption,
+                                self.direction, self.size, self.seed)
 
     def _to_input(self, img):
         from PIL import Image

@@ -1,7 +1,7 @@
 """Image-file side of making a night twin: robust decoding, encoding like the
-input, atomic writes and the per-image ISP conversion that
-``tools/dataset_converters/coco_to_night.py`` runs in its worker processes
-(it lives here so that worker processes can import it).
+input, atomic writes and the per-image conversion that
+:func:`lowlight_mm.lowlight.convert.convert_coco_to_night` runs in its
+worker processes (it lives here so that worker processes can import it).
 """
 import hashlib
 import os.path as osp
@@ -11,11 +11,10 @@ import cv2
 import numpy as np
 
 from .. import fileio
-from . import isp
 
 __all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text',
            'sha256_bytes', 'sha256_file', 'read_image', 'encode_image',
-           'init_worker', 'convert_one_isp']
+           'init_worker', 'convert_one', 'convert_one_isp', 'write_one']
 
 TMP_PREFIX = '.c2n-tmp-'
 def atomic_write_bytes(path, data):
@@ -93,25 +92,40 @@ def encode_image(img, file_name, jpeg_quality):
 
 
 # ---------------------------------------------------------------------------
-# The ISP backend, one image at a time (runs in worker processes).
+# One image at a time, with any backend (runs in worker processes).
 # ---------------------------------------------------------------------------
 _WORKER = {}
 
 
 def init_worker(cfg):
-    """Per-process setup of :func:`convert_one_isp`.
+    """Per-process setup of :func:`convert_one`.
 
     Args:
-        cfg (dict): ``img_dir, out_img_dir, seed, preset, ranges,
-            jpeg_quality`` and optionally ``sleep`` (seconds per image).
+        cfg (dict): ``img_dir, out_img_dir, jpeg_quality``, the ``backend``
+            (a :class:`~.backends.NightBackend`; without it an ISP backend is
+            built from ``seed, preset, ranges``) and optionally ``sleep``
+            (seconds per image).
     """
+    from .backends import ISPBackend
     cv2.setNumThreads(1)  # the workers are the parallelism
     _WORKER.clear()
     _WORKER.update(cfg)
+    if _WORKER.get('backend') is None:
+        _WORKER['backend'] = ISPBackend(cfg.get('seed', 0),
+                                        cfg.get('preset', 'default'),
+                                        cfg.get('ranges'))
 
 
-def convert_one_isp(task):
-    """Convert one image with the ISP backend.
+def write_one(rec, out, params, cfg=None):
+    """Encode and atomically write one converted image; its journal record."""
+    cfg = cfg or _WORKER
+    data = encode_image(out, rec['file_name'], cfg['jpeg_quality'])
+    atomic_write_bytes(osp.join(cfg['out_img_dir'], rec['file_name']), data)
+    return dict(rec, status='ok', params=params, sha256=sha256_bytes(data))
+
+
+def convert_one(task):
+    """Convert one image with the worker's backend.
 
     Args:
         task (tuple): (image_id, file_name).
@@ -126,13 +140,14 @@ def convert_one_isp(task):
     if img is None:
         return dict(rec, status='failed', reason=why)
     try:
-        out, params = isp.synthesize(img, cfg['seed'], image_id,
-                                     preset=cfg['preset'],
-                                     channel_order='bgr', **cfg['ranges'])
-        data = encode_image(out, file_name, cfg['jpeg_quality'])
+        out, params = cfg['backend'](img, image_id)
+        rec = write_one(rec, out, params, cfg)
     except (ValueError, RuntimeError, cv2.error) as e:
         return dict(rec, status='failed', reason=f'{type(e).__name__}: {e}')
-    atomic_write_bytes(osp.join(cfg['out_img_dir'], file_name), data)
     if cfg.get('sleep'):
         time.sleep(cfg['sleep'])
-    return dict(rec, status='ok', params=params, sha256=sha256_bytes(data))
+    return rec
+
+
+#: The ISP-only name of :func:`convert_one` (benchmarks use it).
+convert_one_isp = convert_one

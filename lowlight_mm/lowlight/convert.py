@@ -1,0 +1,476 @@
+"""Make a low-light twin of a COCO-format dataset, from Python or the CLI.
+
+:func:`convert_coco_to_night` is the whole conversion; the tool
+``tools/dataset_converters/coco_to_night.py`` is a thin argparse layer over
+it::
+
+    from lowlight_mm.lowlight.convert import convert_coco_to_night
+    result = convert_coco_to_night(
+        'annotations/person_keypoints_val2017.json', 'val2017',
+        'annotations/person_keypoints_val2017_night.json', 'val2017_night',
+        backend='isp', backend_cfg=dict(preset='mild'), seed=0, workers=4)
+    result.n_ok, result.failed   # converted images, failed journal records
+
+Every output image has the file name and the size of its input, so the
+annotations carry over unchanged. The output annotation file is the input's,
+with one addition (``info['night_synthesis']``: backend, version, seed,
+settings) and without the images that failed (and their annotations).
+
+Next to the output images:
+
+* ``manifest.jsonl``: one line per converted image, in the annotation file's
+  order: ``file_name``, ``image_id``, the sampled ``params`` and the
+  ``sha256`` of the written file;
+* ``failures.jsonl``: one line per image that could not be converted
+  (missing, empty, truncated or undecodable), with the reason;
+* ``.coco_to_night/``: the run's journal, one line per image written as soon
+  as the image is, which ``resume`` and ``merge`` read.
+
+With the ``isp`` backend an image's result depends only on ``(seed, image
+id)``, so outputs are byte-identical across ``workers``, ``shard`` and a
+``kill -9`` followed by ``resume=True``.
+"""
+import dataclasses
+import glob
+import json
+import multiprocessing as mp
+import os
+import os.path as osp
+import sys
+import time
+from typing import List, Optional, Tuple
+
+from ..utils.cli import InputError
+from . import twin
+from .backends import backend_settings, build_backend
+
+__all__ = ['convert_coco_to_night', 'ConversionResult', 'NightConversionError',
+           'load_coco', 'select_images', 'build_output_annotations',
+           'journal_path', 'read_journal', 'STATE_DIR', 'PERSON_CATEGORY_ID']
+
+STATE_DIR = '.coco_to_night'
+PERSON_CATEGORY_ID = 1
+
+
+class NightConversionError(InputError):
+    """Bad input to the conversion; the message names the file and record."""
+
+
+@dataclasses.dataclass
+class ConversionResult:
+    """What a call of :func:`convert_coco_to_night` did.
+
+    Attributes:
+        shard (tuple[int, int]): (I, N) of this run.
+        processed (int): images converted (or failed) in this call.
+        skipped (int): images a previous run had finished (``resume``).
+        failed (list[dict]): journal records (``file_name``, ``image_id``,
+            ``reason``) of the failed images: of the whole dataset once the
+            final files are written, else of this shard.
+        n_ok (int): images converted, over the same scope as ``failed``.
+        seconds (float): wall time of the conversion loop.
+        finalised (bool): whether the annotation file, manifest and failure
+            list were written (a single shard or a merge); False for one
+            shard of several.
+    """
+
+    shard: Tuple[int, int]
+    processed: int
+    skipped: int
+    failed: List[dict]
+    n_ok: int
+    seconds: float
+    finalised: bool
+
+    @property
+    def complete(self) -> bool:
+        """True when no image failed."""
+        return not self.failed
+
+
+# ---------------------------------------------------------------------------
+# Input checks and selection.
+# ---------------------------------------------------------------------------
+def load_coco(path):
+    """Load and check a COCO annotation file.
+
+    Raises:
+        NightConversionError: missing file, invalid JSON, or a malformed
+            image or annotation record.
+    """
+    if not osp.isfile(path):
+        raise NightConversionError(f'{path}: annotation file not found')
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise NightConversionError(f'{path}: not valid JSON ({e})') from None
+    if not isinstance(data, dict) or not isinstance(data.get('images'), list):
+        raise NightConversionError(f'{path}: expected a COCO dict with an "images" list')
+    seen = set()
+    for i, img in enumerate(data['images']):
+        if not (isinstance(img, dict) and 'id' in img
+                and isinstance(img.get('file_name'), str)):
+            raise NightConversionError(f'{path}: images[{i}] must have "id" and a '
+                                       f'string "file_name"; got {img!r:.200}')
+        if img['id'] in seen:
+            raise NightConversionError(f'{path}: images[{i}] repeats image id '
+                                       f'{img["id"]!r}')
+        if osp.isabs(img['file_name']) or '..' in img['file_name'].split('/'):
+            raise NightConversionError(f'{path}: images[{i}] file_name '
+                                       f'{img["file_name"]!r} must be a relative path '
+                                       'inside the image directory')
+        seen.add(img['id'])
+    anns = data.get('annotations', [])
+    if not isinstance(anns, list):
+        raise NightConversionError(f'{path}: "annotations" must be a list')
+    for i, ann in enumerate(anns):
+        if not (isinstance(ann, dict) and 'image_id' in ann):
+            raise NightConversionError(f'{path}: annotations[{i}] has no "image_id"')
+    return data
+
+
+def select_images(data, person_only=False, limit=None):
+    """The images to convert, in file order.
+
+    Args:
+        data (dict): COCO annotations.
+        person_only (bool): keep only images with a person annotation.
+        limit (int, optional): keep the first ``limit``.
+
+    Returns:
+        list[dict]: image records.
+    """
+    images = data['images']
+    if person_only:
+        with_person = {a['image_id'] for a in data.get('annotations', [])
+                       if a.get('category_id') == PERSON_CATEGORY_ID}
+        images = [im for im in images if im['id'] in with_person]
+    if limit is not None:
+        images = images[:limit]
+    return images
+
+
+def build_output_annotations(data, ok_ids, person_only, info):
+    """The input annotations restricted to ``ok_ids``, plus the info entry."""
+    out = dict(data)
+    out['info'] = dict(data.get('info') or {}, night_synthesis=info)
+    out['images'] = [im for im in data['images'] if im['id'] in ok_ids]
+    anns = [a for a in data.get('annotations', []) if a['image_id'] in ok_ids]
+    if person_only:
+        anns = [a for a in anns if a.get('category_id') == PERSON_CATEGORY_ID]
+        if 'categories' in data:
+            out['categories'] = [c for c in data['categories']
+                                 if c.get('id') == PERSON_CATEGORY_ID]
+    if 'annotations' in data or anns:
+        out['annotations'] = anns
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Journal.
+# ---------------------------------------------------------------------------
+def state_dir(out_img_dir):
+    return osp.join(out_img_dir, STATE_DIR)
+
+
+def journal_path(out_img_dir, shard):
+    """The journal of shard ``(I, N)``."""
+    return osp.join(state_dir(out_img_dir), f'journal-{shard[0]}-of-{shard[1]}.jsonl')
+
+
+def read_journal(path):
+    """Records from a journal, by JSON image id; a torn last line (kill -9)
+    is ignored."""
+    recs = {}
+    if not osp.isfile(path):
+        return recs
+    with open(path, 'rb') as f:
+        for line in f:
+            try:
+                r = json.loads(line)
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                continue
+            if isinstance(r, dict) and 'image_id' in r:
+                recs[json.dumps(r['image_id'])] = r
+    return recs
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj))
+
+
+def _clean_temp_files(out_img_dir):
+    # Left by a killed run; only our own prefix is touched.
+    for path in glob.glob(osp.join(glob.escape(out_img_dir), '**',
+                                   twin.TMP_PREFIX + '*'), recursive=True):
+        try:
+            os.remove(path)
+        except OSError:
+            pass
+
+
+# ---------------------------------------------------------------------------
+# The conversion.
+# ---------------------------------------------------------------------------
+def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
+                          backend_cfg=None, *, seed=0, workers=1,
+                          shard=(0, 1), merge=False, resume=False,
+                          jpeg_quality=95, person_only=False, limit=None,
+                          progress=True, log=print, sleep_per_image=0.0):
+    """Convert a COCO-format dataset to its night twin (see the module doc).
+
+    Args:
+        ann (str): input COCO annotation file.
+        img_dir (str): input image directory.
+        out_ann (str): output annotation file (must differ from ``ann``).
+        out_img_dir (str): output image directory (must differ from
+            ``img_dir``); also gets ``manifest.jsonl``, ``failures.jsonl``
+            and the journal.
+        backend (str | NightBackend): ``'isp'``, ``'cyclegan_turbo'`` or a
+            ready backend (see :mod:`.backends`).
+        backend_cfg (dict, optional): the backend's arguments when
+            ``backend`` is a name: ``preset``, ``ranges`` for the ISP;
+            ``repo``, ``sd_turbo``, ``checkpoint``, ``device``, ``fp16``,
+            ``batch_size`` for CycleGAN-Turbo.
+        seed (int): global seed.
+        workers (int): worker processes (backends with ``parallel``).
+        shard (tuple[int, int]): convert only images ``i`` with
+            ``i % N == I``.
+        merge (bool): combine finished shards into the final files (no
+            conversion; the backend is not built).
+        resume (bool): skip images an earlier run with the same settings
+            finished.
+        jpeg_quality (int): for JPEG outputs, in [1, 100].
+        person_only (bool): only images with a person annotation.
+        limit (int, optional): only the first ``limit`` selected images.
+        progress (bool): a progress bar on stderr.
+        log (callable | None): called with each summary line.
+        sleep_per_image (float): slows each image down (interruption tests).
+
+    Returns:
+        ConversionResult
+
+    Raises:
+        NightConversionError: bad arguments or input files (nothing new is
+            written), or a resume/merge that does not match the earlier run.
+        InputError: the backend cannot be built (e.g. a missing
+            CycleGAN-Turbo checkout).
+    """
+    log = log or (lambda line: None)
+    cfg = dict(backend_cfg or {})
+    if workers < 1:
+        raise NightConversionError(f'workers must be >= 1, got {workers}')
+    if limit is not None and limit < 1:
+        raise NightConversionError(f'limit must be >= 1, got {limit}')
+    if not 1 <= jpeg_quality <= 100:
+        raise NightConversionError(f'jpeg_quality must be in [1, 100], got {jpeg_quality}')
+    i_shard, n_shard = shard
+    if n_shard < 1 or not 0 <= i_shard < n_shard:
+        raise NightConversionError(f'shard (I, N) needs N >= 1 and 0 <= I < N; got {shard}')
+    data = load_coco(ann)
+    if not osp.isdir(img_dir):
+        raise NightConversionError(f'{img_dir}: image directory not found')
+    if osp.abspath(img_dir) == osp.abspath(out_img_dir):
+        raise NightConversionError('the output image directory must differ from '
+                                   f'the input one ({img_dir})')
+    if osp.abspath(out_ann) == osp.abspath(ann):
+        raise NightConversionError(f'{out_ann}: the output annotation file must '
+                                   'differ from the input (which stays untouched)')
+    images = select_images(data, person_only, limit)
+
+    # The settings alone, when merging (a GPU model is not loaded for that).
+    if isinstance(backend, str):
+        name = backend
+        if merge:
+            settings, built = backend_settings(name, seed=seed, **cfg), None
+        else:
+            built = build_backend(name, seed=seed, **cfg)
+            settings = built.settings()
+    else:
+        built, name, settings = backend, backend.name, backend.settings()
+    sig = _jsonable(dict(
+        ann=osp.abspath(ann), img_dir=osp.abspath(img_dir), backend=name,
+        seed=seed, jpeg_quality=jpeg_quality, person_only=person_only,
+        limit=limit, backend_settings=settings))
+
+    os.makedirs(state_dir(out_img_dir), exist_ok=True)
+    ctx = dict(data=data, images=images, sig=sig, out_ann=out_ann,
+               out_img_dir=out_img_dir, person_only=person_only, log=log,
+               ann=ann)
+    if merge:
+        return _finalise(ctx, merge=True, result=ConversionResult(
+            (i_shard, n_shard), 0, 0, [], 0, 0.0, False))
+
+    mine = [im for i, im in enumerate(images) if i % n_shard == i_shard]
+    jpath = journal_path(out_img_dir, shard)
+    sig_path = jpath[:-len('.jsonl')] + '.run.json'
+    done = {}
+    if resume and osp.isfile(sig_path):
+        with open(sig_path) as f:
+            old = json.load(f)
+        if old != sig:
+            raise NightConversionError(
+                f'{sig_path}: resume with different settings than the '
+                'interrupted run; rerun without resume or with the same '
+                'arguments')
+        done = read_journal(jpath)
+    elif not resume and osp.isfile(jpath):
+        os.remove(jpath)
+    twin.atomic_write_text(sig_path, json.dumps(sig, sort_keys=True))
+    _clean_temp_files(out_img_dir)
+
+    todo = []
+    for im in mine:
+        r = done.get(json.dumps(im['id']))
+        if r is not None and r.get('status') == 'ok':
+            out = osp.join(out_img_dir, im['file_name'])
+            if osp.isfile(out) and twin.sha256_file(out) == r['sha256']:
+                continue
+        todo.append(im)
+    skipped = len(mine) - len(todo)
+
+    wcfg = dict(img_dir=img_dir, out_img_dir=out_img_dir, backend=built,
+                jpeg_quality=jpeg_quality, sleep=sleep_per_image)
+    t0 = time.perf_counter()
+    n_fail = _convert(todo, jpath, wcfg, workers, progress)
+    dt = time.perf_counter() - t0
+    rate = len(todo) / dt if dt > 0 and todo else 0.0
+    log(f'shard {i_shard}/{n_shard}: {len(todo)} processed in {dt:.1f} s '
+        f'({rate:.1f} img/s), {skipped} already done, {n_fail} failed in '
+        'this run')
+    recs = read_journal(jpath)
+    mine_recs = [recs.get(json.dumps(im['id']), dict(
+        image_id=im['id'], file_name=im['file_name'], status='failed',
+        reason='not converted')) for im in mine]
+    failed = [r for r in mine_recs if r.get('status') != 'ok']
+    result = ConversionResult((i_shard, n_shard), len(todo), skipped, failed,
+                              len(mine) - len(failed), dt, False)
+    if n_shard > 1:
+        log('run again with merge once every shard is done')
+        return result
+    return _finalise(ctx, merge=False, result=result)
+
+
+def _progress(total, disable):
+    from tqdm import tqdm
+    return tqdm(total=total, unit='img', disable=disable, file=sys.stderr,
+                desc='coco_to_night')
+
+
+def _convert(todo, jpath, wcfg, workers, progress):
+    """Convert ``todo``, appending one journal line per image; returns #failed."""
+    n_fail = 0
+    backend = wcfg['backend']
+    bar = _progress(len(todo), not progress)
+    with open(jpath, 'a') as journal:
+        def record(r):
+            nonlocal n_fail
+            n_fail += r['status'] != 'ok'
+            # The line goes to the OS at once: a kill -9 cannot lose it.
+            journal.write(json.dumps(r, sort_keys=True) + '\n')
+            journal.flush()
+            bar.update(1)
+
+        tasks = [(im['id'], im['file_name']) for im in todo]
+        if backend.batch_size > 1:
+            _convert_batched(tasks, wcfg, record)
+        elif workers == 1 or len(tasks) <= 1 or not backend.parallel:
+            twin.init_worker(wcfg)
+            for t in tasks:
+                record(twin.convert_one(t))
+        else:
+            pool_ctx = mp.get_context('fork')
+            with pool_ctx.Pool(workers, twin.init_worker, (wcfg, )) as pool:
+                for r in pool.imap_unordered(twin.convert_one, tasks, chunksize=4):
+                    record(r)
+    bar.close()
+    return n_fail
+
+
+def _convert_batched(tasks, wcfg, record):
+    """Batches of ``backend.batch_size`` decodable images, in this process."""
+    backend = wcfg['backend']
+    bs = backend.batch_size
+    for start in range(0, len(tasks), bs):
+        batch, imgs = [], []
+        for image_id, file_name in tasks[start:start + bs]:
+            rec = dict(image_id=image_id, file_name=file_name)
+            img, why = twin.read_image(osp.join(wcfg['img_dir'], file_name))
+            if img is None:
+                record(dict(rec, status='failed', reason=why))
+            else:
+                batch.append(rec)
+                imgs.append(img)
+        if not imgs:
+            continue
+        outs = backend.batch(imgs, [r['image_id'] for r in batch])
+        for rec, (out, params) in zip(batch, outs):
+            record(twin.write_one(rec, out, params, wcfg))
+
+
+def _finalise(ctx, merge, result):
+    """Write the annotation file, manifest and failure list from the journals."""
+    out_img_dir, sig, log = ctx['out_img_dir'], ctx['sig'], ctx['log']
+    sdir = state_dir(out_img_dir)
+    if merge:
+        runs = sorted(glob.glob(osp.join(glob.escape(sdir), 'journal-*-of-*.run.json')))
+        if not runs:
+            raise NightConversionError(f'{sdir}: no shard journals to merge')
+        counts = {int(osp.basename(p).split('-of-')[1].split('.')[0])
+                  for p in runs}
+        if len(counts) != 1:
+            raise NightConversionError(f'{sdir}: journals from different shard '
+                                       f'counts {sorted(counts)}; remove the stale ones')
+        n = counts.pop()
+    else:
+        n = 1
+    recs = {}
+    for i in range(n):
+        jp = journal_path(out_img_dir, (i, n))
+        sp = jp[:-len('.jsonl')] + '.run.json'
+        if not osp.isfile(sp):
+            raise NightConversionError(f'{sp}: shard {i}/{n} has not been run')
+        with open(sp) as f:
+            other = json.load(f)
+        if other != sig:
+            raise NightConversionError(f'{sp}: shard {i}/{n} ran with different '
+                                       'settings than these arguments')
+        recs.update(read_journal(jp))
+    images = ctx['images']
+    missing = [im for im in images if json.dumps(im['id']) not in recs]
+    if missing:
+        raise NightConversionError(
+            f'{len(missing)} image(s) not converted yet (first: '
+            f'{missing[0]["file_name"]}); finish the shards with resume')
+    ok, failed = [], []
+    for im in images:
+        r = recs[json.dumps(im['id'])]
+        (ok if r['status'] == 'ok' else failed).append(r)
+    from lowlight_mm import __version__
+    settings = sig['backend_settings']
+    info = dict(backend=sig['backend'], version=__version__, seed=sig['seed'],
+                jpeg_quality=sig['jpeg_quality'], source=osp.basename(ctx['ann']),
+                backend_settings=settings)
+    # The ISP's preset and ranges at the top level too, where readers of
+    # earlier files look for them.
+    info.update({k: settings[k] for k in ('preset', 'ranges') if k in settings})
+    out = build_output_annotations(ctx['data'], {r['image_id'] for r in ok},
+                                   ctx['person_only'], info)
+    twin.atomic_write_text(ctx['out_ann'], json.dumps(out))
+    man = ''.join(json.dumps(dict(file_name=r['file_name'],
+                                  image_id=r['image_id'], params=r['params'],
+                                  sha256=r['sha256']), sort_keys=True) + '\n'
+                  for r in ok)
+    twin.atomic_write_text(osp.join(out_img_dir, 'manifest.jsonl'), man)
+    fails = ''.join(json.dumps(dict(file_name=r['file_name'],
+                                    image_id=r['image_id'],
+                                    reason=r['reason']), sort_keys=True) + '\n'
+                    for r in failed)
+    twin.atomic_write_text(osp.join(out_img_dir, 'failures.jsonl'), fails)
+    log(f'{len(ok)} image(s) converted, {len(failed)} failed; wrote {ctx["out_ann"]}')
+    for r in failed[:10]:
+        log(f'failed: {r["file_name"]}: {r["reason"]}')
+    if len(failed) > 10:
+        log(f'... {len(failed) - 10} more in failures.jsonl')
+    return dataclasses.replace(result, failed=failed, n_ok=len(ok), finalised=True)

@@ -1,0 +1,148 @@
+"""convert_coco_to_night from Python, and the one backend interface."""
+import json
+import os.path as osp
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from lowlight_mm.datasets import toy
+from lowlight_mm.lowlight import isp
+from lowlight_mm.lowlight.backends import (BACKENDS, CycleGANTurboBackend,
+                                           ISPBackend, NightBackend,
+                                           UnknownBackendError, backend_settings,
+                                           build_backend)
+from lowlight_mm.lowlight.convert import (NightConversionError,
+                                          convert_coco_to_night)
+from lowlight_mm.utils.cli import InputError
+
+
+@pytest.fixture(scope='module')
+def split(tmp_path_factory):
+    root = str(tmp_path_factory.mktemp('conv'))
+    coco = toy.make_split(root, 'train', 5, seed=3)
+    # One image that cannot be read: a partial result.
+    coco['images'].append(dict(id=99, file_name='missing.png', width=8, height=8))
+    ann = osp.join(root, 'annotations', 'with_missing.json')
+    with open(ann, 'w') as f:
+        json.dump(coco, f)
+    return dict(root=root, ann=ann, img_dir=osp.join(root, 'images', 'train'),
+                coco=coco)
+
+
+def _same_jpeg(path, img):
+    """The file holds exactly ``img`` encoded as JPEG at quality 95 (the toy
+    images are JPEG; the encoder is deterministic)."""
+    ok, buf = cv2.imencode('.jpg', img, [cv2.IMWRITE_JPEG_QUALITY, 95])
+    with open(path, 'rb') as f:
+        return ok and f.read() == buf.tobytes()
+
+
+def test_python_call_with_the_isp_backend(split, tmp_path):
+    out_img = str(tmp_path / 'night')
+    lines = []
+    res = convert_coco_to_night(split['ann'], split['img_dir'],
+                                str(tmp_path / 'night.json'), out_img,
+                                backend='isp', backend_cfg=dict(preset='mild'),
+                                seed=5, progress=False, log=lines.append)
+    assert res.finalised and res.n_ok == 5 and not res.complete
+    assert [r['file_name'] for r in res.failed] == ['missing.png']
+    assert res.failed[0]['reason'] == 'missing file'
+    assert any('5 image(s) converted, 1 failed' in line for line in lines)
+    for im in split['coco']['images'][:5]:
+        day = cv2.imread(osp.join(split['img_dir'], im['file_name']))
+        # Independently: the ISP chain itself on the decoded image, seeded by
+        # (seed, image id), in cv2's BGR order.
+        expected, _ = isp.synthesize(day, 5, im['id'], preset='mild',
+                                     channel_order='bgr')
+        assert _same_jpeg(osp.join(out_img, im['file_name']), expected)
+    with open(tmp_path / 'night.json') as f:
+        info = json.load(f)['info']['night_synthesis']
+    assert info['backend'] == 'isp' and info['seed'] == 5
+    assert info['backend_settings']['preset'] == 'mild'
+    assert info['ranges']['darkness_range'] == list(isp.PRESETS['mild']['darkness_range'])
+
+
+class Halve:
+    """A user-defined backend: the interface, no ISP."""
+
+    name = 'halve'
+    batch_size = 2
+    parallel = False
+
+    def __init__(self):
+        self.batches = []
+
+    def settings(self):
+        return dict(backend=self.name, factor=0.5)
+
+    def __call__(self, img_bgr, key):
+        return self.batch([img_bgr], [key])[0]
+
+    def batch(self, imgs_bgr, keys):
+        self.batches.append(list(keys))
+        return [(img // 2, dict(key=key)) for img, key in zip(imgs_bgr, keys)]
+
+
+def test_any_backend_instance_and_its_batches(split, tmp_path):
+    b = Halve()
+    assert isinstance(b, NightBackend)
+    out_img = str(tmp_path / 'half')
+    res = convert_coco_to_night(split['ann'], split['img_dir'],
+                                str(tmp_path / 'half.json'), out_img, backend=b,
+                                progress=False, log=None)
+    ids = [im['id'] for im in split['coco']['images']]
+    # Batches of two readable images; the unreadable one is left out.
+    assert b.batches == [ids[0:2], ids[2:4], ids[4:5]]
+    assert res.n_ok == 5
+    for im in split['coco']['images'][:5]:
+        day = cv2.imread(osp.join(split['img_dir'], im['file_name']))
+        assert _same_jpeg(osp.join(out_img, im['file_name']), day // 2)
+    with open(osp.join(out_img, 'manifest.jsonl')) as f:
+        man = [json.loads(line) for line in f]
+    assert [m['params'] for m in man] == [dict(key=i) for i in ids[:5]]
+
+
+def test_bad_input_raises_input_errors(split, tmp_path):
+    with pytest.raises(NightConversionError, match='annotation file not found'):
+        convert_coco_to_night(str(tmp_path / 'none.json'), split['img_dir'],
+                              str(tmp_path / 'o.json'), str(tmp_path / 'o'))
+    with pytest.raises(NightConversionError, match='must differ from the input'):
+        convert_coco_to_night(split['ann'], split['img_dir'], split['ann'],
+                              str(tmp_path / 'o'))
+    with pytest.raises(InputError, match='unknown night-synthesis backend'):
+        convert_coco_to_night(split['ann'], split['img_dir'],
+                              str(tmp_path / 'o.json'), str(tmp_path / 'o'),
+                              backend='gan')
+    assert issubclass(NightConversionError, InputError)
+    assert issubclass(UnknownBackendError, InputError)
+
+
+class StandIn(torch.nn.Module):
+    def forward(self, x_t, direction=None, caption=None):
+        return x_t * 0.5 - 0.5
+
+
+def test_build_backend_and_settings_without_building():
+    assert sorted(BACKENDS) == ['cyclegan_turbo', 'isp']
+    b = build_backend('isp', seed=3, preset='dark')
+    assert isinstance(b, ISPBackend) and isinstance(b, NightBackend)
+    assert b.settings() == backend_settings('isp', seed=3, preset='dark')
+    img = np.random.default_rng(0).integers(0, 256, (16, 20, 3), dtype=np.uint8)
+    out, params = b(img, 42)
+    exp, exp_params = isp.synthesize(img, 3, 42, preset='dark', channel_order='bgr')
+    assert np.array_equal(out, exp) and params == exp_params
+    with pytest.raises(InputError, match='unknown low-light preset'):
+        build_backend('isp', preset='night')
+
+    c = build_backend('cyclegan_turbo', seed=1, model=StandIn(), device='cpu',
+                      size=32, batch_size=3)
+    assert isinstance(c, CycleGANTurboBackend) and c.batch_size == 3
+    assert c.settings() == backend_settings('cyclegan_turbo', seed=1, size=32,
+                                            batch_size=3, device='cuda',
+                                            repo='/not/needed')
+    outs = c.batch([np.full((10, 12, 3), 200, np.uint8)] * 2, [1, 2])
+    assert [o.shape for o, _ in outs] == [(10, 12, 3)] * 2
+    assert np.abs(outs[0][0].astype(int) - 100).max() <= 1  # brightness x 0.5
+    assert outs[0][1] == c.settings()
