@@ -4,14 +4,14 @@ One script serves both: the config's ``default_scope`` picks the registries.
 ``--out`` writes the metrics as JSON; ``--dump`` pickles every prediction.
 """
 import argparse
-import os
-import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
 from lowlight_mm.compat import init_cpu_distributed
-from lowlight_mm.fileio import atomic_dump_json
+from lowlight_mm.engine.runner_utils import (SaveMetricsHook, add_launcher_args,
+                                             require_file, set_local_rank,
+                                             set_visualization, set_work_dir)
+from lowlight_mm.utils.cli import CLIError, cli_main
 from mmengine.config import Config, DictAction
-from mmengine.hooks import Hook
 from mmengine.runner import Runner
 
 
@@ -28,12 +28,9 @@ def parse_args(argv=None):
     parser.add_argument('--show-dir', help='save visualised predictions here')
     parser.add_argument('--interval', type=int, default=1,
                         help='visualise every n-th sample')
-    parser.add_argument('--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
-                        default='none', help='job launcher')
-    parser.add_argument('--local_rank', '--local-rank', type=int, default=0)
+    add_launcher_args(parser)
     args = parser.parse_args(argv)
-    if 'LOCAL_RANK' not in os.environ:
-        os.environ['LOCAL_RANK'] = str(args.local_rank)
+    set_local_rank(args)
     return args
 
 
@@ -45,16 +42,12 @@ def merge_args(cfg, args):
         cfg.merge_from_dict(args.cfg_options)
     cfg.launcher = args.launcher
     cfg.load_from = args.checkpoint
-    if args.work_dir is not None:
-        cfg.work_dir = args.work_dir
-    elif cfg.get('work_dir', None) is None:
-        cfg.work_dir = osp.join('./work_dirs', osp.splitext(osp.basename(args.config))[0])
+    set_work_dir(cfg, args.work_dir, args.config)
     if args.show_dir is not None:
-        from train import set_visualization
         set_visualization(cfg, args.show_dir, args.interval)
     if args.dump is not None:
         if not args.dump.endswith(('.pkl', '.pickle')):
-            raise SystemExit(f'--dump must name a .pkl file, got {args.dump}')
+            raise CLIError(f'--dump must name a .pkl file, got {args.dump}')
         dump = dict(type='DumpResults', out_file_path=args.dump)
         evaluator = cfg.test_evaluator
         cfg.test_evaluator = ([*evaluator, dump] if isinstance(evaluator, (list, tuple))
@@ -62,24 +55,11 @@ def merge_args(cfg, args):
     return cfg
 
 
-class SaveMetricsHook(Hook):
-    """Write the test metrics to a JSON file."""
-
-    def __init__(self, out):
-        self.out = out
-
-    def after_test_epoch(self, runner, metrics=None):
-        if metrics is not None and runner.rank == 0:
-            # numpy scalars in metrics become plain numbers
-            atomic_dump_json(metrics, self.out, indent=2,
-                             default=lambda o: o.item() if hasattr(o, 'item') else str(o))
-
-
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
-    for path, what in ((args.config, 'config'), (args.checkpoint, 'checkpoint')):
-        if not osp.isfile(path):
-            raise SystemExit(f'{what} file not found: {path}')
+    require_file(args.config, 'config')
+    require_file(args.checkpoint, 'checkpoint')
     cfg = merge_args(Config.fromfile(args.config), args)
     init_cpu_distributed(cfg)
     runner = Runner.from_cfg(cfg)

@@ -4,11 +4,13 @@ One script serves both: the config's ``default_scope`` ('mmpose' or
 'mmaction') picks the registries. The command line is mmpose's.
 """
 import argparse
-import os
-import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
 from lowlight_mm.compat import init_cpu_distributed
+from lowlight_mm.engine.runner_utils import (add_launcher_args, apply_amp,  # noqa: F401
+                                             require_file, set_local_rank,
+                                             set_visualization, set_work_dir)
+from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 from mmengine.runner import Runner
 
@@ -33,13 +35,9 @@ def parse_args(argv=None):
     parser.add_argument(
         '--cfg-options', nargs='+', action=DictAction,
         help='override config settings, xxx=yyy (see mmengine DictAction)')
-    parser.add_argument('--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
-                        default='none', help='job launcher')
-    # torch.distributed launchers pass --local-rank (torch >= 2.0) or --local_rank.
-    parser.add_argument('--local_rank', '--local-rank', type=int, default=0)
+    add_launcher_args(parser)
     args = parser.parse_args(argv)
-    if 'LOCAL_RANK' not in os.environ:
-        os.environ['LOCAL_RANK'] = str(args.local_rank)
+    set_local_rank(args)
     return args
 
 
@@ -54,10 +52,7 @@ def merge_args(cfg, args):
         cfg.val_dataloader = None
         cfg.val_evaluator = None
     cfg.launcher = args.launcher
-    if args.work_dir is not None:
-        cfg.work_dir = args.work_dir
-    elif cfg.get('work_dir', None) is None:
-        cfg.work_dir = osp.join('./work_dirs', osp.splitext(osp.basename(args.config))[0])
+    set_work_dir(cfg, args.work_dir, args.config)
     if args.amp:
         apply_amp(cfg)
     if args.resume == 'auto':
@@ -73,43 +68,10 @@ def merge_args(cfg, args):
     return cfg
 
 
-def set_visualization(cfg, show_dir, interval):
-    """Turn on the config's visualization hook (mmpose's or mmaction's)."""
-    if 'visualization' not in cfg.get('default_hooks', {}):
-        raise SystemExit('--show-dir needs a visualization hook in default_hooks '
-                         '(PoseVisualizationHook for mmpose, VisualizationHook for mmaction)')
-    vis = cfg.default_hooks.visualization
-    vis.enable = True
-    vis.out_dir = show_dir
-    vis.interval = interval
-
-
-def apply_amp(cfg):
-    """--amp: fp16 with dynamic loss scaling on a GPU (mmpose's behaviour), bf16
-    autocast without one (mmengine's AmpOptimWrapper refuses the CPU)."""
-    import torch
-    wrapper = cfg.optim_wrapper.get('type', 'OptimWrapper')
-    wrapper = getattr(wrapper, '__name__', wrapper)
-    if wrapper in ('AmpOptimWrapper', 'BF16OptimWrapper'):
-        print(f'--amp: the config already trains in mixed precision ({wrapper})')
-        return
-    if wrapper != 'OptimWrapper':
-        raise SystemExit(f'--amp does not support the optimizer wrapper {wrapper!r}')
-    if torch.cuda.is_available():
-        cfg.optim_wrapper.type = 'AmpOptimWrapper'
-        cfg.optim_wrapper.setdefault('loss_scale', 'dynamic')
-    else:
-        cfg.optim_wrapper.type = 'BF16OptimWrapper'
-        # mmpose heads end in `final_layer`, and their losses hand its output to numpy.
-        if not cfg.optim_wrapper.get('fp32_modules'):
-            cfg.optim_wrapper.fp32_modules = ['*final_layer']
-        print('--amp: no CUDA device, training with bf16 autocast (BF16OptimWrapper)')
-
-
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
-    if not osp.isfile(args.config):
-        raise SystemExit(f'config file not found: {args.config}')
+    require_file(args.config, 'config')
     cfg = merge_args(Config.fromfile(args.config), args)
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))

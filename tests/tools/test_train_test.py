@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from helpers import ROOT, load_tool, toy_cfg_options
+from lowlight_mm.utils.cli import EXIT_BAD_INPUT, CLIError
 
 CONFIG = osp.join(ROOT, 'configs/pose/td-hm_res18_toy-128x96.py')
 
@@ -21,16 +22,18 @@ def _untrained_checkpoint(path):
     torch.save({'state_dict': model.state_dict(), 'meta': {}}, path)
 
 
-def test_train_rejects_a_missing_config(tmp_path):
+def test_train_rejects_a_missing_config(tmp_path, capsys):
     train = load_tool('train.py')
-    with pytest.raises(SystemExit, match='config file not found'):
-        train.main([str(tmp_path / 'nope.py')])
+    assert train.main([str(tmp_path / 'nope.py')]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert err == f'train: error: {tmp_path / "nope.py"}: config file not found'
 
 
-def test_test_rejects_a_missing_checkpoint(tmp_path):
+def test_test_rejects_a_missing_checkpoint(tmp_path, capsys):
     test = load_tool('test.py')
-    with pytest.raises(SystemExit, match='checkpoint file not found'):
-        test.main([CONFIG, str(tmp_path / 'nope.pth')])
+    assert test.main([CONFIG, str(tmp_path / 'nope.pth')]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert err == f'test: error: {tmp_path / "nope.pth"}: checkpoint file not found'
 
 
 def test_amp_flag_picks_the_mixed_precision_this_machine_has():
@@ -47,7 +50,7 @@ def test_amp_flag_picks_the_mixed_precision_this_machine_has():
     train.apply_amp(kept)
     assert kept.optim_wrapper.type == 'BF16OptimWrapper'
     other = Config(dict(optim_wrapper=dict(type='MyWrapper', optimizer={})))
-    with pytest.raises(SystemExit, match="does not support the optimizer wrapper 'MyWrapper'"):
+    with pytest.raises(CLIError, match="does not support the optimizer wrapper 'MyWrapper'"):
         train.apply_amp(other)
 
 
