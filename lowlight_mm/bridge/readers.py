@@ -29,13 +29,14 @@ from typing import Any, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ..utils.cli import InputError
 from .formats import get_layout, layout_for_count, to_coco17
 
 __all__ = ['Detections', 'BridgeInputError', 'read_alphapose', 'read_mmpose',
            'read_poses', 'frame_index', 'sanitize']
 
 
-class BridgeInputError(ValueError):
+class BridgeInputError(InputError):
     """Bad pose input. The message names the file, the record and the field.
 
     Attributes:

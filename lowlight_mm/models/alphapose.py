@@ -12,6 +12,8 @@ from typing import Dict, List, Mapping, Tuple
 import torch
 from torch import Tensor
 
+from ..utils.cli import InputError
+
 __all__ = [
     'KEYPOINT_DATASETS', 'AlphaPoseConversionError', 'detect_fastpose_arch',
     'alphapose_to_mmpose_key', 'mmpose_to_alphapose_key', 'fastpose_modules',
@@ -32,8 +34,12 @@ _DEPTHS = {  # (bottleneck, blocks per stage) -> depth
 _BLOCK_RE = re.compile(r'^preact\.layer([1-4])\.(\d+)\.')
 
 
-class AlphaPoseConversionError(ValueError):
-    """An AlphaPose checkpoint that cannot be converted; the message lists why."""
+class AlphaPoseConversionError(InputError):
+    """An AlphaPose checkpoint that cannot be converted; the message lists why.
+
+    An :class:`~lowlight_mm.utils.cli.InputError` (so a ``ValueError``):
+    tools report it as one line and exit code 2.
+    """
 
 
 def _strip_module(state_dict: Mapping[str, Tensor]) -> Dict[str, Tensor]:

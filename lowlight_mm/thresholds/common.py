@@ -14,6 +14,8 @@ from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
+from ..utils.cli import InputError
+
 __all__ = ['DEFAULT_BINS', 'ThresholdError', 'EmptyScoresError',
            'DegenerateDistributionError', 'NonFiniteScoresError',
            'ThresholdResult', 'prepare_scores', 'histogram', 'Histogram']
@@ -22,8 +24,12 @@ __all__ = ['DEFAULT_BINS', 'ThresholdError', 'EmptyScoresError',
 DEFAULT_BINS = 4096
 
 
-class ThresholdError(ValueError):
-    """Base class of the errors of :mod:`lowlight_mm.thresholds`."""
+class ThresholdError(InputError):
+    """Base class of the errors of :mod:`lowlight_mm.thresholds`.
+
+    An :class:`~lowlight_mm.utils.cli.InputError` (so a ``ValueError``):
+    tools report it as one line and exit code 2.
+    """
 
 
 class EmptyScoresError(ThresholdError):

@@ -100,7 +100,7 @@ def test_bad_files_are_reported_together_and_the_rest_converted(tmp_path, result
     out = str(tmp_path / 'ann.pkl')
     rc = tool.main(['--results', str(root), '--label', '0', '--img-shape', '240', '320',
                     '--out', out, '--no-progress'])
-    assert rc == 2
+    assert rc == 3
     assert [a['frame_dir'] for a in _load(out)['annotations']] == ['a', 'b', 'c']
     err = capsys.readouterr().err
     assert '2 file(s) could not be converted' in err
@@ -142,19 +142,19 @@ def test_bad_command_lines(tmp_path, results, capsys):
     root, _ = results
     out = str(tmp_path / 'ann.pkl')
     assert tool.main(['--results', str(tmp_path / 'none'), '--label', '0', '--img-shape',
-                      '2', '2', '--out', out]) == 1
+                      '2', '2', '--out', out]) == 2
     assert 'no result files' in capsys.readouterr().err
     assert tool.main(['--results', str(root), '--label', '0', '--out', out,
-                      '--no-progress']) == 1
+                      '--no-progress']) == 2
     err = capsys.readouterr().err
     assert 'frame size unknown; give --img-shape' in err and 'nothing converted' in err
     labels = tmp_path / 'l.csv'
     labels.write_text('a,x\n')
     labels.write_text('frame_dir,label\na,notanint\n')
-    assert tool.main(['--results', str(root), '--labels', str(labels), '--out', out]) == 1
+    assert tool.main(['--results', str(root), '--labels', str(labels), '--out', out]) == 2
     assert 'line 2: expected frame_dir,label' in capsys.readouterr().err
     assert tool.main(['--results', str(root), '--label', '0', '--img-shape', '2', '2',
-                      '--num-person', '0', '--out', out]) == 1
+                      '--num-person', '0', '--out', out]) == 2
     assert '--num-person must be >= 1' in capsys.readouterr().err
     assert not os.path.exists(out)
     with pytest.raises(SystemExit) as e:
@@ -169,7 +169,7 @@ def test_video_not_in_labels_is_reported(tmp_path, results, capsys):
     out = str(tmp_path / 'ann.pkl')
     rc = tool.main(['--results', str(root), '--labels', str(labels), '--img-shape', '240',
                     '320', '--out', out, '--no-progress'])
-    assert rc == 2
+    assert rc == 3
     assert [a['frame_dir'] for a in _load(out)['annotations']] == ['a']
     assert "frame_dir 'b' is not in the labels CSV" in capsys.readouterr().err
 
@@ -184,14 +184,14 @@ def test_frame_map(tmp_path, results, capsys):
     out = str(tmp_path / 'ann.pkl')
     rc = tool.main(['--results', str(root), '--label', '0', '--img-shape', '240', '320',
                     '--frame-map', str(fmap), '--out', out, '--no-progress'])
-    assert rc == 2  # b and c are not in the map
+    assert rc == 3  # b and c are not in the map
     assert "frame_dir 'b' is not in the --frame-map" in capsys.readouterr().err
     (a,) = _load(out)['annotations']
     exp, _ = _ranked(kp, sc, pr)
     np.testing.assert_allclose(a['keypoint'], exp[:, ::-1], rtol=1e-6)
     fmap.write_text(json.dumps({'0.jpg': -1}))
     assert tool.main(['--results', str(root), '--label', '0', '--img-shape', '240', '320',
-                      '--frame-map', str(fmap), '--out', out]) == 1
+                      '--frame-map', str(fmap), '--out', out]) == 2
     assert "image '0.jpg': expected a frame index >= 0" in capsys.readouterr().err
 
 

@@ -181,13 +181,13 @@ def test_detects_halpe_and_wide_neck(tmp_path):
 def test_rejects_wrong_k(tmp_path, r50_state_dict, capsys):
     src = tmp_path / 'in.pth'
     torch.save(r50_state_dict, src)
-    assert tool.main([str(src), str(tmp_path / 'o.pth'), '--num-keypoints', '26']) == 1
+    assert tool.main([str(src), str(tmp_path / 'o.pth'), '--num-keypoints', '26']) == 2
     assert 'conv_out has 17 keypoints but 26 were expected' in capsys.readouterr().err
     odd = dict(r50_state_dict)
     odd['conv_out.weight'] = torch.zeros(20, 128, 3, 3)
     odd['conv_out.bias'] = torch.zeros(20)
     torch.save(odd, src)
-    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 2
     err = capsys.readouterr().err
     assert 'conv_out has 20 keypoints; expected one of 17 (coco)' in err
     assert str(src) in err
@@ -201,7 +201,7 @@ def test_rejects_missing_unexpected_and_misshapen_keys(tmp_path, r50_state_dict,
     bad['duc1.bn.weight'] = torch.ones(512)
     src = tmp_path / 'bad.pth'
     torch.save(bad, src)
-    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 2
     err = capsys.readouterr().err
     assert '3 problem(s)' in err
     assert "missing key 'preact.layer2.0.se.fc.0.bias'" in err
@@ -215,16 +215,16 @@ def test_rejects_checkpoints_of_other_models(tmp_path, capsys):
     # an mmpose heatmap model's checkpoint
     torch.save({'state_dict': {'backbone.conv1.weight': torch.zeros(64, 3, 7, 7),
                                'head.final_layer.weight': torch.zeros(17, 256, 1, 1)}}, src)
-    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 2
     assert 'already an mmpose-style checkpoint' in capsys.readouterr().err
     # a plain classifier's state dict
     torch.save({'conv1.weight': torch.zeros(64, 3, 7, 7), 'fc.weight': torch.zeros(10, 512)}, src)
-    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(src), str(tmp_path / 'o.pth')]) == 2
     assert 'not an AlphaPose FastPose checkpoint' in capsys.readouterr().err
-    assert tool.main([str(tmp_path / 'nope.pth'), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(tmp_path / 'nope.pth'), str(tmp_path / 'o.pth')]) == 2
     assert 'no such file' in capsys.readouterr().err
     (tmp_path / 'junk.pth').write_text('not a checkpoint')
-    assert tool.main([str(tmp_path / 'junk.pth'), str(tmp_path / 'o.pth')]) == 1
+    assert tool.main([str(tmp_path / 'junk.pth'), str(tmp_path / 'o.pth')]) == 2
     err = capsys.readouterr().err
     assert 'junk.pth' in err and 'cannot read as a torch checkpoint' in err
 

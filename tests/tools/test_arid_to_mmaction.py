@@ -90,7 +90,7 @@ def test_two_splits_short_side_check_and_all_classes(tmp_path, capsys):
     # every class, ARID labels: the Walk clip has no poses -> reported, others converted
     rc = tool.main(['--results', str(root), '--split-list', str(test), '--out', out,
                     '--all-classes', '--no-progress'])
-    assert rc == 2
+    assert rc == 3
     assert 'line 4: no pose file for Walk/Walk_1_1.avi' in capsys.readouterr().err
     with open(out, 'rb') as f:
         assert [a['label'] for a in pickle.load(f)['annotations']] == [0, 0, 6]

@@ -35,13 +35,15 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
 from lowlight_mm.bridge.skeleton import (VideoJob, convert_videos,  # noqa: E402
                                          write_annotations)
+from lowlight_mm.utils.cli import (EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL,  # noqa: E402
+                                   CLIError, cli_main, report)
 
 RESULT_EXTS = ('.json', '.pkl', '.pickle')
 STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
 
 
-class CliError(Exception):
-    """Bad command-line input; the message is the one-line cause."""
+# The name arid_to_mmaction.py uses.
+CliError = CLIError
 
 
 def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str]]:
@@ -60,7 +62,7 @@ def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str
     """
     if per_frame_dirs:
         if not osp.isdir(spec):
-            raise CliError(f'--results {spec}: --per-frame-dirs needs a folder')
+            raise CLIError(f'--results {spec}: --per-frame-dirs needs a folder')
         found = []
         for d in sorted({osp.dirname(p) for p in glob.glob(osp.join(spec, '**', '*.json'),
                                                            recursive=True)}):
@@ -68,7 +70,7 @@ def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str
             name = osp.basename(osp.abspath(spec)) if rel == '.' else rel
             found.append((d, name.replace(osp.sep, '/')))
         if not found:
-            raise CliError(f'--results {spec}: no folder holds .json files')
+            raise CLIError(f'--results {spec}: no folder holds .json files')
         return found
     if osp.isfile(spec):
         return [(spec, _frame_dir(spec, osp.dirname(spec)))]
@@ -80,7 +82,7 @@ def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str
         paths = sorted(p for p in glob.glob(spec, recursive=True) if osp.isfile(p))
         root = osp.commonpath([osp.dirname(p) for p in paths]) if paths else ''
     if not paths:
-        raise CliError(f'--results {spec}: no result files (.json, .pkl) found')
+        raise CLIError(f'--results {spec}: no result files (.json, .pkl) found')
     return [(p, _frame_dir(p, root)) for p in paths]
 
 
@@ -100,7 +102,7 @@ def read_labels(path: str) -> Dict[str, dict]:
         with open(path, newline='', encoding='utf-8') as f:
             rows = list(csv.reader(f))
     except OSError as e:
-        raise CliError(f'--labels {path}: cannot read: {e}') from None
+        raise CLIError(f'--labels {path}: cannot read: {e}') from None
     for i, row in enumerate(rows):
         row = [c.strip() for c in row]
         if not row or not any(row) or row[0].startswith('#'):
@@ -108,7 +110,7 @@ def read_labels(path: str) -> Dict[str, dict]:
         if i == 0 and not row[1:2] == [] and not _is_int(row[1]):
             continue  # header
         if len(row) not in (2, 3, 5) or not all(_is_int(c) for c in row[1:]):
-            raise CliError(f'--labels {path}: line {i + 1}: expected frame_dir,label'
+            raise CLIError(f'--labels {path}: line {i + 1}: expected frame_dir,label'
                            f'[,total_frames[,height,width]] with integers, got {row}')
         out[row[0]] = dict(label=int(row[1]),
                            total_frames=int(row[2]) if len(row) >= 3 else None,
@@ -191,15 +193,15 @@ def add_conversion_args(p: argparse.ArgumentParser) -> None:
 
 
 def check_conversion_args(args) -> None:
-    """Raise CliError on out-of-range shared options."""
+    """Raise CLIError on out-of-range shared options."""
     if args.num_person < 1:
-        raise CliError(f'--num-person must be >= 1, got {args.num_person}')
+        raise CLIError(f'--num-person must be >= 1, got {args.num_person}')
     if args.workers < 1:
-        raise CliError(f'--workers must be >= 1, got {args.workers}')
+        raise CLIError(f'--workers must be >= 1, got {args.workers}')
     if args.short_side is not None and args.short_side < 1:
-        raise CliError(f'--short-side must be >= 1, got {args.short_side}')
+        raise CLIError(f'--short-side must be >= 1, got {args.short_side}')
     if args.max_gap < 0:
-        raise CliError(f'--max-gap must be >= 0, got {args.max_gap}')
+        raise CLIError(f'--max-gap must be >= 0, got {args.max_gap}')
 
 
 def parse_args(argv=None):
@@ -229,16 +231,16 @@ def read_frame_map(path: str) -> dict:
         with open(path, encoding='utf-8') as f:
             data = json.load(f)
     except (OSError, ValueError) as e:
-        raise CliError(f'--frame-map {path}: cannot read: {e}') from None
+        raise CLIError(f'--frame-map {path}: cannot read: {e}') from None
     if not isinstance(data, dict) or not data:
-        raise CliError(f'--frame-map {path}: expected a non-empty JSON object')
+        raise CLIError(f'--frame-map {path}: expected a non-empty JSON object')
     nested = all(isinstance(v, dict) for v in data.values())
     maps = data if nested else {None: data}
     for video, m in maps.items():
         bad = [k for k, v in m.items() if not isinstance(v, int) or isinstance(v, bool) or v < 0]
         if bad:
             where = f' video {video!r}:' if video is not None else ''
-            raise CliError(f'--frame-map {path}:{where} image {bad[0]!r}: expected a frame '
+            raise CLIError(f'--frame-map {path}:{where} image {bad[0]!r}: expected a frame '
                            'index >= 0')
     return maps
 
@@ -284,7 +286,8 @@ def run(args, jobs: List[VideoJob], errors: List[str],
             are left out of every split.
 
     Returns:
-        int: 0, 1 when nothing could be converted, 2 when some files failed.
+        int: 0, 2 (:data:`EXIT_BAD_INPUT`) when nothing could be converted,
+        3 (:data:`EXIT_PARTIAL`) when some files failed.
     """
     anns, stats, conv_errors = convert_videos(
         jobs, workers=args.workers, progress=not args.no_progress,
@@ -296,10 +299,11 @@ def run(args, jobs: List[VideoJob], errors: List[str],
     errors = errors + conv_errors
     stats.failed = len(errors)
     if not anns:
-        for e in errors:
-            print(f'error: {e}', file=sys.stderr)
-        print(f'error: nothing converted ({len(errors)} file(s) failed)', file=sys.stderr)
-        return 1
+        # One line: the first cause and the count (the rest follow the pattern).
+        first = f'; first: {errors[0]}' if errors else ''
+        report('alphapose_to_mmaction',
+               f'nothing converted ({len(errors)} file(s) failed){first}')
+        return EXIT_BAD_INPUT
     done = [a['frame_dir'] for a in anns]
     if splits is None:
         splits = {args.split_name: done}
@@ -322,23 +326,20 @@ def run(args, jobs: List[VideoJob], errors: List[str],
         print(f'{len(errors)} file(s) could not be converted:', file=sys.stderr)
         for e in errors:
             print(f'  {e}', file=sys.stderr)
-        return 2
-    return 0
+        return EXIT_PARTIAL
+    return EXIT_OK
 
 
+@cli_main
 def main(argv=None) -> int:
-    """Entry point; returns the exit code (0 ok, 1 bad input, 2 some files failed)."""
+    """Entry point; returns the exit code (0 ok, 2 bad input, 3 some files failed)."""
     args = parse_args(argv)
-    try:
-        check_conversion_args(args)
-        found = find_results(args.results, args.per_frame_dirs)
-        labels = read_labels(args.labels) if args.labels else None
-        frame_maps = read_frame_map(args.frame_map) if args.frame_map else None
-        jobs, errors = make_jobs(found, labels, args.label, args.img_shape, frame_maps)
-        return run(args, jobs, errors)
-    except CliError as e:
-        print(f'error: {e}', file=sys.stderr)
-        return 1
+    check_conversion_args(args)
+    found = find_results(args.results, args.per_frame_dirs)
+    labels = read_labels(args.labels) if args.labels else None
+    frame_maps = read_frame_map(args.frame_map) if args.frame_map else None
+    jobs, errors = make_jobs(found, labels, args.label, args.img_shape, frame_maps)
+    return run(args, jobs, errors)
 
 
 if __name__ == '__main__':

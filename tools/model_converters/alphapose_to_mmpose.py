@@ -19,6 +19,7 @@ from lowlight_mm.fileio import atomic_path
 from lowlight_mm.models.alphapose import (KEYPOINT_DATASETS,
                                           AlphaPoseConversionError,
                                           convert_fastpose_state_dict)
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 
 def parse_args(argv=None):
@@ -80,19 +81,16 @@ def convert(src: str, dst: str, num_keypoints: int = None) -> dict:
     return arch
 
 
+@cli_main
 def main(argv=None) -> int:
+    """Entry point; 0 ok, 2 (one stderr line) for a bad checkpoint or path."""
     args = parse_args(argv)
     if not osp.isfile(args.src):
-        print(f'error: {args.src}: no such file', file=sys.stderr)
-        return 1
+        raise CLIError(f'{args.src}: no such file')
     try:
         arch = convert(args.src, args.dst, args.num_keypoints)
-    except AlphaPoseConversionError as e:
-        print(f'error: {e}', file=sys.stderr)
-        return 1
     except OSError as e:
-        print(f'error: cannot write {args.dst}: {e}', file=sys.stderr)
-        return 1
+        raise CLIError(f'{args.dst}: cannot write: {e}') from None
     print(f'converted FastPose-R{arch["depth"]} '
           f'(K={arch["num_keypoints"]}, conv_dim={arch["conv_dim"]}) '
           f'to {args.dst}')
