@@ -12,7 +12,7 @@ from typing import Dict, List, Mapping, Tuple
 import torch
 from torch import Tensor
 
-from ..utils.cli import InputError
+from ...utils.cli import InputError
 
 __all__ = [
     'KEYPOINT_DATASETS', 'AlphaPoseConversionError', 'detect_fastpose_arch',
