@@ -56,7 +56,7 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
     else:
         box_scores = (scores.sum(1) / np.float32(k)).astype(np.float32)
 
-    num_invalid = sanitize(kpts, scores)
+    num_invalid, source_scores = sanitize(kpts, scores, keep_source=True)
 
     raw_box = _field(recs, 'box', path, None)
     have = [i for i, b in enumerate(raw_box) if b is not None]
@@ -76,7 +76,7 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
         pid = _field(recs, 'idx', path, None)
     return Detections(_frames_of(ids, path, frame_map, frame_base), kpts, scores,
                       boxes, box_scores, _track_ids(pid), lay.name, str(path),
-                      num_invalid=num_invalid)
+                      num_invalid=num_invalid, source_scores=source_scores)
 
 
 def _openpose_dict(path, data: dict, frame_map, frame_base) -> Detections:

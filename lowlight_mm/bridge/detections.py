@@ -31,6 +31,11 @@ class Detections:
             says (it rarely does).
         num_invalid (int): Keypoints that were NaN, had negative coordinates
             or a score outside [0, 1], and were zero-scored.
+        source_scores (np.ndarray | None): ``(N, K)`` float32, the scores as
+            the file gave them (NaN and out-of-range values kept), when
+            :func:`sanitize` changed any; None when ``scores`` are those.
+            The threshold fit reads these, so that a NaN never counts as a
+            confident 0 (see :func:`lowlight_mm.thresholds.load_keypoint_scores`).
     """
     frame: np.ndarray
     keypoints: np.ndarray
@@ -42,6 +47,12 @@ class Detections:
     source: str = ''
     total_frames: Optional[int] = None
     num_invalid: int = 0
+    source_scores: Optional[np.ndarray] = None
+
+    @property
+    def raw_scores(self) -> np.ndarray:
+        """``(N, K)`` scores as read: :attr:`source_scores` or :attr:`scores`."""
+        return self.scores if self.source_scores is None else self.source_scores
 
     def __len__(self) -> int:
         return int(self.frame.shape[0])
@@ -69,7 +80,9 @@ class Detections:
         return replace(self, frame=self.frame[index],
                        keypoints=self.keypoints[index], scores=self.scores[index],
                        boxes=self.boxes[index], box_scores=self.box_scores[index],
-                       track_ids=self.track_ids[index])
+                       track_ids=self.track_ids[index],
+                       source_scores=None if self.source_scores is None
+                       else self.source_scores[index])
 
     def to_coco17(self) -> 'Detections':
         """The same instances with only the COCO-17 joints, in COCO order."""
@@ -77,10 +90,12 @@ class Detections:
             return self
         return replace(self, keypoints=to_coco17(self.keypoints, self.layout, -2),
                        scores=to_coco17(self.scores, self.layout, -1),
+                       source_scores=None if self.source_scores is None
+                       else to_coco17(self.source_scores, self.layout, -1),
                        layout='coco17')
 
 
-def sanitize(keypoints: np.ndarray, scores: np.ndarray) -> int:
+def sanitize(keypoints: np.ndarray, scores: np.ndarray, keep_source: bool = False):
     """Zero-score invalid keypoints, in place, and count them.
 
     A keypoint is invalid when a coordinate is NaN/inf or negative, or its
@@ -90,19 +105,26 @@ def sanitize(keypoints: np.ndarray, scores: np.ndarray) -> int:
     Args:
         keypoints (np.ndarray): ``(N, K, 2)`` coordinates, modified in place.
         scores (np.ndarray): ``(N, K)`` scores, modified in place.
+        keep_source (bool): also return a copy of ``scores`` as they were,
+            when any changed (for :attr:`Detections.source_scores`).
 
     Returns:
-        int: The number of invalid keypoints.
+        int | tuple[int, np.ndarray | None]: The number of invalid
+        keypoints; with ``keep_source``, that and the copy (None when
+        nothing changed).
     """
     with np.errstate(invalid='ignore'):
         # Comparisons with NaN are False, so NaN fails both range tests.
         ok = (keypoints >= 0) & (keypoints < np.inf)
         bad = ~(ok[..., 0] & ok[..., 1] & (scores >= 0) & (scores <= 1))
     n = int(np.count_nonzero(bad))
+    source = None
     if n:
+        if keep_source:
+            source = scores.copy()
         scores[bad] = 0
         keypoints[~np.isfinite(keypoints)] = 0
-    return n
+    return (n, source) if keep_source else n
 
 
 def _boxes_from_keypoints(kpts: np.ndarray, scores: np.ndarray) -> np.ndarray:

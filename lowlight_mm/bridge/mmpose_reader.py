@@ -42,14 +42,14 @@ def _from_instances(path, frames: np.ndarray, kp, sc, bb, bs, tid,
     if sc.shape != (n, k):
         raise BridgeInputError(path, f'expected shape {(n, k)}, got {sc.shape}', None,
                                'keypoint_scores')
-    num_invalid = sanitize(kp, sc)
+    num_invalid, source_scores = sanitize(kp, sc, keep_source=True)
     boxes = _boxes_from_keypoints(kp, sc) if bb is None else _xyxy_to_xywh(
         np.asarray(bb, np.float32).reshape(n, 4))
     bs = sc.mean(1) if bs is None else np.asarray(bs, np.float32).reshape(n)
     tid = np.full(n, -1, np.int64) if tid is None else np.asarray(tid, np.int64).reshape(n)
     return Detections(np.asarray(frames, np.int64), kp, sc, boxes,
                       bs.astype(np.float32), tid, lay.name, str(path),
-                      num_invalid=num_invalid)
+                      num_invalid=num_invalid, source_scores=source_scores)
 
 
 def _stack_frames(path, per_frame: List[Tuple[int, Any]], layout, get) -> Detections:
@@ -204,7 +204,9 @@ def read_mmpose(source: Union[str, list], frame_map: Optional[Mapping] = None,
         det = Detections(*(np.concatenate([getattr(p, a) for p in parts]) for a in
                            ('frame', 'keypoints', 'scores', 'boxes', 'box_scores',
                             'track_ids')), layout=parts[0].layout, source=path,
-                         num_invalid=sum(p.num_invalid for p in parts))
+                         num_invalid=sum(p.num_invalid for p in parts),
+                         source_scores=None if all(p.source_scores is None for p in parts)
+                         else np.concatenate([p.raw_scores for p in parts]))
         return det
     if path.endswith(('.pkl', '.pickle')):
         try:

@@ -11,6 +11,13 @@
   that there is one parser per format in the package;
 - plain ``.npy`` arrays of scores (any shape).
 
+One ``nan_policy`` applies to every format: a score that is NaN/inf or
+outside [0, 1] either stops the load (``'raise'``, the default: the error
+names the file and the counts) or is dropped and counted
+(``'omit'``: :attr:`ScoreSource.n_invalid`). It is never turned into a 0,
+which the bridge does for the skeleton arrays (so the AlphaPose and MMPose
+scores are taken from :attr:`~lowlight_mm.bridge.Detections.raw_scores`).
+
 Pickles are loaded with :mod:`pickle`, as MMAction2 itself loads annotation
 files: only read pickles you trust.
 """
@@ -42,16 +49,19 @@ class ScoreSource:
         path (str): the file (or folder).
         format (str): 'mmaction_pkl', 'alphapose_json', 'mmpose_json',
             'mmpose' (a --dump pickle or a folder) or 'npy'.
-        n_scores (int): the scores it gave.
+        n_scores (int): the valid scores it gave.
         n_videos (int | None): the videos it holds: the annotations of an
             MMAction2 pickle, 1 for a pose-result file or folder (one video's
             predictions, as the bridge reads them), None for ``.npy``.
+        n_invalid (int): NaN/inf or out-of-range scores dropped
+            (``nan_policy='omit'``).
     """
 
     path: str
     format: str
     n_scores: int
     n_videos: Optional[int]
+    n_invalid: int = 0
 
 
 @dataclasses.dataclass
@@ -69,6 +79,11 @@ class KeypointScores:
     @property
     def n(self) -> int:
         return int(self.scores.size)
+
+    @property
+    def n_invalid(self) -> int:
+        """The invalid scores dropped, over every input."""
+        return int(sum(s.n_invalid for s in self.sources))
 
     @property
     def n_videos(self) -> Optional[int]:
@@ -126,7 +141,30 @@ def _from_detections(read, path, coco17):
         raise ScoreInputError(str(e)) from None
     if coco17 and len(det):
         det = det.to_coco17()
-    return det.scores.reshape(-1).astype(np.float32, copy=False)
+    # The scores as read: the bridge zeroes invalid ones for the skeleton.
+    return det.raw_scores.reshape(-1).astype(np.float32, copy=False)
+
+
+def _apply_policy(path, s, nan_policy):
+    """``s`` without its NaN/inf and out-of-range values, or an error.
+
+    Returns:
+        tuple[np.ndarray, int]: the valid scores and how many were dropped.
+    """
+    with np.errstate(invalid='ignore'):
+        ok = (s >= 0) & (s <= 1)  # False for NaN
+    n_bad = int(s.size - np.count_nonzero(ok))
+    if not n_bad:
+        return s, 0
+    if nan_policy == 'raise':
+        n_nan = int(np.count_nonzero(~np.isfinite(s)))
+        first = int(np.flatnonzero(~ok)[0])
+        raise ScoreInputError(
+            f'{path}: {n_bad} of {s.size} keypoint scores are NaN/inf or outside '
+            f'[0, 1] ({n_nan} NaN/inf, {n_bad - n_nan} out of range; the first is '
+            f'score {first}, {s[first]!r}); pass nan_policy=\'omit\' '
+            '(--nan-policy omit) to drop them')
+    return s[ok], n_bad
 
 
 def _json_kind(path):
@@ -136,7 +174,14 @@ def _json_kind(path):
     return 'mmpose_json' if '"keypoint_scores"' in head else 'alphapose_json'
 
 
-def _load_one(path, skip_padding, coco17):
+def _load_one(path, skip_padding, coco17, nan_policy):
+    s, src = _read_one(path, skip_padding, coco17)
+    s, src.n_invalid = _apply_policy(src.path, s, nan_policy)
+    src.n_scores = int(s.size)
+    return s, src
+
+
+def _read_one(path, skip_padding, coco17):
     p = str(path)
     if not osp.exists(p):
         raise ScoreInputError(f'{p}: no such file or folder')
@@ -174,7 +219,8 @@ def _load_one(path, skip_padding, coco17):
 
 
 def load_keypoint_scores(path_or_paths: Union[str, Sequence[str]], skip_padding=True,
-                         coco17=True, progress=False) -> KeypointScores:
+                         coco17=True, progress=False,
+                         nan_policy='raise') -> KeypointScores:
     """Gather keypoint confidences from files of any supported format.
 
     Args:
@@ -185,14 +231,19 @@ def load_keypoint_scores(path_or_paths: Union[str, Sequence[str]], skip_padding=
             (Halpe-26, OpenPose-18 with its synthetic neck, WholeBody), keep
             only the 17 COCO joints that the skeleton models see.
         progress (bool): show a progress bar over the inputs.
+        nan_policy (str): 'raise' on a NaN/inf or out-of-range score, or
+            'omit' to drop (and count) them; the same for every format.
 
     Returns:
         KeypointScores: (N,) float32 scores and the per-input counts.
 
     Raises:
         ScoreInputError: a missing, unreadable or malformed input (the message
-            names the file and the record).
+            names the file and the record), or invalid scores with
+            ``nan_policy='raise'``.
     """
+    if nan_policy not in ('raise', 'omit'):
+        raise ScoreInputError(f"nan_policy must be 'raise' or 'omit', got {nan_policy!r}")
     paths = [path_or_paths] if isinstance(path_or_paths, (str, bytes)) or hasattr(
         path_or_paths, '__fspath__') else list(path_or_paths)
     if not paths:
@@ -203,7 +254,7 @@ def load_keypoint_scores(path_or_paths: Union[str, Sequence[str]], skip_padding=
         it = tqdm(paths, desc='reading scores', unit='file')
     parts, sources = [], []
     for p in it:
-        s, src = _load_one(p, skip_padding, coco17)
+        s, src = _load_one(p, skip_padding, coco17, nan_policy)
         parts.append(s)
         sources.append(src)
     return KeypointScores(np.concatenate(parts), sources)

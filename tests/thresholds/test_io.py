@@ -140,3 +140,79 @@ def test_bad_paths(tmp_path):
         load_keypoint_scores(str(tmp_path / 'junk.pkl'))
     with pytest.raises(ScoreInputError, match='no score files'):
         load_keypoint_scores([])
+
+
+def _with_nans(conf, n_nan, seed=0):
+    """``conf`` with ``n_nan`` entries set to NaN at random places."""
+    conf = conf.copy()
+    idx = np.random.default_rng(seed).choice(conf.size, n_nan, replace=False)
+    conf.reshape(-1)[idx] = np.nan
+    return conf
+
+
+def _nan_inputs(tmp_path):
+    """Every input format, each holding NaN (and out-of-range) scores, and the
+    valid scores each must give under nan_policy='omit'."""
+    out = {}
+    # AlphaPose JSON: 200 records x 17 joints = 3400 scores, 200 of them NaN.
+    recs, conf = alphapose_records(200, 17, seed=5)
+    bad = _with_nans(conf, 200, seed=1)
+    for r, c in zip(recs, bad):
+        kp = np.asarray(r['keypoints']).reshape(17, 3)
+        kp[:, 2] = c
+        # JSON has no NaN literal; Python writes one, as AlphaPose's json.dump does.
+        r['keypoints'] = kp.ravel().tolist()
+    p = tmp_path / 'alphapose-results.json'
+    p.write_text(json.dumps(recs))
+    out['alphapose'] = (p, bad, 200)
+    # MMPose inferencer JSON and --dump pickle: 3 frames x 2 persons x 17.
+    rng = _rng(3)
+    sc = _with_nans(rng.uniform(0.01, 1, (3, 2, 17)).astype(np.float32), 5)
+    sc[0, 0, 0] = 1.5  # out of range too
+    kp = rng.uniform(0, 200, (3, 2, 17, 2)).astype(np.float32)
+    video = [dict(frame_id=f, instances=[
+        dict(keypoints=kp[f, i].tolist(), keypoint_scores=sc[f, i].tolist(),
+             bbox=[[0, 0, 10, 10]], bbox_score=0.9) for i in range(2)]) for f in range(3)]
+    pj = tmp_path / 'results_video.json'
+    pj.write_text(json.dumps(video))
+    out['mmpose_json'] = (pj, sc, 6)
+    dump = [dict(img_path=f'frames/img_{f:05d}.jpg', pred_instances=dict(
+        keypoints=kp[f], keypoint_scores=sc[f], bboxes=np.zeros((2, 4), np.float32),
+        bbox_scores=np.ones(2, np.float32))) for f in range(3)]
+    pd = tmp_path / 'dump.pkl'
+    pd.write_bytes(pickle.dumps(dump))
+    out['dump'] = (pd, sc, 6)
+    # MMAction2 pickle and .npy.
+    a = mmaction_annotation('v1', 1, 6)
+    a['keypoint_score'] = _with_nans(a['keypoint_score'], 4)
+    a['keypoint_score'][0, 0, 1] = -0.25
+    pk = tmp_path / 'ann.pkl'
+    pk.write_bytes(pickle.dumps(dict(annotations=[a])))
+    out['mmaction'] = (pk, a['keypoint_score'].astype(np.float32), 5)
+    arr = _with_nans(_rng(9).random(40), 3)
+    arr[7] = np.inf
+    pn = tmp_path / 'scores.npy'
+    np.save(pn, arr)
+    out['npy'] = (pn, arr, 4)
+    return out
+
+
+@pytest.mark.parametrize('fmt', ['alphapose', 'mmpose_json', 'dump', 'mmaction', 'npy'])
+def test_nan_policy_applies_to_every_format(tmp_path, fmt):
+    """NaN/inf and out-of-range scores are never silently turned into 0:
+    'raise' names the file and the count, 'omit' drops exactly them and
+    counts them (the AlphaPose reader zeroes them for the skeleton, which
+    made a NaN count as a confident 0 before)."""
+    path, raw, n_bad = _nan_inputs(tmp_path)[fmt]
+    with pytest.raises(ScoreInputError, match=rf'{path.name}: {n_bad} of {raw.size} '
+                                              r'keypoint scores are NaN/inf or outside'):
+        load_keypoint_scores(str(path))
+    got = load_keypoint_scores(str(path), nan_policy='omit')
+    flat = raw.astype(np.float64).ravel()
+    want = flat[np.isfinite(flat) & (flat >= 0) & (flat <= 1)]
+    assert want.size == raw.size - n_bad
+    np.testing.assert_allclose(got.scores, want, rtol=1e-6)
+    assert got.n == raw.size - n_bad
+    assert got.sources[0].n_scores == raw.size - n_bad
+    assert got.sources[0].n_invalid == n_bad
+    assert got.n_invalid == n_bad

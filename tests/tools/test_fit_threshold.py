@@ -60,13 +60,13 @@ def test_fit_threshold_one_method_and_video_count(tool, tmp_path, capsys):
 
 
 def test_fit_threshold_bad_input_exits_nonzero(tool, tmp_path, capsys):
-    assert tool.main([str(tmp_path / 'missing.pkl')]) == 1
+    assert tool.main([str(tmp_path / 'missing.pkl')]) == 2
     err = capsys.readouterr().err
-    assert err.startswith('error: ') and 'missing.pkl: no such file' in err
+    assert err.startswith('fit_threshold: error: ') and 'missing.pkl: no such file' in err
     assert len(err.strip().splitlines()) == 1
     flat = tmp_path / 'flat.npy'
     np.save(flat, np.full(50, 0.8, np.float32))
-    assert tool.main([str(flat), '--methods', 'gmm', '--out', str(tmp_path / 'x.json')]) == 1
+    assert tool.main([str(flat), '--methods', 'gmm', '--out', str(tmp_path / 'x.json')]) == 2
     assert 'all 50 scores equal 0.8' in capsys.readouterr().err
     assert not (tmp_path / 'x.json').exists()
     with pytest.raises(SystemExit):

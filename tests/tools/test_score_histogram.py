@@ -71,5 +71,5 @@ def test_main_reads_fitted_thresholds(tool, scores, tmp_path, capsys):
                       '--thresholds', str(thr)]) == 0
     assert out.read_text().lstrip().startswith('<?xml')
     assert tool.main([str(src), '--out', str(out), '--methods', 'wmm',
-                      '--thresholds', str(thr)]) == 1
+                      '--thresholds', str(thr)]) == 2
     assert "no results for ['wmm']" in capsys.readouterr().err

@@ -13,8 +13,9 @@ import argparse
 import sys
 import time
 
-from lowlight_mm.thresholds import (METHODS, ThresholdError, fit_threshold,
-                                    load_keypoint_scores, save_thresholds)
+from lowlight_mm.thresholds import (METHODS, fit_threshold, load_keypoint_scores,
+                                    save_thresholds)
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 
 def parse_args(argv=None):
@@ -27,7 +28,8 @@ def parse_args(argv=None):
     parser.add_argument('--bins', type=int, default=4096,
                         help='histogram bins on [0, 1] (default: 4096)')
     parser.add_argument('--nan-policy', choices=['raise', 'omit'], default='raise',
-                        help='what to do with NaN/inf scores (default: raise)')
+                        help='what to do with NaN/inf or out-of-range scores, in every '
+                        'input format: stop (raise, the default) or drop and count them')
     parser.add_argument('--keep-padding', action='store_true',
                         help='keep all-zero person-frames of MMAction2 pickles')
     parser.add_argument('--all-joints', action='store_true',
@@ -58,29 +60,32 @@ def format_table(results):
     return '\n'.join(rows)
 
 
-def main(argv=None):
-    args = parse_args(argv)
-    try:
-        data = load_keypoint_scores(args.inputs, skip_padding=not args.keep_padding,
-                                    coco17=not args.all_joints, progress=True)
-        results = {}
-        for m in args.methods:
-            t0 = time.perf_counter()
-            results[m] = fit_threshold(data.scores, m, bins=args.bins,
-                                       nan_policy=args.nan_policy)
-            results[m].diagnostics['seconds'] = round(time.perf_counter() - t0, 4)
-    except ThresholdError as e:
-        print(f'error: {e}', file=sys.stderr)
-        return 1
+def summary_line(data, n_inputs):
+    """'N keypoint scores from M videos (k input(s)); j invalid omitted'."""
     videos = f' from {data.n_videos} videos' if data.n_videos is not None else ''
-    print(f'{data.n} keypoint scores{videos} ({len(args.inputs)} input(s))')
+    omitted = f'; {data.n_invalid} invalid omitted' if data.n_invalid else ''
+    return f'{data.n} keypoint scores{videos} ({n_inputs} input(s)){omitted}'
+
+
+@cli_main
+def main(argv=None):
+    """Entry point: 0 ok, 2 (one stderr line) on bad input, NaN scores included."""
+    args = parse_args(argv)
+    data = load_keypoint_scores(args.inputs, skip_padding=not args.keep_padding,
+                                coco17=not args.all_joints, progress=True,
+                                nan_policy=args.nan_policy)
+    results = {}
+    for m in args.methods:
+        t0 = time.perf_counter()
+        results[m] = fit_threshold(data.scores, m, bins=args.bins)
+        results[m].diagnostics['seconds'] = round(time.perf_counter() - t0, 4)
+    print(summary_line(data, len(args.inputs)))
     print(format_table(results))
     if args.out:
         try:
             save_thresholds(args.out, results, args.inputs, data.n_videos)
         except OSError as e:
-            print(f'error: cannot write {args.out}: {e}', file=sys.stderr)
-            return 1
+            raise CLIError(f'{args.out}: cannot write: {e}') from None
         print(f'wrote {args.out}')
     return 0
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from lowlight_mm.fileio import atomic_path
 from lowlight_mm.thresholds import (METHODS, ThresholdError, component_pdfs, fit_threshold,
-                                    load_keypoint_scores, load_thresholds)
+                                    load_keypoint_scores, load_thresholds, prepare_scores)
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 COLORS = dict(otsu='tab:red', gmm='tab:green', wmm='tab:purple')
 LABELS = dict(otsu='Otsu', gmm='GMM', wmm='WMM')
@@ -33,6 +34,9 @@ def parse_args(argv=None):
     parser.add_argument('--bins', type=int, default=100, help='bars on [0, 1] (default: 100)')
     parser.add_argument('--log', action='store_true', help='logarithmic count axis')
     parser.add_argument('--dpi', type=int, default=150)
+    parser.add_argument('--nan-policy', choices=['raise', 'omit'], default='raise',
+                        help='what to do with NaN/inf or out-of-range scores: stop (raise, '
+                        'the default) or drop them (the title counts what is drawn)')
     parser.add_argument('--keep-padding', action='store_true',
                         help='keep all-zero person-frames of MMAction2 pickles')
     parser.add_argument('--all-joints', action='store_true',
@@ -52,7 +56,8 @@ def draw_histogram(scores, results, n_videos=None, bins=100, log=False):
     """The figure.
 
     Args:
-        scores (np.ndarray): (N,) scores in [0, 1].
+        scores (np.ndarray): (N,) scores in [0, 1]; a NaN or out-of-range
+            one is an error, so the title counts every score drawn.
         results (dict[str, ThresholdResult]): method -> fitted result.
         n_videos (int | None): for the title.
         bins (int): bars on [0, 1].
@@ -65,7 +70,8 @@ def draw_histogram(scores, results, n_videos=None, bins=100, log=False):
     from matplotlib.figure import Figure  # no pyplot: no global state, Agg canvas
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+    # Checked, not filtered: np.histogram would drop them without a word.
+    scores = prepare_scores(np.asarray(scores, dtype=np.float64), nan_policy='raise')
     fig = Figure(figsize=(7, 4.2))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
@@ -109,29 +115,28 @@ def save_figure(fig, path, dpi=150):
         fig.savefig(tmp, dpi=dpi, format=ext.lstrip('.'))
 
 
+@cli_main
 def main(argv=None):
+    """Entry point: 0 ok, 2 (one stderr line) on bad input, NaN scores included."""
     args = parse_args(argv)
-    try:
-        data = load_keypoint_scores(args.inputs, skip_padding=not args.keep_padding,
-                                    coco17=not args.all_joints, progress=True)
-        if args.thresholds:
-            fitted = load_thresholds(args.thresholds)
-            missing = [m for m in args.methods if m not in fitted]
-            if missing:
-                raise ThresholdError(f'{args.thresholds}: no results for {missing}')
-            results = {m: fitted[m] for m in args.methods}
-        else:
-            results = {m: fit_threshold(data.scores, m) for m in args.methods}
-        fig = draw_histogram(data.scores, results, data.n_videos, args.bins, args.log)
-    except ThresholdError as e:
-        print(f'error: {e}', file=sys.stderr)
-        return 1
+    data = load_keypoint_scores(args.inputs, skip_padding=not args.keep_padding,
+                                coco17=not args.all_joints, progress=True,
+                                nan_policy=args.nan_policy)
+    if args.thresholds:
+        fitted = load_thresholds(args.thresholds)
+        missing = [m for m in args.methods if m not in fitted]
+        if missing:
+            raise ThresholdError(f'{args.thresholds}: no results for {missing}')
+        results = {m: fitted[m] for m in args.methods}
+    else:
+        results = {m: fit_threshold(data.scores, m) for m in args.methods}
+    fig = draw_histogram(data.scores, results, data.n_videos, args.bins, args.log)
     try:
         save_figure(fig, args.out, args.dpi)
     except (OSError, ValueError) as e:
-        print(f'error: cannot write {args.out}: {e}', file=sys.stderr)
-        return 1
-    print(f'{title_text(data.n, data.n_videos)}; wrote {args.out}')
+        raise CLIError(f'{args.out}: cannot write: {e}') from None
+    omitted = f'; {data.n_invalid} invalid omitted' if data.n_invalid else ''
+    print(f'{title_text(data.n, data.n_videos)}{omitted}; wrote {args.out}')
     return 0
 
 
