@@ -1,6 +1,10 @@
 """Print the versions of the lowlight_mm stack and fail loudly if any import fails.
 
 Usage: python tools/check_env.py [--quiet]
+
+Exit status: 0 when every import works, 1 when some fail (a broken
+environment, not bad input: it reads no input, so the 2/3 codes of
+:mod:`lowlight_mm.utils.cli` do not apply).
 """
 import argparse
 import importlib

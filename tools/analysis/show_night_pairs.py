@@ -22,11 +22,7 @@ import sys
 import cv2
 import numpy as np
 
-EXIT_OK, EXIT_USAGE = 0, 2
-
-
-class InputError(Exception):
-    """Bad input: the message names the file, the record and what was expected."""
+from lowlight_mm.utils.cli import EXIT_OK, CLIError, cli_main
 
 
 def draw_keypoints(img, anns, skeleton, scale, radius=3):
@@ -114,36 +110,32 @@ def build_parser():
 def _read(path, what):
     img = cv2.imread(path, cv2.IMREAD_COLOR)
     if img is None:
-        raise InputError(f'{path}: cannot read the {what} image')
+        raise CLIError(f'{path}: cannot read the {what} image')
     return img
 
 
+@cli_main
 def main(argv=None):
-    """Run the tool; returns the exit status."""
-    args = build_parser().parse_args(argv)
-    try:
-        return _run(args)
-    except InputError as e:
-        print(f'show_night_pairs: error: {e}', file=sys.stderr)
-        return EXIT_USAGE
-
-
-def _run(args):
+    """Run the tool; returns the exit status (0 ok, 2 bad input)."""
     from tqdm import tqdm
 
-    from lowlight_mm.lowlight import isp
+    from lowlight_mm.lowlight.backends import build_backend
     from lowlight_mm.lowlight.twin import atomic_write_bytes
+    args = build_parser().parse_args(argv)
     if args.num < 1 or args.cols < 1 or args.thumb_height < 16:
-        raise InputError('--num and --cols must be >= 1, --thumb-height >= 16')
+        raise CLIError('--num and --cols must be >= 1, --thumb-height >= 16')
+    # Without a twin directory the night half is made as coco_to_night makes it.
+    backend = None if args.night_img_dir else build_backend(
+        'isp', seed=args.seed, preset=args.preset)
     if not osp.isfile(args.ann):
-        raise InputError(f'{args.ann}: annotation file not found')
+        raise CLIError(f'{args.ann}: annotation file not found')
     try:
         with open(args.ann) as f:
             data = json.load(f)
         images = {im['id']: im for im in data['images']}
         anns = data.get('annotations', [])
     except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise InputError(f'{args.ann}: not a COCO annotation file ({e!r})')
+        raise CLIError(f'{args.ann}: not a COCO annotation file ({e!r})')
     by_img = {}
     for a in anns:
         if a.get('num_keypoints', 1) > 0 and 'keypoints' in a:
@@ -151,12 +143,12 @@ def _run(args):
     if args.ids:
         bad = [i for i in args.ids if i not in images]
         if bad:
-            raise InputError(f'{args.ann}: no image with id {bad[0]}')
+            raise CLIError(f'{args.ann}: no image with id {bad[0]}')
         ids = list(args.ids)
     else:
         ids = [i for i in images if i in by_img][:args.num]
     if not ids:
-        raise InputError(f'{args.ann}: no image has keypoint annotations')
+        raise CLIError(f'{args.ann}: no image has keypoint annotations')
     skeleton = []
     for c in data.get('categories', []):
         if c.get('id') == 1:
@@ -168,13 +160,12 @@ def _run(args):
         if args.night_img_dir:
             night = _read(osp.join(args.night_img_dir, im['file_name']), 'night')
             if night.shape != day.shape:
-                raise InputError(
+                raise CLIError(
                     f'{osp.join(args.night_img_dir, im["file_name"])}: night '
                     f'image is {night.shape[1]}x{night.shape[0]}, its day '
                     f'image {day.shape[1]}x{day.shape[0]}')
         else:
-            night, _ = isp.synthesize(day, args.seed, i, preset=args.preset,
-                                      channel_order='bgr')
+            night, _ = backend(day, i)
         s = args.thumb_height / day.shape[0]
         size = (max(1, round(day.shape[1] * s)), args.thumb_height)
         cell = [draw_keypoints(cv2.resize(x, size, interpolation=cv2.INTER_AREA),
@@ -184,7 +175,7 @@ def _run(args):
     grid = make_grid(pairs, args.cols, args.thumb_height)
     ok, buf = cv2.imencode('.png', grid)
     if not ok:
-        raise InputError(f'{args.out}: PNG encoding failed')
+        raise CLIError(f'{args.out}: PNG encoding failed')
     atomic_write_bytes(args.out, buf.tobytes())
     print(f'show_night_pairs: {len(pairs)} pair(s) -> {args.out} '
           f'({grid.shape[1]}x{grid.shape[0]})')

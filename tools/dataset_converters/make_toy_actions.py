@@ -7,6 +7,7 @@ import sys
 
 from lowlight_mm.datasets.toy_actions import ACTIONS, make_annotations
 from lowlight_mm.fileio import atomic_dump_pickle
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 
 def parse_args(argv=None):
@@ -20,11 +21,11 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
     if min(args.num_train, args.num_val) < 1 or args.num_frames < 2:
-        print('error: --num-train/--num-val must be >= 1 and --num-frames >= 2', file=sys.stderr)
-        return 2
+        raise CLIError('--num-train/--num-val must be >= 1 and --num-frames >= 2')
     if osp.exists(args.out) and not args.force:
         print(f'toy actions already at {args.out} (use --force to write again)')
         return 0

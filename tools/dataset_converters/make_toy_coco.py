@@ -12,6 +12,7 @@ import time
 from tqdm import tqdm
 
 from lowlight_mm.datasets.toy import make_split
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 
 def parse_args(argv=None):
@@ -26,14 +27,13 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
     if args.num_train < 1 or args.num_val < 1:
-        print('error: --num-train and --num-val must be >= 1', file=sys.stderr)
-        return 2
+        raise CLIError('--num-train and --num-val must be >= 1')
     if not 1 <= args.jpeg_quality <= 100:
-        print('error: --jpeg-quality must be in [1, 100]', file=sys.stderr)
-        return 2
+        raise CLIError(f'--jpeg-quality must be in [1, 100], got {args.jpeg_quality}')
     done = [osp.join(args.out, 'annotations', f'toy_{s}.json') for s in ('train', 'val')]
     if not args.force and all(osp.isfile(p) for p in done):
         print(f'toy world already at {args.out} (use --force to render again)')
