@@ -38,6 +38,8 @@ val_dataloader = dict(
     dataset=dict(ann_file=ann_file, pipeline=val_pipeline, split='toy_val'))
 test_dataloader = val_dataloader
 
+# The schedule is ours, not the paper's: 6 epochs over the training clips
+# repeated twice (times=2), cosine lr, sized for a CPU test run on the toy world.
 train_cfg = dict(max_epochs=6, val_begin=6, val_interval=6)
 param_scheduler = [dict(type='CosineAnnealingLR', eta_min=0, T_max=6, by_epoch=True,
                         convert_to_iter_based=True)]
