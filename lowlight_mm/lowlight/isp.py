@@ -539,7 +539,7 @@ def _apply_block(img, c, rng):
             eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
             x.reshape(-1, 3)[hi] = (c['k'] * cam * eff).astype(np.float32)
             # step 5 of these pixels: divide by eff, then the inverse CCM.
-            hi_m = (1.0 / eff)[:, None, :] * c['cam2rgb'][None]
+            hi_inv = 1.0 / eff
 
     # 3. noise with variance x * shot + read.
     n = normal_noise(rng, x.size).reshape(x.shape)
@@ -560,8 +560,7 @@ def _apply_block(img, c, rng):
         # gamma and the 8-bit rounding are in the LUT.
         idx = cv2.transform(q, c['m2_u16'])
         if len(hi):
-            v = np.einsum('nij,nj->ni', hi_m, q.reshape(-1, 3)[hi]) * \
-                (_U16_MAX / levels)
+            v = (q.reshape(-1, 3)[hi] * hi_inv) @ (c['cam2rgb'].T * (_U16_MAX / levels))
             idx.reshape(-1, 3)[hi] = np.clip(np.rint(v), 0, _U16_MAX)
         return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
 
@@ -577,8 +576,7 @@ def _apply_block(img, c, rng):
     xq = x
     x = cv2.transform(x, c['m2'])
     if len(hi):
-        x.reshape(-1, 3)[hi] = np.einsum('nij,nj->ni', hi_m,
-                                         xq.reshape(-1, 3)[hi])
+        x.reshape(-1, 3)[hi] = (xq.reshape(-1, 3)[hi] * hi_inv) @ c['cam2rgb'].T
     if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
         idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
         return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
