@@ -38,7 +38,7 @@ import os
 import os.path as osp
 import sys
 import time
-from typing import List, Optional, Tuple
+from typing import List, Tuple
 
 from ..utils.cli import InputError
 from . import twin
