@@ -264,6 +264,10 @@ def test_clipped_white_stays_neutral_without_noise_in_both_paths(order):
         for f in (isp.apply, isp.apply_reference):
             out = f(img, p, isp.derive_rng(0), channel_order=order)
             white = out[:, -8:].reshape(-1, 3).astype(int)
+            # ... and the ramp stays monotone into the clipped white (the
+            # protected gains are undone exactly, so no jump at 255).
+            g_means = [out[:, 8 * j:8 * (j + 1), 1].mean() for j in range(4)]
+            assert all(a <= b for a, b in zip(g_means, g_means[1:])), (f, i, g_means)
             g = white[:, 1]
             assert (np.abs(white[:, 0] - g) <= 0.03 * g + 1).all(), (f, i, white[0])
             assert (np.abs(white[:, 2] - g) <= 0.03 * g + 1).all(), (f, i, white[0])
