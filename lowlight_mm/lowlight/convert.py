@@ -347,7 +347,7 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
     result = ConversionResult((i_shard, n_shard), len(todo), skipped, failed,
                               len(mine) - len(failed), dt, False)
     if n_shard > 1:
-        log('run again with merge once every shard is done')
+        log('run again with --merge (merge=True) once every shard is done')
         return result
     return _finalise(ctx, merge=False, result=result)
 
