@@ -13,6 +13,9 @@ The mmpose transform that applies the ISP on the fly, ``RandomLowLight``,
 lives with the other pipeline transforms in :mod:`lowlight_mm.datasets.transforms`.
 """
 from . import isp
+from .backends import NightBackend, backend_settings, build_backend
+from .convert import ConversionResult, convert_coco_to_night
 from .cyclegan_turbo import CycleGANTurboTranslator
 
-__all__ = ['isp', 'CycleGANTurboTranslator']
+__all__ = ['isp', 'CycleGANTurboTranslator', 'NightBackend', 'build_backend',
+           'backend_settings', 'convert_coco_to_night', 'ConversionResult']
