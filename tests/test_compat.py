@@ -76,21 +76,13 @@ def test_runner_checkpoint_needs_the_allowlist(runner_checkpoint):
     assert 'UnpicklingError' in res.stdout
 
 
-def test_runner_checkpoint_loads_in_a_fresh_process(runner_checkpoint):
+@pytest.mark.parametrize('imports', ['lowlight_mm, mmengine, torch',
+                                     'mmengine, torch, lowlight_mm'])
+def test_runner_checkpoint_loads_in_a_fresh_process(runner_checkpoint, imports):
     # No HistoryBuffer exists yet there: the allowlist must not depend on one.
     # It is installed when mmengine is imported (import lowlight_mm stays
     # torch-free), in either order of the two imports.
-    code = ('import lowlight_mm, mmengine, torch\n'
-            f'ckpt = torch.load({runner_checkpoint!r})\n'
-            'print(sorted(ckpt["message_hub"]["log_scalars"])[:1])\n')
-    res = subprocess.run([sys.executable, '-W', 'ignore', '-c', code],
-                         capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert 'train/' in res.stdout
-
-
-def test_allowlist_installed_when_mmengine_comes_first(runner_checkpoint):
-    code = ('import mmengine, torch, lowlight_mm\n'
+    code = (f'import {imports}\n'
             f'ckpt = torch.load({runner_checkpoint!r})\n'
             'print(sorted(ckpt["message_hub"]["log_scalars"])[:1])\n')
     res = subprocess.run([sys.executable, '-W', 'ignore', '-c', code],
