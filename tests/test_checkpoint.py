@@ -189,3 +189,21 @@ def test_publish_refuses_a_missing_save_key(tmp_path):
     src = _save(tmp_path / 'in.pth', _toy_ckpt())
     with pytest.raises(InputError, match=r"no key\(s\) \['optimizer'\]"):
         ck.publish_checkpoint(src, str(tmp_path / 'o'), save_keys=['state_dict', 'optimizer'])
+
+
+@pytest.mark.parametrize('first', ['lowlight_mm', 'mmengine.runner.checkpoint'])
+def test_verification_is_installed_whichever_is_imported_first(first):
+    """compat hooks the check onto mmengine.runner.checkpoint's import, or installs
+    it at once when that module came first."""
+    import subprocess
+    import sys
+    other = 'mmengine.runner.checkpoint' if first == 'lowlight_mm' else 'lowlight_mm'
+    code = (f'import {first}, {other}\n'
+            'from mmengine.runner.checkpoint import CheckpointLoader as C\n'
+            "print(all(hasattr(C._schemes[p], '__lowlight_mm_verified__')"
+            " for p in ('', 'http://', 'https://')))\n")
+    env = dict(os.environ, PYTHONPATH=osp.dirname(osp.dirname(osp.abspath(__file__))))
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env=env, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == 'True'
