@@ -42,12 +42,15 @@ def main(argv=None):
                            f'{", ".join("." + f for f in sorted(FORMATS))}')
         outs.append((path, FORMATS[ext]))
     rows, skipped, unmatched = collect(args.runs)
+    if not rows:  # nothing to tabulate: one error line says why
+        causes = [f'{p}: matches no file' for p in unmatched] + [
+            f'{p}: {r}' for p, r in skipped]
+        raise CLIError('; '.join(causes) or 'no metrics JSON with "<dataset>/<metric>" '
+                       f'numbers in {" ".join(args.runs)}')
     for pat in unmatched:
         report('leaderboard', f'{pat}: matches no file', sys.stderr)
     for path, reason in skipped:
         report('leaderboard', f'skipped {path}: {reason}', sys.stderr)
-    if not rows:
-        raise CLIError(f'no metrics JSON with "<dataset>/<metric>" numbers in {args.runs}')
     try:
         rows = sort_rows(rows, args.sort, descending=not args.ascending)
     except KeyError:
