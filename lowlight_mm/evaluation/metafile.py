@@ -506,7 +506,9 @@ def render_model_zoo(index_path='model-index.yml'):
            'reproduced here. Published checkpoints are named `<config>_<date>-<sha8>.pth`; '
            'every load checks the sha256 against the name (`lowlight_mm/checkpoint.py`). '
            'Toy-world entries are trained and tested on the procedural toy world and say '
-           'nothing about real data.', '',
+           'nothing about real data. Params are counted on the built model; FLOPs are '
+           "mmengine.analysis's count (one per multiply-accumulate, as fvcore and upstream "
+           'metafiles count) for the one-sample input shown.', '',
            'Adding a model (each number comes from a tool):', '', '```bash',
            'python tools/test.py CONFIG CKPT --out metrics.json',
            'python tools/model_converters/publish_model.py CKPT work_dirs/zoo/NAME',
