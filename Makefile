@@ -21,6 +21,7 @@ demo: setup
 	$(PY) tools/demo/run_demo.py
 
 bench: setup
+	@$(PY) -m pip install -q --disable-pip-version-check -r requirements/bench.txt
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean-demo:

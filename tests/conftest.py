@@ -3,6 +3,10 @@ import copy
 
 import pytest
 
+# skip_policy: a skip other than the GPU one fails the run (see tests/skip_policy.py);
+# pytester: to test that plugin (tests/test_skip_policy.py).
+pytest_plugins = ['pytester', 'skip_policy']
+
 
 @pytest.fixture(autouse=True)
 def _restore_default_scope():

@@ -37,7 +37,11 @@ inputs_hash() {
   cat requirements/*.txt setup.py tools/setup_env.sh | sha256sum | cut -c1-16
 }
 HASH=$(inputs_hash)
-if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$HASH" ] && "$PY" tools/check_env.py --quiet; then
+# The peers the tests compare against (requirements/tests.txt): without them those
+# tests would skip, and tests/conftest.py fails a run with a skip that is not the GPU one.
+TEST_PEERS='import skimage.filters, sklearn.mixture'
+if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$HASH" ] && "$PY" tools/check_env.py --quiet \
+    && "$PY" -c "$TEST_PEERS" >/dev/null 2>&1; then
   log "already set up ($PY); nothing to do"
   exit 0
 fi
@@ -60,7 +64,7 @@ else
   "${PIP[@]}" install -q -r requirements/torch.txt
 fi
 
-log "runtime requirements"
+log "runtime and test requirements (tests.txt has the peers the tests compare against)"
 "${PIP[@]}" install -q "$RUNTIME_SETUPTOOLS" -r requirements/runtime.txt -r requirements/tests.txt
 
 log "mmengine (no deps: it would pull opencv-python)"
@@ -118,5 +122,6 @@ log "lowlight_mm (editable)"
 "${PIP[@]}" install -q --no-deps --no-build-isolation -e .
 
 "$PY" tools/check_env.py
+"$PY" -c "$TEST_PEERS" || die "the test peers (requirements/tests.txt) do not import"
 echo "$HASH" > "$STAMP"
 log "done: $PY"

@@ -106,7 +106,7 @@ def test_rejects_non_4d_logits():
         sikr_coords(torch.zeros(2, 3, 4))
 
 
-@pytest.mark.skipif(not torch.cuda.is_available(), reason='needs CUDA')
+@pytest.mark.gpu
 def test_cuda_fp16_autocast_matches_cpu_fp32():
     torch.manual_seed(4)
     logits = torch.randn(2, 3, 16, 12)
