@@ -96,6 +96,51 @@ def test_hungarian_beats_greedy_where_they_differ():
                                   [0, 1, 0, 2])
 
 
+def _link_with_similarity(monkeypatch, sim, method):
+    """Link frame 0's detections (tracks) to frame 1's under a given similarity matrix.
+
+    ``pair_similarity`` is replaced by a lookup in ``sim`` (tracks x detections),
+    the detection's index being stored in its box x, so the matching alone is tested.
+    """
+    import lowlight_mm.bridge.tracking as tracking
+    n_t, n_d = sim.shape
+
+    def lookup(boxes_a, kp_a, sc_a, boxes_b, kp_b, sc_b, iou_weight=0.5):
+        return sim[boxes_a[:, 0].astype(int), boxes_b[:, 0].astype(int) - 100]
+
+    monkeypatch.setattr(tracking, 'pair_similarity', lookup)
+    boxes = np.zeros((n_t + n_d, 4), np.float32)
+    boxes[:, 0] = np.r_[np.arange(n_t), 100 + np.arange(n_d)]
+    frame = np.r_[np.zeros(n_t, int), np.ones(n_d, int)]
+    z = np.zeros((n_t + n_d, 17, 2), np.float32)
+    tid = tracking.link_tracks(frame, boxes, z, z[..., 0], method=method, min_similarity=0.05)
+    assert (tid[:n_t] == np.arange(n_t)).all()
+    return tid[n_t:]  # the track each frame-1 detection joined
+
+
+# Tracks A, B x detections d0, d1. Best pair first takes A-d0 (.9), leaving
+# B-d1 (.1): total 1.0. The maximum-weight matching is A-d1 + B-d0 = 1.5.
+TRAP = np.array([[0.9, 0.8],
+                 [0.7, 0.1]])
+
+
+def test_hungarian_takes_the_better_total_where_greedy_does_not(monkeypatch):
+    np.testing.assert_array_equal(_link_with_similarity(monkeypatch, TRAP, 'greedy'), [0, 1])
+    np.testing.assert_array_equal(_link_with_similarity(monkeypatch, TRAP, 'hungarian'), [1, 0])
+
+
+def test_hungarian_on_the_full_assignment_path(monkeypatch):
+    # Three trap blocks on the diagonal: 6 x 6 cells, past the enumeration limit,
+    # so linear_sum_assignment decides. Per block the answer is TRAP's: swapped.
+    from lowlight_mm.bridge.tracking import _BRUTE_FORCE_CELLS
+    sim = np.kron(np.eye(3), TRAP)
+    assert sim.size > _BRUTE_FORCE_CELLS
+    np.testing.assert_array_equal(_link_with_similarity(monkeypatch, sim, 'hungarian'),
+                                  [1, 0, 3, 2, 5, 4])
+    np.testing.assert_array_equal(_link_with_similarity(monkeypatch, sim, 'greedy'),
+                                  [0, 1, 2, 3, 4, 5])
+
+
 def test_link_tracks_arguments():
     z = np.zeros(0, np.int64)
     assert link_tracks(z, np.zeros((0, 4)), np.zeros((0, 17, 2)), np.zeros((0, 17))).size == 0
