@@ -10,7 +10,6 @@ from mmpose.structures import PoseDataSample
 from mmpose.structures.bbox import get_warp_matrix
 
 import lowlight_mm  # noqa: F401
-from lowlight_mm.models.losses import sikr_l1_loss
 from lowlight_mm.models.ops import sikr_coords
 
 INPUT = (48, 64)  # (w, h): stride 4 over a 12x16 heatmap
@@ -142,12 +141,41 @@ def test_loss_uses_codec_labels_and_weights():
             keypoint_labels=labels[b:b + 1], keypoint_weights=weights[b:b + 1])
         samples.append(s)
     losses = head.loss(feats, samples)
-    coords, _ = sikr_coords(head(feats))
-    expected = sikr_l1_loss(coords, labels, weights)
-    assert losses['loss_kpt'].item() == pytest.approx(expected.item())
+    with torch.no_grad():
+        coords, _ = sikr_coords(head(feats))
+    # AlphaPose's weighted L1, written out: visible joints, both axes, / B.
+    c, lab, w = coords.numpy(), labels.numpy(), weights.numpy()
+    expected = (np.abs(c - lab) * w[..., None]).sum() / 3
+    assert losses['loss_kpt'].item() == pytest.approx(expected, rel=1e-5)
     assert 0.0 <= losses['acc_pose'].item() <= 1.0
     losses['loss_kpt'].backward()
     assert head.final_layer.weight.grad.abs().sum() > 0
+
+
+def test_loss_on_a_hand_worked_case():
+    """Logits that peak at one pixel give coords (x / W, y / H); the L1 by hand."""
+    head = _identity_head()
+    H, W = 16, 12
+    peaks = [[(3, 4), (6, 8), (0, 0), (11, 15)],   # (x, y) per joint, sample 0
+             [(9, 2), (6, 8), (4, 12), (2, 1)]]    # sample 1
+    feats = torch.full((2, K, H, W), -30.0)  # sigmoid(-30) ~ 1e-13: the rest is ~0
+    for b, row in enumerate(peaks):
+        for k, (x, y) in enumerate(row):
+            feats[b, k, y, x] = 30.0
+    labels = torch.tensor([[[3 / W, 6 / H], [0.5, 0.5], [0.25, 0.0], [0.0, 0.0]],
+                           [[9 / W, 2 / H], [1.0, 1.0], [4 / W, 12 / H], [0.5, 0.5]]])
+    weights = torch.tensor([[1., 1., 1., 0.], [1., 1., 0., 1.]])
+    samples = []
+    for b in range(2):
+        s = PoseDataSample()
+        s.gt_instance_labels = InstanceData(
+            keypoint_labels=labels[b:b + 1], keypoint_weights=weights[b:b + 1])
+        samples.append(s)
+    # sample 0: k0 |4-6|/16 = 1/8; k1 0 + 0; k2 1/4 + 0; k3 weight 0.
+    # sample 1: k0 0; k1 |0.5-1| + |0.5-1| = 1; k2 weight 0; k3 |2/12-.5| + |1/16-.5|.
+    expected = (1 / 8 + 1 / 4 + 1 + (0.5 - 2 / 12) + (0.5 - 1 / 16)) / 2
+    loss = head.loss((feats, ), samples)['loss_kpt'].item()
+    assert loss == pytest.approx(expected, abs=1e-6)
 
 
 def test_init_and_state_dict_load_verbatim():
