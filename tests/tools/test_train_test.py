@@ -1,7 +1,9 @@
 """tools/train.py and tools/test.py end to end on the toy world."""
+import copy
 import json
 import os
 import os.path as osp
+import re
 import subprocess
 import sys
 
@@ -92,10 +94,103 @@ def test_train_then_test_beats_untrained(toy_world, tmp_path):
     preds = pickle.load(open(dump, 'rb'))
     assert len(preds) > 0 and preds[0]['pred_instances']['keypoints'].shape[-2:] == (17, 2)
 
-    # --resume continues from the saved state (weights-only load through compat).
+
+
+def _expected_lr(it, iters_per_epoch, base, warmup_end, start_factor, milestones, gamma):
+    """The toy schedule's lr at 1-based iteration ``it``, in closed form.
+
+    LinearLR over iterations [0, warmup_end): factor start + (1 - start) * i / (end - 1),
+    then 1; MultiStepLR per epoch: gamma ** (milestones passed). mmengine logs the
+    lr an iteration runs with, i.e. after ``it - 1`` iteration steps.
+    """
+    i = it - 1
+    epoch = i // iters_per_epoch
+    linear = start_factor + (1 - start_factor) * min(i, warmup_end - 1) / (warmup_end - 1)
+    return base * linear * gamma ** sum(epoch >= m for m in milestones)
+
+
+def _logged_lrs(run_dir):
+    """(epoch, iteration in epoch, lr) of every train line of a run's text log.
+
+    (The scalars file is no witness here: mmengine's visualizer is a process-wide
+    instance, so a second run in one process writes into the first run's folder.)
+    """
+    log, = run_dir.glob('*.log')
+    pattern = re.compile(r'Epoch\(train\)\s*\[(\d+)\]\[\s*(\d+)/\d+\].*?(?<!base_)lr: (\S+)')
+    return [(int(m[1]), int(m[2]), float(m[3])) for m in pattern.finditer(log.read_text())]
+
+
+def test_resume_continues_iterations_optimizer_and_schedule(toy_world, tmp_path, monkeypatch):
+    """--resume restores the iteration count, the optimizer state and the lr schedule.
+
+    A run of 2 epochs (2 iterations each) is resumed to 4. The optimizer state
+    and weights the resumed runner holds are compared with the checkpoint's, and
+    every lr it logs with the schedule's closed form: a weights-only load would
+    restart at iteration 1 with the warm-up lr 2e-5.
+    """
+    from mmengine.runner import Runner
+    train = load_tool('train.py')
+    base, warmup_end, start, milestones, gamma = 2e-3, 6, 0.01, [3], 0.2
+    opts = toy_cfg_options(toy_world) + [
+        'train_dataloader.batch_size=8', 'train_dataloader.dataset.indices=16',
+        'default_hooks.logger.interval=1', 'default_hooks.checkpoint.interval=2',
+        f'optim_wrapper.optimizer.lr={base}', f'param_scheduler.0.end={warmup_end}',
+        f'param_scheduler.0.start_factor={start}',
+        f'param_scheduler.1.milestones={milestones}', 'param_scheduler.1.end=4',
+        f'param_scheduler.1.gamma={gamma}']
+    work = tmp_path / 'work'
+    assert train.main([CONFIG, '--work-dir', str(work), '--no-validate', '--cfg-options',
+                       'train_cfg.max_epochs=2'] + opts) == 0
+    ckpt_path = work / 'epoch_2.pth'
+    ckpt = torch.load(ckpt_path, map_location='cpu', weights_only=False)
+    first_runs = {p.name for p in work.iterdir() if p.is_dir()}
+
+    resumed = {}
+    original = Runner.load_or_resume
+
+    def spy(runner):
+        original(runner)
+        resumed.update(
+            iter=runner.iter, epoch=runner.epoch,
+            optimizer=copy.deepcopy(runner.optim_wrapper.state_dict()),
+            weights={k: v.detach().clone() for k, v in runner.model.state_dict().items()},
+            schedulers=[s.state_dict() for s in runner.param_schedulers])
+
+    monkeypatch.setattr(Runner, 'load_or_resume', spy)
     assert train.main([CONFIG, '--work-dir', str(work), '--no-validate', '--resume',
-                       str(ckpt), '--cfg-options', 'train_cfg.max_epochs=13'] + opts) == 0
-    assert (work / 'epoch_13.pth').is_file()
+                       str(ckpt_path), '--cfg-options', 'train_cfg.max_epochs=4'] + opts) == 0
+    assert (work / 'epoch_4.pth').is_file()
+
+    assert (resumed['iter'], resumed['epoch']) == (4, 2)
+    assert (ckpt['meta']['iter'], ckpt['meta']['epoch']) == (4, 2)
+    # The Adam moments and step counts are the checkpoint's, tensor for tensor.
+    saved = ckpt['optimizer']['state']
+    assert saved and resumed['optimizer']['state'].keys() == saved.keys()
+    for key, state in saved.items():
+        for name, value in state.items():
+            torch.testing.assert_close(resumed['optimizer']['state'][key][name], value,
+                                       rtol=0, atol=0)
+    assert resumed['optimizer']['param_groups'] == ckpt['optimizer']['param_groups']
+    for name, value in ckpt['state_dict'].items():
+        torch.testing.assert_close(resumed['weights'][name], value, rtol=0, atol=0)
+    assert resumed['schedulers'] == ckpt['param_schedulers']
+
+    # The resumed run logs iterations 5..8 with the lr the schedule gives them.
+    run_dir, = [p for p in work.iterdir() if p.is_dir() and p.name not in first_runs]
+    logged = _logged_lrs(run_dir)
+    assert [(e, i) for e, i, _ in logged] == [(3, 1), (3, 2), (4, 1), (4, 2)]
+    iters = [(e - 1) * 2 + i for e, i, _ in logged]
+    expected = [_expected_lr(it, 2, base, warmup_end, start, milestones, gamma) for it in iters]
+    # 2e-3 * (0.01 + 0.99 * 4/5), then 2e-3, then 2e-3 * 0.2 twice.
+    assert expected == pytest.approx([1.604e-3, 2e-3, 4e-4, 4e-4])
+    assert [lr for _, _, lr in logged] == pytest.approx(expected, rel=1e-3)  # log: 5 digits
+    # and the first run's iterations 1..4 follow the same law from its start.
+    first, = [work / name for name in first_runs]
+    head = _logged_lrs(first)
+    assert [(e, i) for e, i, _ in head] == [(1, 1), (1, 2), (2, 1), (2, 2)]
+    assert [lr for _, _, lr in head] == pytest.approx(
+        [_expected_lr((e - 1) * 2 + i, 2, base, warmup_end, start, milestones, gamma)
+         for e, i, _ in head], rel=1e-3)
 
 
 @pytest.mark.slow
