@@ -95,7 +95,6 @@ def test_train_then_test_beats_untrained(toy_world, tmp_path):
     assert len(preds) > 0 and preds[0]['pred_instances']['keypoints'].shape[-2:] == (17, 2)
 
 
-
 def _expected_lr(it, iters_per_epoch, base, warmup_end, start_factor, milestones, gamma):
     """The toy schedule's lr at 1-based iteration ``it``, in closed form.
 
