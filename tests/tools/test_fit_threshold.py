@@ -5,7 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
-from lowlight_mm.thresholds import fit_threshold, load_threshold
+from lowlight_mm.thresholds import load_threshold
 
 from helpers import load_tool
 
@@ -28,6 +28,53 @@ def bimodal_annotations(n_videos=3, seed=0):
     return dict(split=dict(all=[a['frame_dir'] for a in anns]), annotations=anns)
 
 
+def _skimage_otsu(scores, bins=4096):
+    """skimage's Otsu on the tool's bins: 4096 equal bins of [0, 1], centres as values."""
+    from skimage.filters import threshold_otsu
+    counts, edges = np.histogram(scores, bins=bins, range=(0.0, 1.0))
+    return float(threshold_otsu(hist=(counts, (edges[:-1] + edges[1:]) / 2)))
+
+
+def _em_gmm_threshold(scores, iterations=3000):
+    """(mu1 + mu2) / 2 of a two-Gaussian maximum-likelihood fit: textbook EM."""
+    x = scores.astype(np.float64)
+    pi, mu, var = np.array([0.5, 0.5]), np.array([0.25, 0.75]), np.array([0.02, 0.02])
+    for _ in range(iterations):
+        dens = pi / np.sqrt(2 * np.pi * var) * np.exp(-(x[:, None] - mu) ** 2 / (2 * var))
+        r = dens / dens.sum(1, keepdims=True)
+        nk = r.sum(0)
+        pi, mu = nk / x.size, (r * x[:, None]).sum(0) / nk
+        var = (r * (x[:, None] - mu) ** 2).sum(0) / nk
+    return float(mu.mean())
+
+
+def _ml_wmm_threshold(scores):
+    """Where p1 f1 = p2 f2 for a two-Weibull fit by direct likelihood maximisation."""
+    from scipy.optimize import brentq, minimize
+    from scipy.stats import weibull_min
+    x = scores[scores > 0].astype(np.float64)
+    start = []
+    for side in (x[x < 0.5], x[x >= 0.5]):
+        shape, _, scale = weibull_min.fit(side, floc=0)
+        start += [np.log(shape), np.log(scale)]
+    start.append(0.0)  # logit of the low component's weight, from 0.5
+
+    def parts(theta, s):
+        p = 1 / (1 + np.exp(-theta[4]))
+        return (p * weibull_min.pdf(s, np.exp(theta[0]), scale=np.exp(theta[1])),
+                (1 - p) * weibull_min.pdf(s, np.exp(theta[2]), scale=np.exp(theta[3])))
+
+    def nll(theta):
+        a, b = parts(theta, x)
+        return -np.log(a + b + 1e-300).sum()
+
+    theta = minimize(nll, start, method='Nelder-Mead',
+                     options=dict(maxiter=20000, maxfev=20000, xatol=1e-10, fatol=1e-10)).x
+    modes = [np.exp(theta[2 * k + 1]) * (1 - 1 / np.exp(theta[2 * k])) ** (1 / np.exp(theta[2 * k]))
+             for k in (0, 1)]
+    return float(brentq(lambda s: np.subtract(*parts(theta, s)), modes[0], modes[1]))
+
+
 def test_fit_threshold_writes_every_method(tool, tmp_path, capsys):
     data = bimodal_annotations()
     ann = tmp_path / 'ann.pkl'
@@ -43,12 +90,18 @@ def test_fit_threshold_writes_every_method(tool, tmp_path, capsys):
     assert doc['inputs'] == [str(ann), str(extra)]
     scores = np.concatenate([a['keypoint_score'].ravel() for a in data['annotations']]
                             + [np.load(extra)]).astype(np.float32)
-    for m in ('otsu', 'gmm', 'wmm'):
-        want = fit_threshold(scores, m).threshold
-        assert doc['results'][m]['threshold'] == pytest.approx(want, abs=1e-12)
-        assert load_threshold(str(out), m) == pytest.approx(want, abs=1e-12)
+    # Expected values derived here, not by the package's fitters: Otsu by
+    # skimage on the same 4096 bins, the GMM by a plain EM on the raw scores,
+    # the WMM by direct maximum likelihood (scipy) and its density crossing.
+    # The tool's mixtures run EM on bin centres (seen: 8e-5 and 2e-4 from these fits).
+    want = dict(otsu=(_skimage_otsu(scores), 1e-12), gmm=(_em_gmm_threshold(scores), 5e-4),
+                wmm=(_ml_wmm_threshold(scores), 1e-3))
+    for m, (value, tol) in want.items():
+        got = doc['results'][m]['threshold']
+        assert got == pytest.approx(value, abs=tol), m
+        assert load_threshold(str(out), m) == got
         row = next(r for r in printed.splitlines() if r.startswith(m))
-        assert f'{want:.4f}' in row and 'True' in row
+        assert f'{got:.4f}' in row and 'True' in row
 
 
 def test_fit_threshold_one_method_and_video_count(tool, tmp_path, capsys):
