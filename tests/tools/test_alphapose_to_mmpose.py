@@ -107,6 +107,76 @@ def reference_forward(sd, x):
     return F.conv2d(x, sd['conv_out.weight'], sd['conv_out.bias'], padding=1)
 
 
+def alphapose_fastpose_r18(num_joints=17, seed=0):
+    """A random state dict with AlphaPose FastPose-R18's keys/shapes.
+
+    SE-ResNet-18 has basic blocks (two 3x3 convs, the stride on the first);
+    only a block with a downsample (the first of layers 2-4) has an SE layer.
+    FastPose-R18's neck is narrower than R50's: DUC 128->256 and 64->128
+    (inputs after each PixelShuffle), and conv_out takes 32 channels.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    sd = OrderedDict()
+    _conv(sd, 'preact.conv1.weight', 64, 3, 7, gen)
+    _bn(sd, 'preact.bn1', 64, gen)
+    inplanes = 64
+    for stage in range(4):
+        planes = 64 * 2**stage
+        for i in range(2):
+            p = f'preact.layer{stage + 1}.{i}'
+            _conv(sd, f'{p}.conv1.weight', planes, inplanes if i == 0 else planes, 3, gen)
+            _bn(sd, f'{p}.bn1', planes, gen)
+            _conv(sd, f'{p}.conv2.weight', planes, planes, 3, gen)
+            _bn(sd, f'{p}.bn2', planes, gen)
+            if i == 0 and stage > 0:
+                _conv(sd, f'{p}.downsample.0.weight', planes, inplanes, 1, gen)
+                _bn(sd, f'{p}.downsample.1', planes, gen)
+                for j in (0, 2):
+                    sd[f'{p}.se.fc.{j}.weight'] = (torch.randn(planes, planes, generator=gen)
+                                                   / planes**.5)
+                    sd[f'{p}.se.fc.{j}.bias'] = 0.1 * torch.randn(planes, generator=gen)
+        inplanes = planes
+    _conv(sd, 'duc1.conv.weight', 256, 128, 3, gen)
+    _bn(sd, 'duc1.bn', 256, gen)
+    _conv(sd, 'duc2.conv.weight', 128, 64, 3, gen)
+    _bn(sd, 'duc2.bn', 128, gen)
+    _conv(sd, 'conv_out.weight', num_joints, 32, 3, gen)
+    sd['conv_out.bias'] = 0.1 * torch.randn(num_joints, generator=gen)
+    return sd
+
+
+def reference_forward_r18(sd, x):
+    """AlphaPose FastPose-R18 in eval mode, from the architecture description."""
+    def bn(t, name):
+        return F.batch_norm(t, sd[f'{name}.running_mean'], sd[f'{name}.running_var'],
+                            sd[f'{name}.weight'], sd[f'{name}.bias'], False, 0.1, 1e-5)
+
+    x = F.relu(bn(F.conv2d(x, sd['preact.conv1.weight'], stride=2, padding=3), 'preact.bn1'))
+    x = F.max_pool2d(x, 3, 2, 1)
+    for stage in range(4):
+        for i in range(2):
+            p = f'preact.layer{stage + 1}.{i}'
+            stride = 2 if (i == 0 and stage > 0) else 1
+            out = F.relu(bn(F.conv2d(x, sd[f'{p}.conv1.weight'], stride=stride, padding=1),
+                            f'{p}.bn1'))
+            out = bn(F.conv2d(out, sd[f'{p}.conv2.weight'], padding=1), f'{p}.bn2')
+            if f'{p}.downsample.0.weight' in sd:
+                y = out.mean((2, 3))
+                y = F.relu(F.linear(y, sd[f'{p}.se.fc.0.weight'], sd[f'{p}.se.fc.0.bias']))
+                y = torch.sigmoid(F.linear(y, sd[f'{p}.se.fc.2.weight'], sd[f'{p}.se.fc.2.bias']))
+                out = out * y[:, :, None, None]
+                res = bn(F.conv2d(x, sd[f'{p}.downsample.0.weight'], stride=stride),
+                         f'{p}.downsample.1')
+            else:
+                res = x
+            x = F.relu(out + res)
+    x = F.pixel_shuffle(x, 2)  # 512 -> 128 channels
+    for d in ('duc1', 'duc2'):
+        x = F.conv2d(x, sd[f'{d}.conv.weight'], padding=1)
+        x = F.pixel_shuffle(F.relu(bn(x, f'{d}.bn')), 2)
+    return F.conv2d(x, sd['conv_out.weight'], sd['conv_out.bias'], padding=1)
+
+
 # ------------------------------------------------------------------- tests
 @pytest.fixture(scope='module', autouse=True)
 def _mmpose_scope():
@@ -162,6 +232,29 @@ def test_converted_checkpoint_loads_with_init_model(tmp_path, r50_state_dict):
                                r50_state_dict['conv_out.bias'])
     torch.testing.assert_close(model.backbone.layer4[0].se.fc[2].weight,
                                r50_state_dict['preact.layer4.0.se.fc.2.weight'])
+
+
+def test_converts_fastpose_r18_and_reproduces_its_logits(tmp_path):
+    sd = alphapose_fastpose_r18(seed=5)
+    src, dst = tmp_path / 'fastpose_r18.pth', tmp_path / 'fastpose_r18_mmpose.pth'
+    torch.save(sd, src)
+    arch = tool.convert(str(src), str(dst))
+    assert arch == dict(depth=18, num_keypoints=17, conv_dim=32, duc_channels=(256, 128))
+    ckpt = torch.load(dst, map_location='cpu', weights_only=True)
+    init_default_scope('mmpose')
+    model = torch.nn.Module()
+    model.backbone = MODELS.build(dict(type='FastPoseResNet', depth=18))
+    model.neck = MODELS.build(dict(type='DUCNeck', in_channels=512, duc_channels=(256, 128)))
+    model.head = MODELS.build(dict(type='SIKRHead', in_channels=32, num_joints=17))
+    result = model.load_state_dict(ckpt['state_dict'], strict=True)
+    assert not result.missing_keys and not result.unexpected_keys
+    model.eval()
+    x = torch.randn(2, 3, 128, 96, generator=torch.Generator().manual_seed(2))
+    with torch.no_grad():
+        ours = model.head(model.neck(model.backbone(x)))
+        ref = reference_forward_r18(sd, x)
+    assert ours.shape == ref.shape == (2, 17, 32, 24)
+    torch.testing.assert_close(ours, ref, rtol=1e-4, atol=1e-4 * ref.abs().max().item())
 
 
 def test_detects_halpe_and_wide_neck(tmp_path):
