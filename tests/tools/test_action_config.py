@@ -29,24 +29,65 @@ def test_toy_clips_are_valid_mmaction_annotations():
     assert stand[-1, 11, 1] < stand[0, 11, 1] - 10
 
 
+def _top1(preds):
+    """Top-1 accuracy of dumped predictions, from their scores and labels."""
+    hits = [int(np.argmax(p['pred_score'])) == int(p['gt_label']) for p in preds]
+    return float(np.mean(hits))
+
+
 @pytest.mark.slow
 def test_stgcn_toy_config_trains_and_tests(tmp_path):
+    """A briefly trained ST-GCN beats both chance and its own untrained self on held-out clips."""
+    import torch
+    from mmaction.registry import MODELS
+    from mmengine.config import Config
+
     tool = load_tool('dataset_converters/make_toy_actions.py')
     ann = tmp_path / 'toy_actions.pkl'
-    assert tool.main(['--out', str(ann), '--num-train', '2', '--num-val', '1',
-                      '--num-frames', '24']) == 0
-    assert len(pickle.load(open(ann, 'rb'))['annotations']) == 15
+    num_train, num_val = 12, 6  # per class; val clips are other seeds' draws, never trained on
+    assert tool.main(['--out', str(ann), '--num-train', str(num_train),
+                      '--num-val', str(num_val), '--num-frames', '24']) == 0
+    data = pickle.load(open(ann, 'rb'))
+    assert len(data['annotations']) == 5 * (num_train + num_val)
+    assert not set(data['split']['toy_train']) & set(data['split']['toy_val'])
+    epochs = 16
+    # 24-frame, one-person clips and a learning rate for batches of 8 (the config's
+    # 0.1 is for 8x16 clips and diverges here); the model and pipeline are the config's.
     opts = ['--cfg-options', f'train_dataloader.dataset.dataset.ann_file={ann}',
             f'val_dataloader.dataset.ann_file={ann}', f'test_dataloader.dataset.ann_file={ann}',
-            'train_cfg.max_epochs=1', 'train_cfg.val_begin=1', 'train_cfg.val_interval=1',
-            'train_dataloader.batch_size=5', 'train_dataloader.dataset.times=1']
+            'train_dataloader.dataset.dataset.pipeline.2.clip_len=24',
+            'train_dataloader.dataset.dataset.pipeline.4.num_person=1',
+            'val_dataloader.dataset.pipeline.2.clip_len=24',
+            'val_dataloader.dataset.pipeline.4.num_person=1',
+            'test_dataloader.dataset.pipeline.2.clip_len=24',
+            'test_dataloader.dataset.pipeline.4.num_person=1',
+            'optim_wrapper.optimizer.lr=0.05',
+            f'train_cfg.max_epochs={epochs}', f'train_cfg.val_begin={epochs}',
+            f'train_cfg.val_interval={epochs}', f'param_scheduler.0.T_max={epochs}',
+            f'default_hooks.checkpoint.interval={epochs}',
+            'train_dataloader.batch_size=8', 'train_dataloader.dataset.times=1']
     train, test = load_tool('train.py'), load_tool('test.py')
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work)] + opts) == 0
-    out = tmp_path / 'metrics.json'
-    assert test.main([CONFIG, str(work / 'epoch_1.pth'), '--work-dir', str(work),
-                      '--out', str(out), '--dump', str(tmp_path / 'preds.pkl')] + opts) == 0
-    metrics = json.load(open(out))
-    assert 0 <= metrics['acc/top1'] <= 1 and 'acc/mean1' in metrics
-    preds = pickle.load(open(tmp_path / 'preds.pkl', 'rb'))
-    assert len(preds) == 5 and preds[0]['pred_score'].shape == (5,)
+
+    # The untrained reference: the same model with its initial weights (seeded as training).
+    torch.manual_seed(0)
+    model = MODELS.build(Config.fromfile(CONFIG).model)
+    model.init_weights()
+    untrained_ckpt = tmp_path / 'untrained.pth'
+    torch.save({'state_dict': model.state_dict(), 'meta': {}}, untrained_ckpt)
+
+    top1 = {}
+    for name, ckpt in (('trained', work / f'epoch_{epochs}.pth'), ('untrained', untrained_ckpt)):
+        out, dump = tmp_path / f'{name}.json', tmp_path / f'{name}.pkl'
+        assert test.main([CONFIG, str(ckpt), '--work-dir', str(tmp_path / f'test_{name}'),
+                          '--out', str(out), '--dump', str(dump)] + opts) == 0
+        preds = pickle.load(open(dump, 'rb'))
+        assert len(preds) == 5 * num_val and preds[0]['pred_score'].shape == (5,)
+        top1[name] = _top1(preds)
+        # The tool's metric is the same top-1 as the one computed here from the dump.
+        assert json.load(open(out))['acc/top1'] == pytest.approx(top1[name])
+    chance = 1 / len(ACTIONS)
+    # Seen on CPU: 0.73 trained, 0.20 untrained (one class for every clip).
+    assert top1['trained'] >= chance + 0.3, top1
+    assert top1['trained'] >= top1['untrained'] + 0.25, top1
