@@ -44,7 +44,7 @@ def test_stgcn_toy_config_trains_and_tests(tmp_path):
 
     tool = load_tool('dataset_converters/make_toy_actions.py')
     ann = tmp_path / 'toy_actions.pkl'
-    num_train, num_val = 12, 6  # per class; val clips are other seeds' draws, never trained on
+    num_train, num_val = 12, 6  # per class; the val clips are other draws, never trained on
     assert tool.main(['--out', str(ann), '--num-train', str(num_train),
                       '--num-val', str(num_val), '--num-frames', '24']) == 0
     data = pickle.load(open(ann, 'rb'))
