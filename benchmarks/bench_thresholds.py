@@ -3,27 +3,42 @@
     python benchmarks/bench_thresholds.py            # 3,000,000 scores (the goals)
     python benchmarks/bench_thresholds.py --quick    # 200,000 scores, a smoke run
 
-Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``; for times
-the ratio is peer / ours, the speed-up; for agreement it is ours / peer):
+One protocol for every contender (benchmarks/protocol.py): the same input,
+``--warmup`` untimed calls each, then ``--rounds`` interleaved rounds; a
+figure is the median over all rounds with its min-max. Figures (one line
+each, ``name: ours X unit (min-max), peer Y unit (min-max), ratio Z``; for
+times the ratio is peer / ours, the speed-up; for agreement it is ours / peer):
 
-- speed: Otsu against ``skimage.filters.threshold_otsu`` (goal <= 30 ms),
-  GMM against ``sklearn.mixture.GaussianMixture(2)`` (goal <= 0.3 s), WMM
-  against ``reliability.Fitters.Fit_Weibull_Mixture`` (goal <= 0.5 s);
+- speed: Otsu against ``skimage.filters.threshold_otsu`` on 4096 bins, ours
+  without and with its bimodality check (goal <= 30 ms with it);
+  GMM against ``sklearn.mixture.GaussianMixture(2)`` run to the same
+  convergence as ours (tol 1e-10; sklearn's default tol stops after a few EM
+  steps, short of the maximum) (goal <= 0.3 s); WMM against
+  ``reliability.Fitters.Fit_Weibull_Mixture`` (goal <= 0.5 s). reliability
+  takes tens of seconds per 200,000 scores, so the WMM comparison runs both on
+  ``--wmm-n`` of the scores, the same subsample for both; ours on all the
+  scores is timed too, for the goal.
+- implementation against binning: the same peers against our EM on the raw
+  scores (``binned=False``), so that ``binned ratio / unbinned ratio`` is what
+  the histogram buys and the unbinned ratio is the implementation alone.
 - agreement: the Otsu threshold against skimage's on the same bins (equal; on
   millions of scores skimage's float32 sums can pick an adjacent bin whose
   between-class variance is lower by ~1e-9, which is reported as such),
-  GMM means against scikit-learn's (within 1e-3), WMM parameters against a
-  direct maximum-likelihood fit with ``scipy.optimize`` on the raw samples
-  (within 1 %);
+  GMM means against the converged scikit-learn fit (within 1e-4), WMM
+  parameters, ours and reliability's, against a direct maximum-likelihood fit
+  with ``scipy.optimize`` on the same raw samples (within 1 % each);
 - binning: the threshold of the binned EM against EM on the raw scores, and
   binned Otsu against exact Otsu on the sorted scores (goal < 1e-3).
 
-The peers are benchmark-only dependencies (``requirements/bench.txt``). The
-data are a paper-like bimodal sample: 30 % Beta(2, 9) (a mode below 0.3) and
-70 % Beta(14, 2) (a mode above 0.7), float32, seed 0.
+The process exits 1 if any agreement check fails. The peers: scikit-image and
+scikit-learn (``requirements/tests.txt``), reliability
+(``requirements/bench.txt``). The data are a paper-like bimodal sample: 30 %
+Beta(2, 9) (a mode below 0.3) and 70 % Beta(14, 2) (a mode above 0.7),
+float32, seed 0.
 """
 import argparse
 import math
+import os.path as osp
 import sys
 import time
 import warnings
@@ -31,8 +46,12 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from lowlight_mm.thresholds import fit_gmm, fit_otsu, fit_wmm, histogram, otsu_split
-from lowlight_mm.thresholds.common import prepare_scores
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
+from protocol import interleaved, load_average, ratio_line  # noqa: E402
+
+from lowlight_mm.thresholds import (fit_gmm, fit_otsu, fit_wmm, histogram,  # noqa: E402
+                                    otsu_split)
+from lowlight_mm.thresholds.common import prepare_scores  # noqa: E402
 
 
 def make_scores(n, seed=0):
@@ -44,28 +63,11 @@ def make_scores(n, seed=0):
     return x.astype(np.float32)
 
 
-def best_time(fn, repeats):
-    """(best seconds, last result) over ``repeats`` calls."""
-    best, out = math.inf, None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
-def line(name, ours, peer, unit, goal=None, fmt='.4g'):
-    ratio = peer / ours if ours else math.inf
-    extra = f'  [{goal}]' if goal else ''
-    print(f'{name}: ours {ours:{fmt}} {unit}, peer {peer:{fmt}} {unit}, '
-          f'ratio {ratio:.4g}{extra}', flush=True)
-
-
-def agree(name, ours, peer, tol, unit='', relative=False):
+def agree(name, ours, peer, tol, unit='', relative=False, labels=('ours', 'peer')):
     diff = abs(ours - peer) / abs(peer) if relative else abs(ours - peer)
     ok = diff <= tol
     what = 'relative diff' if relative else '|diff|'
-    print(f'{name}: ours {ours:.6f}{unit}, peer {peer:.6f}{unit}, ratio '
+    print(f'{name}: {labels[0]} {ours:.6f}{unit}, {labels[1]} {peer:.6f}{unit}, ratio '
           f'{ours / peer if peer else math.inf:.6f}  [{what} {diff:.2e} '
           f'{"<=" if ok else ">"} {tol:g}: {"ok" if ok else "FAIL"}]', flush=True)
     return ok
@@ -137,29 +139,40 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='200,000 scores, a smoke run')
     parser.add_argument('--n', type=int, help='number of scores (default 3,000,000)')
-    parser.add_argument('--peer-samples', type=int,
-                        help='fit reliability on this many of the scores (its time is '
-                        'then scaled to the full count and marked so); default: all')
-    parser.add_argument('--repeats', type=int, default=7, help='timing repeats of ours')
+    parser.add_argument('--wmm-n', type=int, default=200_000,
+                        help='scores (a random subsample) for the WMM comparison with '
+                        'reliability, the same for both (default 200,000)')
+    parser.add_argument('--rounds', type=int, default=5,
+                        help='timed rounds of every contender (default 5)')
+    parser.add_argument('--warmup', type=int, default=1,
+                        help='untimed calls of every contender first (default 1)')
     args = parser.parse_args(argv)
     n = args.n or (200_000 if args.quick else 3_000_000)
     x = make_scores(n)
-    print(f'# {n:,} float32 scores; best of {args.repeats} for ours, of fewer for slow '
-          'peers', flush=True)
-    ok = True
+    rounds, warmup = args.rounds, args.warmup
     try:
+        from reliability.Fitters import Fit_Weibull_Mixture
         from skimage.filters import threshold_otsu
         from sklearn.mixture import GaussianMixture
-        from reliability.Fitters import Fit_Weibull_Mixture
     except ImportError as e:
-        print(f'error: a benchmark peer is missing ({e}); '
-              'pip install -r requirements/bench.txt', file=sys.stderr)
+        print(f'error: a benchmark peer is missing ({e}); pip install -r '
+              'requirements/tests.txt -r requirements/bench.txt', file=sys.stderr)
         return 1
+    print(f'# {n:,} float32 scores; every contender: {warmup} warm-up call(s), then '
+          f'{rounds} interleaved rounds; median (min-max); {load_average()}', flush=True)
+    ok = True
 
     # --- Otsu ---------------------------------------------------------------
-    t_ours, r_otsu = best_time(lambda: fit_otsu(x), args.repeats)
-    t_peer, _ = best_time(lambda: threshold_otsu(x), 3)
-    line('otsu time', t_ours * 1e3, t_peer * 1e3, 'ms', 'goal <= 30 ms on 3M scores')
+    # The same work: a threshold from 4096 bins. fit_otsu's default also runs the
+    # bimodality check (a GMM on 256 merged bins), which skimage has no part of:
+    # timed as a third contender, for the goal.
+    t = interleaved(dict(ours=lambda: fit_otsu(x, check_bimodal=False),
+                         ours_full=lambda: fit_otsu(x),
+                         peer=lambda: threshold_otsu(x, nbins=4096)), rounds, warmup)
+    ratio_line('otsu time (threshold only, 4096 bins)', t['ours'], t['peer'], 1e3, 'ms')
+    ratio_line('otsu time with our bimodality check', t['ours_full'], t['peer'], 1e3, 'ms',
+               note='goal <= 30 ms on 3M scores')
+    r_otsu = t['ours_full'].result
     h = histogram(prepare_scores(x))
     peer_t = float(threshold_otsu(hist=(h.counts, h.centers)))
     same = r_otsu.threshold == peer_t
@@ -182,47 +195,64 @@ def main(argv=None):
                 exact_otsu(x), 1e-3)
 
     # --- GMM ----------------------------------------------------------------
-    t_ours, r_gmm = best_time(lambda: fit_gmm(x), args.repeats)
-    t_peer, gm = best_time(lambda: GaussianMixture(2, random_state=0).fit(
-        x.reshape(-1, 1).astype(np.float64)), 1)
-    line('gmm time', t_ours, t_peer, 's', 'goal <= 0.3 s on 3M scores')
+    x64 = x.reshape(-1, 1).astype(np.float64)
+    t = interleaved(dict(
+        ours=lambda: fit_gmm(x),
+        ours_raw=lambda: fit_gmm(x, binned=False),
+        peer=lambda: GaussianMixture(2, tol=1e-10, max_iter=1000, random_state=0).fit(x64)),
+        rounds, warmup)
+    ratio_line('gmm time', t['ours'], t['peer'], 1, 's', note='goal <= 0.3 s on 3M scores')
+    ratio_line('gmm time, unbinned EM (implementation only)', t['ours_raw'], t['peer'], 1, 's')
+    r_gmm, gm = t['ours'].result, t['peer'].result
+    print(f'# sklearn: {gm.n_iter_} EM iterations (converged={gm.converged_}); ours '
+          f'{r_gmm.diagnostics["iterations"]} (binned), '
+          f'{t["ours_raw"].result.diagnostics["iterations"]} (raw)', flush=True)
     sk_means = np.sort(gm.means_.ravel())
     for i in range(2):
-        ok &= agree(f'gmm mean {i + 1} vs sklearn', r_gmm.params['means'][i], sk_means[i],
-                    1e-3)
-    raw = fit_gmm(x, binned=False)
+        ok &= agree(f'gmm mean {i + 1} vs sklearn (converged)', r_gmm.params['means'][i],
+                    sk_means[i], 1e-4)
     ok &= agree('gmm binning error (threshold, binned vs raw EM)', r_gmm.threshold,
-                raw.threshold, 1e-3)
+                t['ours_raw'].result.threshold, 1e-3)
 
     # --- WMM ----------------------------------------------------------------
-    t_ours, r_wmm = best_time(lambda: fit_wmm(x), args.repeats)
-    xs = x.astype(np.float64)
-    m = args.peer_samples or n
-    sub = xs if m >= n else xs[np.random.default_rng(1).choice(n, m, replace=False)]
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore')
-        t0 = time.perf_counter()
-        rel = Fit_Weibull_Mixture(failures=sub, show_probability_plot=False,
-                                  print_results=False)
-        t_peer = time.perf_counter() - t0
-    scaled = '' if m >= n else f' (peer on {m:,} samples, time scaled x{n / m:.3g})'
-    line('wmm time' + scaled, t_ours, t_peer * n / m, 's', 'goal <= 0.5 s on 3M scores')
-    p = r_wmm.params
-    print(f'# reliability: p1 {rel.proportion_1:.4f} a1 {rel.alpha_1:.4f} b1 {rel.beta_1:.4f}'
-          f' a2 {rel.alpha_2:.4f} b2 {rel.beta_2:.4f}', flush=True)
+    t_full = interleaved(dict(ours=lambda: fit_wmm(x)), rounds, warmup)['ours']
+    print(f'wmm time on all {n:,} scores: ours {t_full.fmt()}  [goal <= 0.5 s on 3M '
+          'scores; no peer: reliability is compared on a subsample below]', flush=True)
+    m = min(args.wmm_n, n)
+    sub = x if m >= n else x[np.random.default_rng(1).choice(n, m, replace=False)]
+    sub64 = sub.astype(np.float64)
+
+    def reliability_fit():
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            return Fit_Weibull_Mixture(failures=sub64, show_probability_plot=False,
+                                       print_results=False)
+
+    t = interleaved(dict(ours=lambda: fit_wmm(sub), ours_raw=lambda: fit_wmm(sub, binned=False),
+                         peer=reliability_fit), rounds, warmup)
+    ratio_line(f'wmm time on {m:,} scores', t['ours'], t['peer'], 1, 's')
+    ratio_line(f'wmm time on {m:,} scores, unbinned EM (implementation only)',
+               t['ours_raw'], t['peer'], 1, 's')
+    r_wmm, rel = t['ours'].result, t['peer'].result
     t0 = time.perf_counter()
-    ml, res = weibull_mixture_ml(xs[xs > 0], independent_start(xs[xs > 0]))
-    print(f'# direct ML (scipy L-BFGS-B on {int((xs > 0).sum()):,} raw samples, '
+    pos = sub64[sub64 > 0]
+    ml, res = weibull_mixture_ml(pos, independent_start(pos))
+    print(f'# direct ML (scipy L-BFGS-B on {pos.size:,} raw samples, '
           f'{time.perf_counter() - t0:.1f} s, {res.nit} iterations, success={res.success})',
           flush=True)
+    p = r_wmm.params
     ours = [p['weights'][0], p['scales'][0], p['shapes'][0], p['scales'][1], p['shapes'][1]]
-    for name, o, r in zip(['p1', 'alpha1', 'beta1', 'alpha2', 'beta2'], ours, ml):
-        ok &= agree(f'wmm {name} vs direct ML', o, r, 0.01, relative=True)
-    raw = fit_wmm(x, binned=False)
+    theirs = [rel.proportion_1, rel.alpha_1, rel.beta_1, rel.alpha_2, rel.beta_2]
+    if theirs[1] > theirs[3]:  # reliability's components in our order: low mode first
+        theirs = [1 - theirs[0], theirs[3], theirs[4], theirs[1], theirs[2]]
+    for name, o, r, ref in zip(['p1', 'alpha1', 'beta1', 'alpha2', 'beta2'], ours, theirs, ml):
+        ok &= agree(f'wmm {name} vs direct ML', o, ref, 0.01, relative=True)
+        ok &= agree(f'wmm {name}, reliability vs direct ML', r, ref, 0.01, relative=True,
+                    labels=('reliability', 'direct ML'))
     ok &= agree('wmm binning error (threshold, binned vs raw EM)', r_wmm.threshold,
-                raw.threshold, 1e-3)
+                t['ours_raw'].result.threshold, 1e-3)
     print(f'# thresholds: otsu {r_otsu.threshold:.4f}, gmm {r_gmm.threshold:.4f}, '
-          f'wmm {r_wmm.threshold:.4f}', flush=True)
+          f'wmm {r_wmm.threshold:.4f} (on {m:,} scores); {load_average()}', flush=True)
     return 0 if ok else 1
 
 
