@@ -11,7 +11,14 @@ twice, side by side in this process:
 * peer: a straightforward per-record Python loop (``json.load``, a Python loop
   over records and keypoints, per-frame dicts, lists to arrays, ``pickle``).
 
-Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
+Like is compared with like: one process against one, then (``--workers N``,
+default 2) ours in N processes against the peer in an N-process pool over the
+videos (``multiprocessing.Pool.map`` of its per-video function; the pickle is
+written by the parent in both). Every contender: the same files, ``--warmup``
+untimed runs, then ``--rounds`` interleaved rounds (benchmarks/protocol.py);
+a figure is the median throughput over all rounds with its min-max.
+
+Figures (one line each, ``name: ours X unit (min-max), peer Y unit (min-max), ratio Z``):
 
 * ``tracked``: input with AlphaPose ``--pose_track`` ids; parse + group + write.
 * ``untracked``: input without ids; parse + track (ours: IoU+OKS Hungarian;
@@ -19,11 +26,13 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
 
 Usage::
 
-    python benchmarks/bench_bridge.py            # the paper's scale
-    python benchmarks/bench_bridge.py --quick    # a tenth of it, for a smoke run
+    python benchmarks/bench_bridge.py                # the paper's scale, 1 and 2 processes
+    python benchmarks/bench_bridge.py --quick        # a tenth of it, for a smoke run
+    python benchmarks/bench_bridge.py --workers 1    # one process only
 """
 import argparse
 import json
+import multiprocessing as mp
 import os
 import os.path as osp
 import pickle
@@ -31,11 +40,13 @@ import re
 import shutil
 import sys
 import tempfile
-import time
 
 import numpy as np
 
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..')))
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
+
+from protocol import interleaved, load_average, rate_line  # noqa: E402
 
 from lowlight_mm.bridge.skeleton import VideoJob, convert_videos, write_annotations  # noqa
 from lowlight_mm.bridge.synthetic import alphapose_records, synthetic_tracks  # noqa
@@ -73,56 +84,64 @@ def _iou(a, b):
     return inter / union if union > 0 else 0.0
 
 
-def peer_convert(jobs, out, num_person=2, max_gap=10, min_iou=0.1):
-    anns = []
-    for job in jobs:
-        with open(job.path) as f:
-            recs = json.load(f)
-        frames = {}
-        for r in recs:
-            fr = int(re.search(r'(\d+)\D*$', r['image_id']).group(1))
-            kps, scs = [], []
-            k = r['keypoints']
-            for j in range(0, len(k), 3):
-                kps.append([k[j], k[j + 1]])
-                scs.append(k[j + 2])
-            idx = r['idx'] if isinstance(r['idx'], int) else None
-            frames.setdefault(fr, []).append(dict(kp=kps, sc=scs, box=r['box'], idx=idx))
-        tracks = {}
-        if all(d['idx'] is not None for ds in frames.values() for d in ds):
-            for fr, ds in frames.items():
-                for d in ds:
-                    tracks.setdefault(d['idx'], {})[fr] = d
-        else:  # greedy IoU linking, frame by frame
-            live = []  # [track id, last frame, last box]
-            for fr in sorted(frames):
-                live = [t for t in live if fr - t[1] <= max_gap + 1]
-                pairs = sorted(((_iou(t[2], d['box']), ti, di)
-                                for ti, t in enumerate(live)
-                                for di, d in enumerate(frames[fr])), reverse=True)
-                used_t, used_d = set(), set()
-                for s, ti, di in pairs:
-                    if s >= min_iou and ti not in used_t and di not in used_d:
-                        used_t.add(ti)
-                        used_d.add(di)
-                        t, d = live[ti], frames[fr][di]
-                        tracks[t[0]][fr] = d
-                        t[1], t[2] = fr, d['box']
-                for di, d in enumerate(frames[fr]):
-                    if di not in used_d:
-                        tracks[len(tracks)] = {fr: d}
-                        live.append([len(tracks) - 1, fr, d['box']])
-        total = max(frames) + 1
-        ranked = sorted(tracks, key=lambda t: -sum(sum(d['sc']) for d in tracks[t].values()))
-        kp_out = np.zeros((min(num_person, len(ranked)), total, 17, 2), np.float32)
-        sc_out = np.zeros(kp_out.shape[:3], np.float32)
-        for m, t in enumerate(ranked[:num_person]):
-            for fr, d in tracks[t].items():
-                kp_out[m, fr] = d['kp']
-                sc_out[m, fr] = d['sc']
-        anns.append(dict(frame_dir=job.frame_dir, label=job.label, img_shape=job.img_shape,
-                         original_shape=job.img_shape, total_frames=total,
-                         keypoint=kp_out, keypoint_score=sc_out))
+def peer_video(job, num_person=2, max_gap=10, min_iou=0.1):
+    """The peer's annotation of one video."""
+    with open(job.path) as f:
+        recs = json.load(f)
+    frames = {}
+    for r in recs:
+        fr = int(re.search(r'(\d+)\D*$', r['image_id']).group(1))
+        kps, scs = [], []
+        k = r['keypoints']
+        for j in range(0, len(k), 3):
+            kps.append([k[j], k[j + 1]])
+            scs.append(k[j + 2])
+        idx = r['idx'] if isinstance(r['idx'], int) else None
+        frames.setdefault(fr, []).append(dict(kp=kps, sc=scs, box=r['box'], idx=idx))
+    tracks = {}
+    if all(d['idx'] is not None for ds in frames.values() for d in ds):
+        for fr, ds in frames.items():
+            for d in ds:
+                tracks.setdefault(d['idx'], {})[fr] = d
+    else:  # greedy IoU linking, frame by frame
+        live = []  # [track id, last frame, last box]
+        for fr in sorted(frames):
+            live = [t for t in live if fr - t[1] <= max_gap + 1]
+            pairs = sorted(((_iou(t[2], d['box']), ti, di)
+                            for ti, t in enumerate(live)
+                            for di, d in enumerate(frames[fr])), reverse=True)
+            used_t, used_d = set(), set()
+            for s, ti, di in pairs:
+                if s >= min_iou and ti not in used_t and di not in used_d:
+                    used_t.add(ti)
+                    used_d.add(di)
+                    t, d = live[ti], frames[fr][di]
+                    tracks[t[0]][fr] = d
+                    t[1], t[2] = fr, d['box']
+            for di, d in enumerate(frames[fr]):
+                if di not in used_d:
+                    tracks[len(tracks)] = {fr: d}
+                    live.append([len(tracks) - 1, fr, d['box']])
+    total = max(frames) + 1
+    ranked = sorted(tracks, key=lambda t: -sum(sum(d['sc']) for d in tracks[t].values()))
+    kp_out = np.zeros((min(num_person, len(ranked)), total, 17, 2), np.float32)
+    sc_out = np.zeros(kp_out.shape[:3], np.float32)
+    for m, t in enumerate(ranked[:num_person]):
+        for fr, d in tracks[t].items():
+            kp_out[m, fr] = d['kp']
+            sc_out[m, fr] = d['sc']
+    return dict(frame_dir=job.frame_dir, label=job.label, img_shape=job.img_shape,
+                original_shape=job.img_shape, total_frames=total,
+                keypoint=kp_out, keypoint_score=sc_out)
+
+
+def peer_convert(jobs, out, workers=1):
+    """The peer on every video, in one process or a ``workers``-process pool."""
+    if workers > 1:
+        with mp.get_context('fork').Pool(workers) as pool:
+            anns = pool.map(peer_video, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
+    else:
+        anns = [peer_video(job) for job in jobs]
     with open(out, 'wb') as f:
         pickle.dump(dict(split={'test': [a['frame_dir'] for a in anns]}, annotations=anns), f)
     return anns
@@ -142,47 +161,43 @@ def json_only(jobs):
             json.load(f)
 
 
-def _interleaved(fns, repeat):
-    """Best time of each function, run in turns so load changes hit all alike."""
-    best, results = [float('inf')] * len(fns), [None] * len(fns)
-    for _ in range(repeat):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            results[i] = fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best, results
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--quick', action='store_true', help='a tenth of the paper scale')
     p.add_argument('--videos', type=int, help='number of videos (default 2630, quick 263)')
-    p.add_argument('--repeat', type=int, default=3, help='runs per side; best is kept')
-    p.add_argument('--workers', type=int, default=1, help='processes for ours (default 1)')
+    p.add_argument('--rounds', type=int, default=3, help='timed rounds of every contender')
+    p.add_argument('--warmup', type=int, default=1, help='untimed runs of every contender')
+    p.add_argument('--workers', type=int, default=2,
+                   help='after one process against one, N processes against N (default 2; '
+                   '1: only the one-process comparison)')
     args = p.parse_args(argv)
     n_videos = args.videos or (263 if args.quick else 2630)
+    print(f'# every contender: {args.warmup} warm-up run(s), then {args.rounds} interleaved '
+          f'rounds; median throughput (min-max); {load_average()}', flush=True)
     root = tempfile.mkdtemp(prefix='bench_bridge_')
     try:
         for name, tracked in (('tracked', True), ('untracked', False)):
             data = osp.join(root, name)
             jobs, n_kp = make_dataset(data, n_videos, tracked)
-            (t_ours, t_peer, t_json), (a_ours, a_peer, _) = _interleaved(
-                [lambda: ours_convert(jobs, osp.join(root, 'o.pkl'), args.workers),
-                 lambda: peer_convert(jobs, osp.join(root, 'p.pkl')),
-                 lambda: json_only(jobs)], args.repeat)
-            # Same input, same answer: the comparison is only fair if both agree.
-            same = sum(a['keypoint'].shape == b['keypoint'].shape
-                       and np.array_equal(a['keypoint'], b['keypoint'])
-                       for a, b in zip(a_ours, a_peer))
-            ours, peer = n_kp / t_ours / 1e6, n_kp / t_peer / 1e6
-            print(f'# {name}: {n_videos} videos, {n_kp / 1e6:.2f}M keypoint detections, '
-                  f'{same}/{len(a_ours)} outputs identical to the peer\'s, best of '
-                  f'{args.repeat}, workers={args.workers}; json.load alone '
-                  f'{n_kp / t_json / 1e6:.2f} M keypoints/s')
-            print(f'{name}: ours {ours:.2f} M keypoints/s, peer {peer:.2f} M keypoints/s, '
-                  f'ratio {ours / peer:.1f}', flush=True)
+            for workers in sorted({1, args.workers}):
+                t = interleaved(dict(
+                    ours=lambda: ours_convert(jobs, osp.join(root, 'o.pkl'), workers),
+                    peer=lambda: peer_convert(jobs, osp.join(root, 'p.pkl'), workers),
+                    json=lambda: json_only(jobs)), args.rounds, args.warmup)
+                a_ours, a_peer = t['ours'].result, t['peer'].result
+                # Same input, same answer: the comparison is only fair if both agree.
+                same = sum(a['keypoint'].shape == b['keypoint'].shape
+                           and np.array_equal(a['keypoint'], b['keypoint'])
+                           for a, b in zip(a_ours, a_peer))
+                print(f'# {name}, {workers} process(es) each: {n_videos} videos, '
+                      f'{n_kp / 1e6:.2f}M keypoint detections, {same}/{len(a_ours)} outputs '
+                      f'identical to the peer\'s; json.load alone (one process) '
+                      f'{n_kp / t["json"].median / 1e6:.2f} M keypoints/s', flush=True)
+                rate_line(f'{name} ({workers} process{"es" if workers > 1 else ""} each)',
+                          t['ours'], t['peer'], n_kp / 1e6, 'M keypoints/s')
     finally:
         shutil.rmtree(root, ignore_errors=True)
+    print(f'# {load_average()}')
     return 0
 
 

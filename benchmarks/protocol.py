@@ -86,6 +86,21 @@ def ratio_line(name, ours, peer, scale=1.0, unit='s', higher_is_better=False, no
     return r
 
 
+def rate_line(name, ours, peer, work, unit, note=''):
+    """Print throughputs ``work / time``: median (min-max) each, ratio ours / peer.
+
+    The ratio of median throughputs is the peer's median time over ours.
+    """
+    def fmt(t):
+        lo, hi = t.spread
+        return f'{work / t.median:.3g} {unit} ({work / hi:.3g}-{work / lo:.3g})'
+
+    r = peer.median / ours.median
+    extra = f'  [{note}]' if note else ''
+    print(f'{name}: ours {fmt(ours)}, peer {fmt(peer)}, ratio {r:.3g}{extra}', flush=True)
+    return r
+
+
 def bootstrap_ratio_ci(ours, peer, n_boot=10000, level=0.95, seed=0):
     """Percentile bootstrap CI of median(peer) / median(ours) over paired rounds.
 
@@ -113,5 +128,5 @@ def verdict(ci):
     return 'ours faster' if lo > 1.0 else 'peer faster'
 
 
-__all__ = ['load_average', 'Timing', 'interleaved', 'ratio_line', 'bootstrap_ratio_ci',
-           'verdict']
+__all__ = ['load_average', 'Timing', 'interleaved', 'ratio_line', 'rate_line',
+           'bootstrap_ratio_ci', 'verdict']
