@@ -2,10 +2,12 @@
 
 Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
 
-* ``isp_crop_256x192``: median time of :func:`isp.apply` on a 256x192 uint8
-  crop (what ``RandomLowLight`` sees), best of 3 alternating rounds, against the straightforward numpy
-  implementation of the same chain, :func:`isp.apply_reference`. Goal:
-  ours <= 1 ms.
+* ``isp_crop_256x192``: time of :func:`isp.apply` on a 256x192 uint8 crop
+  (what ``RandomLowLight`` sees) against the straightforward numpy
+  implementation of the same chain, :func:`isp.apply_reference`: both get the
+  same ``--crops`` calls (the same crop and parameter sequence), interleaved
+  call by call after one warm-up call each; the median over all calls with its
+  IQR. Goal: ours median <= 1 ms.
 * ``converter_640x480``: throughput of the offline converter's per-image work
   (decode + synthesise + encode + atomic write, ``twin.convert_one_isp``) in
   ``--workers`` processes, against the decode + encode loop alone (the I/O
@@ -13,12 +15,16 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
 * ``converter_640x480_numpy``: the same per-image work in one process, ours
   against the numpy reference chain.
 
+The converter figures use the shared protocol (benchmarks/protocol.py): one
+warm-up pass each, then ``--rounds`` interleaved passes; the median
+throughput over all passes with its min-max.
+
 CycleGAN-Turbo's published speed (0.29 s/img on an A6000, img2img-turbo's
 README) is printed as a comment for comparison; it is not run here.
 
 Usage::
 
-    python benchmarks/bench_lowlight.py [--quick] [--workers 2] [--images 200]
+    python benchmarks/bench_lowlight.py [--quick] [--workers 2] [--images 200] [--rounds 3]
 """
 import argparse
 import multiprocessing as mp
@@ -26,10 +32,12 @@ import os
 import os.path as osp
 import sys
 import tempfile
-import time
 
 import cv2
 import numpy as np
+
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
+from protocol import interleaved, load_average, rate_line, ratio_line  # noqa: E402
 
 
 def coco_like_jpeg(rng, w=640, h=480, quality=90):
@@ -52,36 +60,29 @@ def coco_like_jpeg(rng, w=640, h=480, quality=90):
     return buf.tobytes()
 
 
-def median_ms(fn, n):
-    fn(0)
-    ts = []
-    for i in range(n):
-        t = time.perf_counter()
-        fn(i)
-        ts.append(time.perf_counter() - t)
-    return float(np.median(ts)) * 1e3
+def bench_crop(n):
+    """Per-call timings of ours and the reference on the same ``n`` calls.
 
-
-def bench_crop(n, rounds=3):
-    """Median ms per crop, ours and the reference, the best of ``rounds``.
-
-    The rounds alternate ours and the reference, so a slow spell of the
-    (shared, virtual) machine hits both; the best round's median is kept
-    for each, as timeit keeps its best repeat.
+    Call i of each uses the same crop, parameters and noise seed; the calls
+    alternate (benchmarks/protocol.py), so a slow spell of the shared machine
+    hits both.
     """
     from lowlight_mm.lowlight import isp
     rng = np.random.default_rng(0)
     crop = cv2.GaussianBlur(rng.integers(0, 256, (256, 192, 3), dtype=np.uint8),
                             (0, 0), 1.5)
-    params = [isp.sample_params(isp.derive_rng(0, i)) for i in range(n)]
-    m = max(5, n // 10)
-    ours, peer = [], []
-    for _ in range(rounds):
-        ours.append(median_ms(lambda i: isp.apply(crop, params[i % n],
-                                                  isp.derive_rng(1, i), 'bgr'), n))
-        peer.append(median_ms(lambda i: isp.apply_reference(crop, params[i % n],
-                                                            isp.derive_rng(1, i), 'bgr'), m))
-    return min(ours), min(peer), ours
+    params = [isp.sample_params(isp.derive_rng(0, i)) for i in range(n + 1)]
+    calls = dict(ours=0, peer=0)
+
+    def call(name, fn):
+        def run():
+            i = calls[name] % len(params)
+            calls[name] += 1
+            return fn(crop, params[i], isp.derive_rng(1, i), 'bgr')
+        return run
+
+    return interleaved(dict(ours=call('ours', isp.apply),
+                            peer=call('peer', isp.apply_reference)), n, warmup=1)
 
 
 def _io_only(task):
@@ -107,9 +108,9 @@ def _numpy_chain(task):
     return name
 
 
-def throughput(fn, tasks, workers, cfg):
+def run_pass(fn, tasks, workers, cfg):
+    """``fn`` on every task, in one process or a ``workers``-process pool (timed by the caller)."""
     from lowlight_mm.lowlight import twin
-    t = time.perf_counter()
     if workers == 1:
         twin.init_worker(cfg)
         for task in tasks:
@@ -119,7 +120,6 @@ def throughput(fn, tasks, workers, cfg):
                                           (cfg, )) as pool:
             for _ in pool.imap_unordered(fn, tasks, chunksize=4):
                 pass
-    return len(tasks) / (time.perf_counter() - t)
 
 
 def main(argv=None):
@@ -129,17 +129,21 @@ def main(argv=None):
     p.add_argument('--images', type=int, default=None,
                    help='converter images (default 200, quick 16)')
     p.add_argument('--crops', type=int, default=None,
-                   help='crop repetitions (default 300, quick 30)')
+                   help='crop calls of each contender (default 300, quick 30)')
+    p.add_argument('--rounds', type=int, default=None,
+                   help='timed converter passes of each contender (default 3, quick 1)')
     args = p.parse_args(argv)
     n_img = args.images or (16 if args.quick else 200)
     n_crop = args.crops or (30 if args.quick else 300)
+    args.rounds = args.rounds or (1 if args.quick else 3)
     cv2.setNumThreads(1)
     from lowlight_mm.lowlight import twin
 
-    ours, peer, rounds = bench_crop(n_crop)
-    print(f'isp_crop_256x192: ours {ours:.3f} ms, peer numpy_reference '
-          f'{peer:.3f} ms, ratio {peer / ours:.1f}  (best of 3 rounds; ours per round: '
-          f'{", ".join(f"{r:.3f}" for r in rounds)} ms)')
+    print(f'# {load_average()}', flush=True)
+    t = bench_crop(n_crop)
+    ratio_line('isp_crop_256x192', t['ours'], t['peer'], 1e3, 'ms', spread='IQR',
+               note=f'median of {n_crop} calls each, alternating; peer numpy_reference; '
+                    'goal: ours <= 1 ms')
 
     with tempfile.TemporaryDirectory() as tmp:
         src = osp.join(tmp, 'src')
@@ -155,22 +159,21 @@ def main(argv=None):
             return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
                         preset='default', ranges={}, jpeg_quality=95)
 
-        # Interleave and repeat so shared-core noise hits both sides alike.
-        ours_r, io_r = [], []
-        for rep in range(1 if args.quick else 2):
-            io_r.append(throughput(_io_only, tasks, args.workers, cfg('io')))
-            ours_r.append(throughput(twin.convert_one_isp, tasks, args.workers,
-                                     cfg('ours')))
-        ours, io = max(ours_r), max(io_r)
-        print(f'converter_640x480: ours {ours:.1f} img/s, peer '
-              f'decode_encode_only {io:.1f} img/s, ratio {ours / io:.2f} '
-              f'({args.workers} workers)')
+        t = interleaved(dict(
+            ours=lambda: run_pass(twin.convert_one_isp, tasks, args.workers, cfg('ours')),
+            peer=lambda: run_pass(_io_only, tasks, args.workers, cfg('io'))),
+            args.rounds, warmup=1)
+        rate_line('converter_640x480', t['ours'], t['peer'], n_img, 'img/s',
+                  note=f'{args.workers} workers each; peer decode_encode_only; '
+                       'goal: ours >= 100 img/s on 2 cores')
         sub = tasks[:max(4, n_img // 8)]
-        ours1 = throughput(twin.convert_one_isp, sub, 1, cfg('ours1'))
-        np1 = throughput(_numpy_chain, sub, 1, cfg('np1'))
-        print(f'converter_640x480_numpy: ours {ours1:.1f} img/s, peer '
-              f'numpy_reference_chain {np1:.1f} img/s, ratio {ours1 / np1:.1f} '
-              '(1 process)')
+        t = interleaved(dict(
+            ours=lambda: run_pass(twin.convert_one_isp, sub, 1, cfg('ours1')),
+            peer=lambda: run_pass(_numpy_chain, sub, 1, cfg('np1'))),
+            args.rounds, warmup=1)
+        rate_line('converter_640x480_numpy', t['ours'], t['peer'], len(sub), 'img/s',
+                  note='1 process each; peer numpy_reference_chain')
+    print(f'# {load_average()}')
     print('# published: CycleGAN-Turbo day2night 0.29 s/img = 3.4 img/s on an '
           'A6000 GPU (img2img-turbo README); not run here')
     return 0

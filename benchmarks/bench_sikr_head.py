@@ -10,16 +10,19 @@ Same FastPose backbone and DUC neck, three heads, each with its own loss:
 
 A step is forward + loss + backward + Adam update, on CPU; the head figures
 time the head alone (logits, loss and backward to fixed neck features). The
-variants run interleaved in a rotating order, after a warm-up, and the
-median is reported. Goal: (a) <= 1.0x (b).
+variants run on one protocol (benchmarks/protocol.py): a warm-up step each,
+then interleaved rounds in a rotating order; each figure is the median over
+all rounds with its min-max, and the ratio (ours / peer, time) comes with a
+95 % bootstrap interval over the paired rounds. When that interval covers 1
+the line says ``parity``: the two cannot be told apart on this machine (shared
+with other jobs; the load average is printed). Goal: (a) <= 1.0x (b).
 
     python benchmarks/bench_sikr_head.py            # FastPose-R50, batch 8, 256x192
     python benchmarks/bench_sikr_head.py --quick    # R18, batch 2, 128x96
 """
 import argparse
-import statistics
+import os.path as osp
 import sys
-import time
 
 import numpy as np
 import torch
@@ -30,6 +33,9 @@ import lowlight_mm  # noqa: F401
 from mmpose.codecs import MSRAHeatmap, RegressionLabel
 from mmpose.registry import MODELS
 from mmpose.structures import PoseDataSample
+
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
+from protocol import bootstrap_ratio_ci, interleaved, load_average, verdict  # noqa: E402
 
 K = 17
 
@@ -108,19 +114,19 @@ def make_head_step(model, feats, samples):
     return step
 
 
-def measure(steps, repeats):
-    """Interleaved timings: name -> list of seconds."""
-    times = {n: [] for n in steps}
-    names = list(steps)
-    for fn in steps.values():  # warm-up
-        fn()
-    for r in range(repeats):
-        # rotate the order so that no variant always runs first
-        for name in names[r % len(names):] + names[:r % len(names)]:
-            t0 = time.perf_counter()
-            steps[name]()
-            times[name].append(time.perf_counter() - t0)
-    return times
+def compare(name, times, peer, what):
+    """Print ``name: ours X ms (min-max), peer Y ms (min-max), ratio Z`` (ours / peer).
+
+    The verdict is ``parity`` unless the bootstrap interval of the ratio excludes 1.
+    """
+    ours, other = times['sikr'], times[peer]
+    speedup_ci = bootstrap_ratio_ci(ours.times, other.times)  # peer / ours
+    lo, hi = 1 / speedup_ci[1], 1 / speedup_ci[0]
+    # A bootstrap over a handful of rounds has too few distinct resamples to separate.
+    call = verdict(speedup_ci) if len(ours.times) >= 8 else 'parity (too few rounds to separate)'
+    print(f'{name}: ours {ours.fmt(1e3, "ms")}, peer {other.fmt(1e3, "ms")} ({what}), '
+          f'ratio {ours.median / other.median:.3f}  [95% CI {lo:.3f}-{hi:.3f} over '
+          f'{len(ours.times)} paired rounds: {call}]', flush=True)
 
 
 def main(argv=None):
@@ -128,39 +134,32 @@ def main(argv=None):
     parser.add_argument('--quick', action='store_true',
                         help='FastPose-R18, batch 2, 128x96 (a smoke run)')
     parser.add_argument('--repeats', type=int, default=None,
-                        help='timed steps per variant (default 5, quick 3)')
+                        help='timed rounds of every variant (default 15, quick 10); the '
+                        'head-only figures use at least 20')
     args = parser.parse_args(argv)
     depth, batch, input_size = ((18, 2, (96, 128)) if args.quick else
                                 (50, 8, (192, 256)))
-    repeats = args.repeats or (3 if args.quick else 5)
+    repeats = args.repeats or (10 if args.quick else 15)
+    print(f'# {load_average()}', flush=True)
     models, heatmap_size = build_models(depth, input_size)
     inputs = torch.randn(batch, 3, input_size[1], input_size[0])
     samples = make_samples(batch, input_size, heatmap_size)
     steps = {n: make_step(m, inputs, samples) for n, m in models.items()}
-    times = measure(steps, repeats)
-    med = {n: statistics.median(t) * 1e3 for n, t in times.items()}
+    times = interleaved(steps, repeats, warmup=1)
     h, w = input_size[1] // 4, input_size[0] // 4
     feats = (torch.randn(batch, 128, h, w, requires_grad=True), )
     head_steps = {n: make_head_step(m, feats, samples)
                   for n, m in models.items()}
-    head_times = measure(head_steps, max(repeats, 10))
-    head_med = {n: statistics.median(t) * 1e3 for n, t in head_times.items()}
-    tag = (f'FastPose-R{depth} batch {batch} {input_size[0]}x{input_size[1]}, '
-           f'CPU, {torch.get_num_threads()} threads, median of {repeats}')
-    print(f'# {tag}')
-    print(f'sikr_train_step_vs_heatmap: ours {med["sikr"]:.1f} ms, '
-          f'peer {med["heatmap"]:.1f} ms (HeatmapHead+KeypointMSELoss), '
-          f'ratio {med["sikr"] / med["heatmap"]:.3f}')
-    print(f'sikr_train_step_vs_integral: ours {med["sikr"]:.1f} ms, '
-          f'peer {med["integral"]:.1f} ms (IntegralRegressionHead+SmoothL1Loss), '
-          f'ratio {med["sikr"] / med["integral"]:.3f}')
-    print(f'sikr_head_step_vs_heatmap: ours {head_med["sikr"]:.2f} ms, '
-          f'peer {head_med["heatmap"]:.2f} ms (HeatmapHead+KeypointMSELoss), '
-          f'ratio {head_med["sikr"] / head_med["heatmap"]:.3f}')
-    print(f'sikr_head_step_vs_integral: ours {head_med["sikr"]:.2f} ms, '
-          f'peer {head_med["integral"]:.2f} ms '
-          f'(IntegralRegressionHead+SmoothL1Loss), '
-          f'ratio {head_med["sikr"] / head_med["integral"]:.3f}')
+    head_times = interleaved(head_steps, max(repeats, 20), warmup=1)
+    print(f'# FastPose-R{depth} batch {batch} {input_size[0]}x{input_size[1]}, CPU, '
+          f'{torch.get_num_threads()} threads; every variant: 1 warm-up step, then '
+          f'{repeats} interleaved rounds (head alone: {max(repeats, 20)})')
+    heatmap, integral = 'HeatmapHead+KeypointMSELoss', 'IntegralRegressionHead+SmoothL1Loss'
+    compare('sikr_train_step_vs_heatmap', times, 'heatmap', heatmap)
+    compare('sikr_train_step_vs_integral', times, 'integral', integral)
+    compare('sikr_head_step_vs_heatmap', head_times, 'heatmap', heatmap)
+    compare('sikr_head_step_vs_integral', head_times, 'integral', integral)
+    print(f'# {load_average()}')
     return 0
 
 

@@ -39,11 +39,17 @@ class Timing:
     def spread(self):
         return float(np.min(self.times)), float(np.max(self.times))
 
-    def fmt(self, scale=1.0, unit='s', digits='.4g'):
-        """'median unit (min-max)' with the times multiplied by ``scale``."""
-        lo, hi = self.spread
+    @property
+    def iqr(self):
+        q1, q3 = np.percentile(self.times, [25, 75])
+        return float(q1), float(q3)
+
+    def fmt(self, scale=1.0, unit='s', digits='.4g', spread='min-max'):
+        """'median unit (min-max)' (or ``spread='IQR'``), times multiplied by ``scale``."""
+        lo, hi = self.spread if spread == 'min-max' else self.iqr
+        label = '' if spread == 'min-max' else 'IQR '
         return (f'{self.median * scale:{digits}} {unit} '
-                f'({lo * scale:{digits}}-{hi * scale:{digits}})')
+                f'({label}{lo * scale:{digits}}-{hi * scale:{digits}})')
 
 
 def interleaved(contenders, rounds, warmup=1):
@@ -73,7 +79,8 @@ def interleaved(contenders, rounds, warmup=1):
     return out
 
 
-def ratio_line(name, ours, peer, scale=1.0, unit='s', higher_is_better=False, note=''):
+def ratio_line(name, ours, peer, scale=1.0, unit='s', higher_is_better=False, note='',
+               spread='min-max'):
     """Print ``name: ours X unit (min-max), peer Y unit (min-max), ratio Z``.
 
     For times the ratio is peer / ours (the speed-up); with
@@ -81,7 +88,8 @@ def ratio_line(name, ours, peer, scale=1.0, unit='s', higher_is_better=False, no
     """
     r = ours.median / peer.median if higher_is_better else peer.median / ours.median
     extra = f'  [{note}]' if note else ''
-    print(f'{name}: ours {ours.fmt(scale, unit)}, peer {peer.fmt(scale, unit)}, '
+    print(f'{name}: ours {ours.fmt(scale, unit, spread=spread)}, '
+          f'peer {peer.fmt(scale, unit, spread=spread)}, '
           f'ratio {r:.3g}{extra}', flush=True)
     return r
 
