@@ -49,7 +49,7 @@ sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
 from protocol import interleaved, load_average, rate_line  # noqa: E402
 
 from lowlight_mm.bridge.skeleton import VideoJob, convert_videos, write_annotations  # noqa
-from lowlight_mm.bridge.synthetic import alphapose_records, synthetic_tracks  # noqa
+from lowlight_mm.testing.poses import alphapose_records, synthetic_tracks  # noqa
 
 IMG_SHAPE = (240, 320)
 
