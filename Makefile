@@ -2,7 +2,8 @@
 SHELL := /bin/bash
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 PY := $(if $(PYTHON),$(PYTHON),$(ROOT)/.venv/bin/python)
-# Use the prebuilt wheels next to the checkout when present (saves ~15 min of compiling).
+# Use the prebuilt wheels next to the checkout when present (mmcv from source costs
+# 28 CPU-minutes, docs/benchmarks.md).
 export LOWLIGHT_MM_WHEELHOUSE ?= $(if $(wildcard $(ROOT)/../shared/wheels/*.whl),$(ROOT)/../shared/wheels,)
 PYTEST_ARGS ?=
 

@@ -78,7 +78,7 @@ elif [ -n "$WHEELHOUSE" ] && ls "$WHEELHOUSE"/mmcv-"$MMCV_VER"-*.whl >/dev/null 
   log "mmcv $MMCV_VER from wheelhouse $WHEELHOUSE"
   "${PIP[@]}" install -q --no-deps --no-index --find-links "$WHEELHOUSE" "$MMCV_REQ"
 else
-  log "building mmcv $MMCV_VER with ops from the sdist (about 15 min on 2 cores)"
+  log "building mmcv $MMCV_VER with ops from the sdist (28 CPU-minutes measured; docs/benchmarks.md)"
   "${PIP[@]}" install -q "$BUILD_SETUPTOOLS"
   BUILD=$(mktemp -d)
   trap 'rm -rf "$BUILD"' EXIT
