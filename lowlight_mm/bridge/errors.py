@@ -11,12 +11,13 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
+from ..utils.cli import InputError
 from .formats import get_layout, layout_for_count
 
 __all__ = ['BridgeInputError', 'frame_index']
 
 
-class BridgeInputError(ValueError):
+class BridgeInputError(InputError):
     """Bad pose input. The message names the file, the record and the field.
 
     Attributes:
