@@ -1,18 +1,29 @@
-"""Import time of lowlight_mm against the upstream imports it wraps.
+"""Import time of lowlight_mm against the upstream imports it plugs into.
 
-Peer: ``import mmpose.models, mmaction.models`` (with the DRN placeholder that
-mmaction2 1.2.0 needs), the floor any plugin registering into both pays.
-Each import runs in a fresh interpreter, which reports two figures:
+``import lowlight_mm`` imports neither torch nor any mm* package; its modules
+register when the upstream registries are first used. So the like-for-like
+comparison is the whole cost of a usable stack:
 
-- ``import_time_in_process``: ``time.perf_counter()`` around the import
-  statement inside the interpreter (the figure README quotes);
+- ours: ``import lowlight_mm``, then ``mmpose.models`` and ``mmaction.models``,
+  then a lookup of a plugin class in each registry (``SIKRHead``,
+  ``KeypointScoreFilter``), which imports and registers the plugin's modules;
+- peer: ``import mmpose.models, mmaction.models`` alone (with the DRN
+  placeholder that mmaction2 1.2.0 needs), the floor any plugin registering
+  into both pays.
+
+Each runs in a fresh interpreter, which reports two figures:
+
+- ``import_time_in_process``: ``time.perf_counter()`` around the statements
+  inside the interpreter;
 - ``import_time_wall``: the interpreter's wall time minus that of a bare
   interpreter (``python -c pass``); it adds interpreter shutdown, which for
   torch is a few tenths of a second.
 
-Ours, the peer and the bare interpreter are run on one protocol
-(benchmarks/protocol.py): a warm-up run each (the file cache), then
-``--repeat`` interleaved rounds; median (min-max) over all rounds.
+A third line times ``import lowlight_mm`` alone (in process; README's figure),
+which has no peer: it does the upstream stack's work later, on first use.
+All contenders run on one protocol (benchmarks/protocol.py): a warm-up run
+each (the file cache), then ``--repeat`` interleaved rounds; median (min-max)
+over all rounds.
 
     python benchmarks/bench_import.py [--repeat 5] [--quick]
 """
@@ -31,7 +42,13 @@ PEER_SETUP = ('import sys, types\n'
               'm = types.ModuleType("mmaction.models.localizers.drn.drn"); m.DRN = object\n'
               'sys.modules[p.__name__] = p; sys.modules[m.__name__] = m\n')
 PEER_IMPORT = 'import mmpose.models, mmaction.models'
-OURS_IMPORT = 'import lowlight_mm'
+OURS_LIGHT = 'import lowlight_mm'
+OURS_IMPORT = ('import lowlight_mm\n'
+               'import mmpose.models, mmaction.models\n'
+               'from mmpose.registry import MODELS\n'
+               'from mmaction.registry import TRANSFORMS\n'
+               'assert MODELS.get("SIKRHead") is not None\n'
+               'assert TRANSFORMS.get("KeypointScoreFilter") is not None')
 
 
 def child(setup, statement):
@@ -56,10 +73,11 @@ def main(argv=None):
     parser.add_argument('--quick', action='store_true', help='one round each')
     args = parser.parse_args(argv)
     n = 1 if args.quick else args.repeat
-    inproc = {'ours': Timing('ours'), 'peer': Timing('peer')}
+    inproc = {name: Timing(name) for name in ('ours', 'peer', 'light')}
     t = interleaved(dict(bare=run('pass', None),
                          ours=run(child('', OURS_IMPORT), inproc['ours']),
-                         peer=run(child(PEER_SETUP, PEER_IMPORT), inproc['peer'])),
+                         peer=run(child(PEER_SETUP, PEER_IMPORT), inproc['peer']),
+                         light=run(child('', OURS_LIGHT), inproc['light'])),
                     n, warmup=1)
     for name in inproc:  # the warm-up run's in-process figure is not a round
         inproc[name].times = inproc[name].times[1:]
@@ -67,10 +85,14 @@ def main(argv=None):
         t[name].times = [a - b for a, b in zip(t[name].times, t['bare'].times)]
     print(f'# fresh interpreters; 1 warm-up run each, then {n} interleaved rounds; '
           f'median (min-max); {load_average()}')
-    what = 'peer = mmpose.models + mmaction.models'
+    what = ('ours = lowlight_mm + mmpose.models + mmaction.models + plugin registered; '
+            'peer = mmpose.models + mmaction.models')
     ratio_line('import_time_in_process', inproc['ours'], inproc['peer'], 1, 's', note=what)
     ratio_line('import_time_wall', t['ours'], t['peer'], 1, 's',
                note=what + '; bare interpreter subtracted, shutdown included')
+    print(f'import_lowlight_mm_alone: ours {inproc["light"].fmt()} in process, '
+          f'{t["light"].fmt()} wall  [torch-free; no peer: the stack is imported on first '
+          'use, as in the line above]', flush=True)
     return 0
 
 
