@@ -4,7 +4,10 @@ import pickle
 
 import pytest
 
+import numpy as np
+
 from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
+from lowlight_mm.datasets import arid
 
 from helpers import load_tool
 
@@ -21,12 +24,12 @@ def _make_split(tmp_path, counts, name='ARID1_split1_test.txt', poses=True, fram
     lines, i = [], 0
     root = tmp_path / 'poses'
     for cls, n in counts.items():
-        label = tool.ARID_CLASSES.index(cls)
+        label = arid.ARID_CLASSES.index(cls)
         for k in range(n):
             clip = f'{cls}/{cls}_{k // 10 + 1}_{k % 10 + 1}.avi'
             lines.append(f'{i}\t{label}\t{clip}')
             i += 1
-            if poses and cls in tool.ARID5_TO_NTU60:
+            if poses and cls in arid.ARID5_CLASSES:
                 p = root / cls / f'{cls}_{k // 10 + 1}_{k % 10 + 1}.json'
                 p.parent.mkdir(parents=True, exist_ok=True)
                 kp, sc, pr = synthetic_tracks(frames, 1, (240, 320), seed=i)
@@ -48,8 +51,9 @@ def test_split1_test_gives_302_arid5_clips(tmp_path, capsys):
     anns = data['annotations']
     assert len(anns) == 302
     labels = [a['label'] for a in anns]
-    assert {lab: labels.count(lab) for lab in set(labels)} == {0: 79, 26: 78, 5: 50, 7: 51,
-                                                               8: 44}
+    # ARID-5 labels: drink, jump, pickup, sit down, stand up
+    assert {lab: labels.count(lab) for lab in set(labels)} == {0: 79, 1: 78, 2: 50, 3: 51,
+                                                               4: 44}
     a = anns[0]
     assert a['frame_dir'] == 'Drink/Drink_1_1' and a['label'] == 0
     assert a['img_shape'] == a['original_shape'] == (240, 320)
@@ -58,17 +62,21 @@ def test_split1_test_gives_302_arid5_clips(tmp_path, capsys):
     assert 'test1: 302 clips (Drink 79, Jump 78, Pick 50, Sit 51, Stand 44)' in text
     with open(str(tmp_path / 'arid5_classes.json')) as f:
         cmap = json.load(f)
-    assert cmap['label_space'] == 'NTU-60'
-    assert cmap['classes']['26'] == dict(arid='Jump', arid_label=1, ntu60='jump up')
-    assert sorted(int(k) for k in cmap['classes']) == [0, 5, 7, 8, 26]
+    assert cmap['label_space'] == 'ARID-5'
+    assert cmap['classes'][1] == dict(name='jump', arid='Jump', arid_label=1, ntu60=26,
+                                      ntu60_name='jump up')
+    assert [c['ntu60'] for c in cmap['classes']] == [0, 26, 5, 7, 8]
 
 
 def test_ntu60_mapping():
-    assert tool.ARID5_TO_NTU60 == {'Drink': 0, 'Pick': 5, 'Sit': 7, 'Stand': 8, 'Jump': 26}
-    assert tool.ARID_CLASSES == ('Drink', 'Jump', 'Pick', 'Pour', 'Push', 'Run', 'Sit',
+    assert arid.ARID5_TO_NTU60 == {'Drink': 0, 'Pick': 5, 'Sit': 7, 'Stand': 8, 'Jump': 26}
+    assert arid.ARID5_NAMES == ('drink', 'jump', 'pickup', 'sit down', 'stand up')
+    assert arid.ARID5_NTU60 == (0, 26, 5, 7, 8)
+    assert sum(arid.ARID5_TEST1_COUNTS.values()) == 302
+    assert arid.ARID_CLASSES == ('Drink', 'Jump', 'Pick', 'Pour', 'Push', 'Run', 'Sit',
                                  'Stand', 'Turn', 'Walk', 'Wave')
-    assert tool.split_name_of('a/ARID1.1_split2_train.txt') == 'train2'
-    assert tool.split_name_of('list.txt') == 'list'
+    assert arid.split_name_of('a/ARID1.1_split2_train.txt') == 'train2'
+    assert arid.split_name_of('list.txt') == 'list'
 
 
 def test_two_splits_short_side_check_and_all_classes(tmp_path, capsys):
@@ -90,7 +98,7 @@ def test_two_splits_short_side_check_and_all_classes(tmp_path, capsys):
     # every class, ARID labels: the Walk clip has no poses -> reported, others converted
     rc = tool.main(['--results', str(root), '--split-list', str(test), '--out', out,
                     '--all-classes', '--no-progress'])
-    assert rc == 2
+    assert rc == 3  # EXIT_PARTIAL
     assert 'line 4: no pose file for Walk/Walk_1_1.avi' in capsys.readouterr().err
     with open(out, 'rb') as f:
         assert [a['label'] for a in pickle.load(f)['annotations']] == [0, 0, 6]
@@ -106,7 +114,47 @@ def test_malformed_split_lists(tmp_path, capsys, line, msg):
     lst.write_text(line)
     rc = tool.main(['--results', str(tmp_path), '--split-list', str(lst),
                     '--out', str(tmp_path / 'a.pkl')])
-    assert rc == 1
+    assert rc == 2  # EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert msg in err and str(lst) in err
     assert not (tmp_path / 'a.pkl').exists()
+
+
+def test_stratified_holdout_by_hand():
+    labels = [0] * 10 + [1] * 5 + [2] * 1
+    idx = arid.stratified_holdout(labels, 0.2, seed=3)
+    # round(0.2 * n) per class, at least one: 2 of class 0, 1 of class 1, 1 of class 2
+    got = np.asarray(labels)[idx]
+    assert (got == 0).sum() == 2 and (got == 1).sum() == 1 and (got == 2).sum() == 1
+    assert idx == sorted(idx) and len(set(idx)) == len(idx)
+    # the draw is numpy's default_rng(seed), class by class in label order
+    rng = np.random.default_rng(3)
+    expect = sorted(rng.choice(np.arange(10), 2, replace=False).tolist()
+                    + rng.choice(np.arange(10, 15), 1, replace=False).tolist() + [15])
+    assert idx == expect
+    assert arid.stratified_holdout(labels, 1.0) == list(range(16))
+    with pytest.raises(ValueError):
+        arid.stratified_holdout(labels, 0)
+
+
+def test_holdout_writes_a_stratified_val_split(tmp_path, capsys):
+    root, test = _make_split(tmp_path, {'Drink': 10, 'Jump': 5, 'Walk': 3}, frames=4)
+    train = tmp_path / 'split1_train.txt'
+    train.write_text(test.read_text())  # same clips: only the split names differ here
+    out = str(tmp_path / 'a.pkl')
+    args = ['--results', str(root), '--split-list', str(test), str(train), '--out', out,
+            '--holdout', 'train1', '--holdout-fraction', '0.4', '--seed', '1', '--no-progress']
+    assert tool.main(args) == 0
+    with open(out, 'rb') as f:
+        split = pickle.load(f)['split']
+    assert sorted(split) == ['test1', 'train1', 'val1']
+    val = split['val1']
+    assert set(val) <= set(split['train1'])
+    assert sum(v.startswith('Drink/') for v in val) == 4 and sum(
+        v.startswith('Jump/') for v in val) == 2
+    assert 'val1: 6 clips (Drink 4, Jump 2)' in capsys.readouterr().out
+    assert tool.main(args) == 0
+    with open(out, 'rb') as f:
+        assert pickle.load(f)['split']['val1'] == val  # seeded: the same hold-out again
+    rc = tool.main(args[:-7] + ['--holdout', 'test9'])
+    assert rc == 2 and '--holdout test9: no such split' in capsys.readouterr().err

@@ -1,0 +1,153 @@
+"""The conversion options and run shared by the skeleton-annotation tools.
+
+``tools/dataset_converters/arid_to_mmaction.py`` (and any other tool that turns
+pose results into a ``PoseDataset`` pickle) adds these options with
+:func:`add_conversion_args` and converts with :func:`convert_and_write`, so the
+options and their report are the same everywhere. Stdlib and the pure bridge
+at import; :func:`check_annotations` imports mmaction2 when called.
+"""
+import argparse
+import os.path as osp
+import sys
+from typing import Dict, List, Optional
+
+from ..utils.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL, CLIError
+
+__all__ = ['STGCN_CONFIG', 'add_conversion_args', 'check_conversion_args',
+           'check_annotations', 'convert_and_write']
+
+STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
+
+
+def add_conversion_args(p: argparse.ArgumentParser) -> None:
+    """Add the shared conversion options to ``p``."""
+    p.add_argument('--format', default='auto', choices=['auto', 'alphapose', 'mmpose'],
+                   help='input format (default: told from the file)')
+    p.add_argument('--out', required=True, help='output annotation .pkl')
+    p.add_argument('--num-person', type=int, default=2,
+                   help='persons kept per video, M (default 2, as the NTU ST-GCN configs)')
+    p.add_argument('--short-side', type=int,
+                   help='scale frames and keypoints so the short side is this')
+    p.add_argument('--frame-base', type=int, default=0,
+                   help='subtract from frame numbers in image ids (1 if numbered from 1)')
+    p.add_argument('--tracker', default='hungarian', choices=['hungarian', 'greedy'],
+                   help='matching for inputs without track ids')
+    p.add_argument('--max-gap', type=int, default=10,
+                   help='most missing frames a track may bridge (default 10)')
+    p.add_argument('--ignore-track-ids', action='store_true',
+                   help="always use the package's tracker, even when idx are track ids")
+    p.add_argument('--score-thr', type=float,
+                   help='drop keypoints scoring below this at conversion time')
+    p.add_argument('--filter-mode', default='zero', choices=['zero', 'interpolate'],
+                   help='what a dropped keypoint becomes (with --score-thr)')
+    p.add_argument('--drop-empty', action='store_true',
+                   help='leave out videos without detections (they are still reported)')
+    p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
+    p.add_argument('--check', action='store_true',
+                   help='load the result through PoseDataset and the ST-GCN test pipeline')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+
+def check_conversion_args(args) -> None:
+    """Raise :class:`CLIError` on out-of-range shared options."""
+    if args.num_person < 1:
+        raise CLIError(f'--num-person must be >= 1, got {args.num_person}')
+    if args.workers < 1:
+        raise CLIError(f'--workers must be >= 1, got {args.workers}')
+    if args.short_side is not None and args.short_side < 1:
+        raise CLIError(f'--short-side must be >= 1, got {args.short_side}')
+    if args.max_gap < 0:
+        raise CLIError(f'--max-gap must be >= 0, got {args.max_gap}')
+
+
+def check_annotations(ann_file: str, split: Optional[str], num_person: int,
+                      clip_len: int = 100, num_clips: int = 10, limit: int = 3) -> List[tuple]:
+    """Load ``ann_file`` through ``PoseDataset`` and the ST-GCN test pipeline.
+
+    The pipeline is ``test_pipeline`` of mmaction2's
+    ``stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py``, with
+    ``FormatGCNInput.num_person`` set to ``num_person``.
+
+    Returns:
+        list[tuple]: ``(frame_dir, inputs shape (num_clips, M, T, V, C), label)``
+        for the first ``limit`` samples.
+    """
+    import lowlight_mm  # noqa: F401  (compat first, then mmaction imports work)
+    import mmaction
+    from mmengine.config import Config
+    from mmengine.registry import DefaultScope
+    from mmaction.datasets import PoseDataset
+
+    cfg_path = osp.join(osp.dirname(mmaction.__file__), '.mim', STGCN_CONFIG)
+    pipeline = [dict(t) for t in Config.fromfile(cfg_path).test_pipeline]
+    for t in pipeline:
+        if t['type'] == 'FormatGCNInput':
+            t['num_person'] = num_person
+        if t['type'] == 'UniformSampleFrames':
+            t['clip_len'], t['num_clips'] = clip_len, num_clips
+    out = []
+    with DefaultScope.overwrite_default_scope('mmaction'):
+        ds = PoseDataset(ann_file=ann_file, pipeline=pipeline, split=split, test_mode=True)
+        for i in range(min(limit, len(ds))):
+            item = ds[i]
+            out.append((ds.get_data_info(i)['frame_dir'], tuple(item['inputs'].shape),
+                        int(item['data_samples'].gt_label.item())))
+    return out
+
+
+def convert_and_write(args, jobs, errors: List[str],
+                      splits: Optional[Dict[str, List[str]]] = None) -> int:
+    """Convert ``jobs``, write the pickle, report, optionally check.
+
+    Args:
+        args (argparse.Namespace): with the options of :func:`add_conversion_args`
+            (and ``split_name`` when ``splits`` is None).
+        jobs (list[VideoJob]): the videos.
+        errors (list[str]): errors found before converting, reported with the rest.
+        splits (dict, optional): ``{name: [frame_dir, ...]}``; default
+            ``{args.split_name: every converted video}``. Videos that failed
+            are left out of every split.
+
+    Returns:
+        int: ``EXIT_OK``; ``EXIT_BAD_INPUT`` when nothing could be converted
+        (nothing is written); ``EXIT_PARTIAL`` when some videos failed.
+    """
+    from .skeleton import convert_videos, write_annotations
+    anns, stats, conv_errors = convert_videos(
+        jobs, workers=args.workers, progress=not args.no_progress,
+        drop_empty=args.drop_empty, fmt=args.format,
+        read_kwargs=dict(frame_base=args.frame_base), num_person=args.num_person,
+        short_side=args.short_side, use_track_ids=not args.ignore_track_ids,
+        tracker=dict(method=args.tracker, max_gap=args.max_gap),
+        score_thr=args.score_thr, filter_mode=args.filter_mode)
+    errors = errors + conv_errors
+    stats.failed = len(errors)
+    if not anns:
+        for e in errors:
+            print(f'error: {e}', file=sys.stderr)
+        print(f'error: nothing converted ({len(errors)} file(s) failed)', file=sys.stderr)
+        return EXIT_BAD_INPUT
+    done = [a['frame_dir'] for a in anns]
+    if splits is None:
+        splits = {args.split_name: done}
+    else:
+        have = set(done)
+        splits = {k: [d for d in v if d in have] for k, v in splits.items()}
+    write_annotations(anns, args.out, splits)
+    print(f'wrote {args.out}: {stats.summary()}')
+    print('splits: ' + ', '.join(f'{k}={len(v)}' for k, v in splits.items()))
+    if stats.empty_videos:
+        names = ', '.join(stats.empty_names[:20]) + (', ...' if stats.empty_videos > 20 else '')
+        print(f'note: {stats.empty_videos} video(s) had no detection'
+              + (' and were left out' if args.drop_empty else ' (kept with 0 persons)')
+              + f': {names}')
+    if args.check:
+        first = next((k for k, v in splits.items() if v), None)
+        for frame_dir, shape, lab in check_annotations(args.out, first, args.num_person):
+            print(f'check: {frame_dir}: inputs {shape} (num_clips, M, T, V, C), label {lab}')
+    if errors:
+        print(f'{len(errors)} file(s) could not be converted:', file=sys.stderr)
+        for e in errors:
+            print(f'  {e}', file=sys.stderr)
+        return EXIT_PARTIAL
+    return EXIT_OK
