@@ -30,6 +30,9 @@ REGISTRATIONS = (
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.lowlight.transforms'),
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.datasets.transforms'),
     ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.transforms'),
+    ('mmaction.registry', 'MODELS', 'lowlight_mm.action'),
+    ('mmaction.registry', 'METRICS', 'lowlight_mm.action'),
+    ('mmaction.registry', 'HOOKS', 'lowlight_mm.action'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
 )
@@ -47,8 +50,8 @@ def _register():
 
 _register()
 
-_SUBPACKAGES = ('bridge', 'compat', 'datasets', 'engine', 'fileio', 'lowlight', 'models',
-                'thresholds', 'transforms')
+_SUBPACKAGES = ('action', 'bridge', 'compat', 'datasets', 'engine', 'evaluation', 'fileio',
+                'lowlight', 'models', 'thresholds', 'transforms')
 
 
 def __getattr__(name):

@@ -2,17 +2,16 @@
 
 One script serves both: the config's ``default_scope`` picks the registries.
 ``--out`` writes the metrics as JSON; ``--dump`` pickles every prediction.
+The run itself is :func:`lowlight_mm.evaluation.testing.run_test`, shared with
+``tools/analysis/threshold_sweep.py``.
 """
 import argparse
 import os
 import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
-from lowlight_mm.compat import init_cpu_distributed
-from lowlight_mm.fileio import atomic_dump_json
+from lowlight_mm.evaluation.testing import apply_test_args, run_test
 from mmengine.config import Config, DictAction
-from mmengine.hooks import Hook
-from mmengine.runner import Runner
 
 
 def parse_args(argv=None):
@@ -39,40 +38,14 @@ def parse_args(argv=None):
 
 def merge_args(cfg, args):
     """Apply the command-line arguments to ``cfg``."""
-    # --cfg-options first: they may name test_evaluator fields, which --dump
-    # then turns into a list.
-    if args.cfg_options:
-        cfg.merge_from_dict(args.cfg_options)
-    cfg.launcher = args.launcher
-    cfg.load_from = args.checkpoint
-    if args.work_dir is not None:
-        cfg.work_dir = args.work_dir
-    elif cfg.get('work_dir', None) is None:
-        cfg.work_dir = osp.join('./work_dirs', osp.splitext(osp.basename(args.config))[0])
+    if args.dump is not None and not args.dump.endswith(('.pkl', '.pickle')):
+        raise SystemExit(f'--dump must name a .pkl file, got {args.dump}')
+    apply_test_args(cfg, args.checkpoint, config_path=args.config, work_dir=args.work_dir,
+                    cfg_options=args.cfg_options, launcher=args.launcher, dump=args.dump)
     if args.show_dir is not None:
         from train import set_visualization
         set_visualization(cfg, args.show_dir, args.interval)
-    if args.dump is not None:
-        if not args.dump.endswith(('.pkl', '.pickle')):
-            raise SystemExit(f'--dump must name a .pkl file, got {args.dump}')
-        dump = dict(type='DumpResults', out_file_path=args.dump)
-        evaluator = cfg.test_evaluator
-        cfg.test_evaluator = ([*evaluator, dump] if isinstance(evaluator, (list, tuple))
-                              else [evaluator, dump])
     return cfg
-
-
-class SaveMetricsHook(Hook):
-    """Write the test metrics to a JSON file."""
-
-    def __init__(self, out):
-        self.out = out
-
-    def after_test_epoch(self, runner, metrics=None):
-        if metrics is not None and runner.rank == 0:
-            # numpy scalars in metrics become plain numbers
-            atomic_dump_json(metrics, self.out, indent=2,
-                             default=lambda o: o.item() if hasattr(o, 'item') else str(o))
 
 
 def main(argv=None):
@@ -81,11 +54,7 @@ def main(argv=None):
         if not osp.isfile(path):
             raise SystemExit(f'{what} file not found: {path}')
     cfg = merge_args(Config.fromfile(args.config), args)
-    init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(cfg)
-    if args.out:
-        runner.register_hook(SaveMetricsHook(args.out), 'LOWEST')
-    runner.test()
+    run_test(cfg, out=args.out)
     return 0
 
 

@@ -1,0 +1,9 @@
+"""lowlight_mm.evaluation: classification reports, confusion figures, significance, the sweep.
+
+Pure numpy/scipy (matplotlib for figures, imported when drawing). The Runner
+side of the threshold sweep lives in :mod:`.sweep` and imports mmengine only
+when it evaluates.
+"""
+from .classification import classification_report, confusion_matrix, row_normalise
+
+__all__ = ['classification_report', 'confusion_matrix', 'row_normalise']

@@ -1,0 +1,36 @@
+"""PerClassAccMetric against hand-worked values, as the Evaluator calls it."""
+import pytest
+import torch
+
+import lowlight_mm  # noqa: F401
+
+
+def _sample(label, score):
+    return dict(gt_label=torch.tensor([label]), pred_score=torch.tensor(score))
+
+
+def test_metric_by_hand():
+    from mmaction.registry import METRICS
+    from mmengine.evaluator import Evaluator
+    from mmengine.registry import DefaultScope
+    with DefaultScope.overwrite_default_scope('mmaction'):
+        ev = Evaluator([METRICS.build(dict(type='PerClassAccMetric'))])
+    ev.dataset_meta = dict(classes=('drink', 'jump', 'sit down'))
+    # labels 0,0,1,2 ; argmax 0,2,1,1
+    ev.process([_sample(0, [.6, .3, .1]), _sample(0, [.2, .3, .5]),
+                _sample(1, [.1, .8, .1]), _sample(2, [.3, .4, .3])])
+    m = ev.evaluate(4)
+    assert m['acc/top1'] == pytest.approx(2 / 4)
+    assert m['acc/mean1'] == pytest.approx((0.5 + 1 + 0) / 3)
+    assert m['acc/class/drink'] == pytest.approx(0.5)
+    assert m['acc/class/sit_down'] == 0.0
+    assert m['acc/confusion'] == [[1, 0, 1], [0, 1, 0], [0, 1, 0]]
+    assert m['acc/classes'] == ['drink', 'jump', 'sit down'] and m['acc/num_clips'] == 4
+
+
+def test_metric_names_must_match_the_scores():
+    from lowlight_mm.action.metrics import PerClassAccMetric
+    metric = PerClassAccMetric(classes=['a', 'b'])
+    metric.process(None, [_sample(0, [.6, .3, .1])])
+    with pytest.raises(ValueError, match='2 class names for scores of 3 classes'):
+        metric.compute_metrics(metric.results)
