@@ -4,11 +4,12 @@ The one core behind :class:`lowlight_mm.action.metrics.PerClassAccMetric`,
 ``threshold_sweep.py`` and ``compare_pipelines.py``, so a number means the
 same thing wherever it is printed.
 """
+import math
 from typing import Dict, Optional, Sequence
 
 import numpy as np
 
-__all__ = ['confusion_matrix', 'row_normalise', 'classification_report']
+__all__ = ['confusion_matrix', 'row_normalise', 'classification_report', 'json_safe']
 
 
 def confusion_matrix(labels, preds, num_classes: int) -> np.ndarray:
@@ -80,3 +81,23 @@ def classification_report(labels, preds, num_classes: int,
                 per_class=dict(zip(names, recall.tolist())),
                 support=dict(zip(names, support.tolist())),
                 confusion=cm, classes=names, num_clips=n)
+
+
+def json_safe(obj):
+    """``obj`` with plain JSON values: NaN/inf -> None, numpy -> Python, others dropped.
+
+    Dict entries whose value is not a JSON type (tensors, objects) are left out.
+    """
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()
+                if v is None or isinstance(v, (dict, list, tuple, str, int, float, np.generic,
+                                               np.ndarray))}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

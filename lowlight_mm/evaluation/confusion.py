@@ -42,7 +42,7 @@ def plot_confusions(matrices: Sequence, class_names: Sequence[str], out_file: st
     size = 1.0 + 0.75 * k
     fig, axes = plt.subplots(1, len(mats), figsize=(size * len(mats) + 0.8, size + 0.6),
                              squeeze=False)
-    for ax, m, title in zip(axes[0], mats, titles):
+    for n, (ax, m, title) in enumerate(zip(axes[0], mats, titles)):
         pct = row_normalise(m)
         im = ax.imshow(pct, cmap='Blues', vmin=0, vmax=100)
         for i in range(k):
@@ -50,9 +50,11 @@ def plot_confusions(matrices: Sequence, class_names: Sequence[str], out_file: st
                 ax.text(j, i, f'{pct[i, j]:.1f}', ha='center', va='center', fontsize=8,
                         color='white' if pct[i, j] > 60 else 'black')
         ax.set_xticks(range(k), class_names, rotation=45, ha='right')
-        ax.set_yticks(range(k), class_names)
+        # The panels share their rows: names and label on the first only.
+        ax.set_yticks(range(k), class_names if n == 0 else [''] * k)
         ax.set_xlabel('predicted')
-        ax.set_ylabel('true')
+        if n == 0:
+            ax.set_ylabel('true')
         acc = 100.0 * np.trace(m) / m.sum() if m.sum() else float('nan')
         ax.set_title(f'{title} (top-1 {acc:.2f}%)' if title else f'top-1 {acc:.2f}%',
                      fontsize=10)

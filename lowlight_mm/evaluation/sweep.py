@@ -32,6 +32,7 @@ import numpy as np
 
 from ..fileio import atomic_dump_json, atomic_write_text
 from ..utils.cli import InputError
+from .classification import json_safe
 
 __all__ = ['SWEEP_FORMAT', 'SweepInputError', 'AnnSpec', 'ModelSpec', 'parse_ann_spec',
            'load_split', 'split_scores', 'parse_methods', 'fit_methods', 'choose_best',
@@ -284,20 +285,6 @@ def evaluate_row(config: str, checkpoint: str, spec: AnnSpec, threshold: Optiona
     return run_test(cfg)
 
 
-def _jsonable(obj):
-    """Metrics as JSON values: NaN -> None, numpy -> Python, tensors dropped."""
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()
-                if isinstance(v, (dict, list, tuple, str, int, float, np.generic))}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def _metric(metrics: dict, key: str, where: str) -> float:
     if key not in metrics:
         raise SweepInputError(f'{where}: the test run reported no {key!r} (it reported '
@@ -364,7 +351,7 @@ def run_sweep(models: Sequence[ModelSpec], config: str, checkpoint: str,
             value = dict(top1=_metric(metrics, metric, str(spec)),
                          mean_class=(float(metrics[mean_key]) if mean_key in metrics
                                      else None),
-                         metrics=_jsonable(metrics),
+                         metrics=json_safe(metrics),
                          work_dir=work)
             cache.put(key, value)
             cached = False
@@ -425,7 +412,7 @@ def run_sweep(models: Sequence[ModelSpec], config: str, checkpoint: str,
     finally:
         if bar is not None:
             bar.close()
-    return doc
+    return json_safe(doc)
 
 
 def _pct(v) -> str:
