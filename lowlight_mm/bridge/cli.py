@@ -19,11 +19,11 @@ __all__ = ['STGCN_CONFIG', 'add_conversion_args', 'check_conversion_args',
 STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
 
 
-def add_conversion_args(p: argparse.ArgumentParser) -> None:
-    """Add the shared conversion options to ``p``."""
+def add_conversion_args(p: argparse.ArgumentParser, out_required: bool = True) -> None:
+    """Add the shared conversion options to ``p`` (``--out`` optional if not ``out_required``)."""
     p.add_argument('--format', default='auto', choices=['auto', 'alphapose', 'mmpose'],
                    help='input format (default: told from the file)')
-    p.add_argument('--out', required=True, help='output annotation .pkl')
+    p.add_argument('--out', required=out_required, help='output annotation .pkl')
     p.add_argument('--num-person', type=int, default=2,
                    help='persons kept per video, M (default 2, as the NTU ST-GCN configs)')
     p.add_argument('--short-side', type=int,

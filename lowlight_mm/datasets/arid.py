@@ -28,7 +28,8 @@ from ..utils.cli import InputError
 __all__ = ['ARID_CLASSES', 'ARID5_CLASSES', 'ARID5_NAMES', 'ARID5_NTU60', 'ARID5_TO_NTU60',
            'NTU60_NAMES', 'ARID_IMG_SHAPE', 'ARID_FPS', 'ARID5_TEST1_COUNTS',
            'SplitListError', 'SplitEntry', 'parse_split_list', 'split_name_of',
-           'val_name_of', 'stratified_holdout', 'find_pose_file', 'build_jobs', 'class_map']
+           'val_name_of', 'stratified_holdout', 'holdout_lines', 'find_pose_file', 'build_jobs',
+           'class_map']
 
 #: The 11 ARID v1.0 classes; a class's index is its ARID label.
 ARID_CLASSES: Tuple[str, ...] = ('Drink', 'Jump', 'Pick', 'Pour', 'Push', 'Run', 'Sit',
@@ -135,6 +136,33 @@ def stratified_holdout(labels: Sequence[int], fraction: float, seed: int = 0) ->
         k = min(len(idx), max(1, int(round(fraction * len(idx)))))
         chosen.extend(rng.choice(idx, size=k, replace=False).tolist())
     return sorted(chosen)
+
+
+def holdout_lines(path: str, fraction: float = 0.2, seed: int = 0,
+                  all_classes: bool = False) -> List[str]:
+    """The lines of split list ``path`` that :func:`build_jobs` holds out.
+
+    The same clips as ``build_jobs([path], holdout=<its split>, ...)`` gives as
+    the validation split, as the list's own lines: written to a file
+    (``split1_val.txt``), it is a split list that pose extraction and
+    :func:`build_jobs` read like ARID's own.
+
+    Args:
+        path (str): an ARID split list (e.g. ``split1_train.txt``).
+        fraction (float): see :func:`stratified_holdout`.
+        seed (int): see :func:`stratified_holdout`.
+        all_classes (bool): hold out from all 11 classes, not ARID-5.
+
+    Returns:
+        list[str]: the chosen lines, in the list's order.
+    """
+    entries = [e for e in parse_split_list(path) if all_classes or e[2] in ARID5_CLASSES]
+    if not entries:
+        raise SplitListError(f'{path}: no clip of the kept classes to hold out')
+    with open(path, encoding='utf-8') as f:
+        lines = f.read().splitlines()
+    keep = stratified_holdout([e[1] for e in entries], fraction, seed)
+    return [lines[entries[i][0] - 1].rstrip('\r') for i in keep]
 
 
 def find_pose_file(root: str, clip: str) -> Optional[str]:

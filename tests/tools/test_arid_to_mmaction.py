@@ -158,3 +158,25 @@ def test_holdout_writes_a_stratified_val_split(tmp_path, capsys):
         assert pickle.load(f)['split']['val1'] == val  # seeded: the same hold-out again
     rc = tool.main(args[:-7] + ['--holdout', 'test9'])
     assert rc == 2 and '--holdout test9: no such split' in capsys.readouterr().err
+
+
+def test_write_holdout_list_is_the_same_val_split(tmp_path, capsys):
+    root, train = _make_split(tmp_path, {'Drink': 10, 'Sit': 6, 'Wave': 4},
+                              name='split1_train.txt')
+    val = tmp_path / 'split1_val.txt'
+    assert tool.main(['--split-list', str(train), '--write-holdout', str(val)]) == 0
+    lines = val.read_text().splitlines()
+    assert len(lines) == 2 + 1  # round(0.2 * 10), round(0.2 * 6); Wave is not ARID-5
+    assert set(lines) <= set(train.read_text().splitlines())
+    out = str(tmp_path / 'a.pkl')
+    assert tool.main(['--results', str(root), '--split-list', str(train), str(val),
+                      '--out', out, '--no-progress']) == 0
+    with open(out, 'rb') as f:
+        from_list = pickle.load(f)['split']['val1']
+    out2 = str(tmp_path / 'b.pkl')
+    assert tool.main(['--results', str(root), '--split-list', str(train), '--holdout',
+                      'train1', '--out', out2, '--no-progress']) == 0
+    with open(out2, 'rb') as f:
+        assert pickle.load(f)['split']['val1'] == from_list
+    assert tool.main(['--split-list', str(train)]) == 2
+    assert '--results and --out are required' in capsys.readouterr().err
