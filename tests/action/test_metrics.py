@@ -34,3 +34,18 @@ def test_metric_names_must_match_the_scores():
     metric.process(None, [_sample(0, [.6, .3, .1])])
     with pytest.raises(ValueError, match='2 class names for scores of 3 classes'):
         metric.compute_metrics(metric.results)
+
+
+def test_top1_and_mean1_agree_with_mmactions_accmetric():
+    import numpy as np
+    from mmaction.evaluation import AccMetric
+    from lowlight_mm.action.metrics import PerClassAccMetric
+    rng = np.random.default_rng(0)
+    labels = np.r_[np.arange(5), rng.integers(0, 5, 35)]  # every class has clips
+    scores = rng.random((40, 5))
+    samples = [_sample(int(lab), s.tolist()) for lab, s in zip(labels, scores)]
+    ours, peer = PerClassAccMetric(), AccMetric()
+    for m in (ours, peer):
+        m.process(None, [dict(s) for s in samples])
+    a, b = ours.compute_metrics(ours.results), peer.compute_metrics(peer.results)
+    assert a['top1'] == pytest.approx(b['top1']) and a['mean1'] == pytest.approx(b['mean1'])
