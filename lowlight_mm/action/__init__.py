@@ -1,5 +1,24 @@
-"""lowlight_mm.action: the MMAction2-side modules (class-subset head, metrics, hooks)."""
-from .heads import ClassSubsetGCNHead
-from .metrics import ConfusionFigureHook, PerClassAccMetric
+"""lowlight_mm.action: every MMAction2-side module (registered into ``mmaction.registry``).
 
-__all__ = ['ClassSubsetGCNHead', 'PerClassAccMetric', 'ConfusionFigureHook']
+* :class:`KeypointScoreFilter` (TRANSFORMS): the keypoint-score filter in the
+  skeleton pipeline (a thin adapter over :mod:`lowlight_mm.thresholds.filter`);
+* :class:`ClassSubsetGCNHead` (MODELS): a GCN head answering among a subset of
+  its classes (NTU-60 -> ARID-5);
+* :class:`PerClassAccMetric` (METRICS) and :class:`ConfusionFigureHook`
+  (HOOKS): per-class accuracy, the confusion matrix and its figure.
+
+The classes are imported on first access, so that a pipeline lookup does not
+import mmaction2's models.
+"""
+import importlib
+
+_LAZY = {'KeypointScoreFilter': '.transforms', 'ClassSubsetGCNHead': '.heads',
+         'PerClassAccMetric': '.metrics', 'ConfusionFigureHook': '.metrics'}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -4,14 +4,16 @@
 pose results into a ``PoseDataset`` pickle) adds these options with
 :func:`add_conversion_args` and converts with :func:`convert_and_write`, so the
 options and their report are the same everywhere. Stdlib and the pure bridge
-at import; :func:`check_annotations` imports mmaction2 when called.
+at import; :func:`check_annotations` imports mmaction2 when called (it is the
+optional ``--check``, which a torch-free conversion never runs).
 """
 import argparse
 import os.path as osp
 import sys
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 from ..utils.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL, CLIError
+from .skeleton import convert_videos, write_annotations
 
 __all__ = ['STGCN_CONFIG', 'add_conversion_args', 'check_conversion_args',
            'check_annotations', 'convert_and_write']
@@ -96,7 +98,8 @@ def check_annotations(ann_file: str, split: Optional[str], num_person: int,
 
 
 def convert_and_write(args, jobs, errors: List[str],
-                      splits: Optional[Dict[str, List[str]]] = None) -> int:
+                      splits: Optional[Dict[str, List[str]]] = None,
+                      keypoint_filter: Optional[Callable] = None) -> int:
     """Convert ``jobs``, write the pickle, report, optionally check.
 
     Args:
@@ -107,19 +110,24 @@ def convert_and_write(args, jobs, errors: List[str],
         splits (dict, optional): ``{name: [frame_dir, ...]}``; default
             ``{args.split_name: every converted video}``. Videos that failed
             are left out of every split.
+        keypoint_filter (callable, optional): the conversion-time filter
+            (``--score-thr``), bound by the tool:
+            ``partial(lowlight_mm.thresholds.filter.filter_keypoints,
+            threshold=T, mode=M)``; the bridge does not import the thresholds.
 
     Returns:
         int: ``EXIT_OK``; ``EXIT_BAD_INPUT`` when nothing could be converted
         (nothing is written); ``EXIT_PARTIAL`` when some videos failed.
     """
-    from .skeleton import convert_videos, write_annotations
+    if args.score_thr is not None and keypoint_filter is None:
+        raise CLIError('--score-thr: the tool gave no keypoint filter to apply it with')
     anns, stats, conv_errors = convert_videos(
         jobs, workers=args.workers, progress=not args.no_progress,
         drop_empty=args.drop_empty, fmt=args.format,
         read_kwargs=dict(frame_base=args.frame_base), num_person=args.num_person,
         short_side=args.short_side, use_track_ids=not args.ignore_track_ids,
         tracker=dict(method=args.tracker, max_gap=args.max_gap),
-        score_thr=args.score_thr, filter_mode=args.filter_mode)
+        keypoint_filter=keypoint_filter)
     errors = errors + conv_errors
     stats.failed = len(errors)
     if not anns:

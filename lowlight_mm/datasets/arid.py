@@ -23,6 +23,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..bridge.skeleton import VideoJob
 from ..utils.cli import InputError
 
 __all__ = ['ARID_CLASSES', 'ARID5_CLASSES', 'ARID5_NAMES', 'ARID5_NTU60', 'ARID5_TO_NTU60',
@@ -203,7 +204,6 @@ def build_jobs(root: str, lists: Sequence[str], all_classes: bool = False,
     Raises:
         SplitListError: a bad list, a split given twice, an unknown hold-out.
     """
-    from ..bridge.skeleton import VideoJob
     jobs, splits, errors, counts, seen, classes = [], {}, [], {}, {}, {}
     for lst in lists:
         name = split_name_of(lst)

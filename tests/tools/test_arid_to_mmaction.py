@@ -3,14 +3,11 @@ import json
 import pickle
 
 import pytest
-
 import numpy as np
-
-from lowlight_mm.bridge.synthetic import alphapose_records, dump_json, synthetic_tracks
-from lowlight_mm.datasets import arid
-
 from helpers import load_tool
 
+from lowlight_mm.datasets import arid
+from lowlight_mm.testing.poses import alphapose_records, dump_json, synthetic_tracks
 
 tool = load_tool('dataset_converters/arid_to_mmaction.py')
 
