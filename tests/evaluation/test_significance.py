@@ -122,3 +122,18 @@ def test_compare_tool(tmp_path, capsys):
     bad = _dump(tmp_path / 'bad.pkl', dirs[:-1] + ['other'], labels, pa)
     assert tool.main([a, bad, '--names', 'M_b', 'M_a', '--out-dir', str(out)]) == 2
     assert f"clip '{dirs[-1]}'" in capsys.readouterr().err
+
+
+def test_evaluation_cores_and_arid_tables_import_no_deep_learning_stack():
+    import subprocess
+    import sys
+    from helpers import ROOT
+    code = ('import sys\n'
+            'import lowlight_mm.evaluation.significance, lowlight_mm.evaluation.sweep\n'
+            'import lowlight_mm.evaluation.classification, lowlight_mm.datasets.arid\n'
+            'print(sorted(m for m in sys.modules if m.split(".")[0] in\n'
+            '      ("torch", "mmengine", "mmcv", "mmpose", "mmaction", "mmdet")))\n')
+    out = subprocess.run([sys.executable, '-W', 'ignore', '-c', code], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == '[]'

@@ -1,9 +1,10 @@
-"""tools/dataset_converters/arid_to_mmaction.py: ARID-5 with NTU-60 labels."""
+"""tools/dataset_converters/arid_to_mmaction.py: ARID-5 clips, ARID-5 labels, the hold-out."""
 import json
 import pickle
 
-import pytest
 import numpy as np
+import pytest
+
 from helpers import load_tool
 
 from lowlight_mm.datasets import arid
