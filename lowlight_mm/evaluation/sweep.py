@@ -31,6 +31,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..fileio import atomic_dump_json, atomic_write_text
+from ..thresholds import ThresholdError, fit_threshold, save_thresholds
 from ..utils.cli import InputError
 from .classification import json_safe
 
@@ -165,7 +166,6 @@ def fit_methods(scores, methods: Sequence[str], **fit_options) -> Dict[str, dict
         (ThresholdResult | None), message)``. ``none`` has threshold None
         (no filter); a fit that found no threshold has None and a message.
     """
-    from ..thresholds import ThresholdError, fit_threshold
     out = {}
     for m in methods:
         if m == 'none':
@@ -320,7 +320,6 @@ def run_sweep(models: Sequence[ModelSpec], config: str, checkpoint: str,
         dict: see docs/evaluation.md (``format``, ``config``, ``checkpoint``,
         ``metric``, ``methods``, ``models`` and ``table``).
     """
-    from ..thresholds import save_thresholds
     methods = parse_methods(methods)
     if len({m.name for m in models}) != len(models):
         raise SweepInputError('--model: a model name is given twice')

@@ -49,3 +49,22 @@ def test_top1_and_mean1_agree_with_mmactions_accmetric():
         m.process(None, [dict(s) for s in samples])
     a, b = ours.compute_metrics(ours.results), peer.compute_metrics(peer.results)
     assert a['top1'] == pytest.approx(b['top1']) and a['mean1'] == pytest.approx(b['mean1'])
+
+
+def test_confusion_hook_draws_each_confusion_metric(tmp_path):
+    import logging
+    from types import SimpleNamespace
+
+    import cv2
+    from lowlight_mm.action.metrics import ConfusionFigureHook
+    runner = SimpleNamespace(work_dir=str(tmp_path), rank=0, logger=logging.getLogger('t'),
+                             cfg=SimpleNamespace(filename='/x/cfg.py'))
+    metrics = {'day/confusion': [[2, 0], [1, 1]], 'day/classes': ['a', 'b'],
+               'night/confusion': [[0, 2], [0, 2]], 'night/classes': ['a', 'b'],
+               'day/top1': 0.75}
+    hook = ConfusionFigureHook()
+    hook.after_test_epoch(runner, metrics)
+    hook.after_val_epoch(runner, metrics)  # val=False: nothing
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['confusion_day_test.png',
+                                                          'confusion_night_test.png']
+    assert cv2.imread(str(tmp_path / 'confusion_day_test.png')) is not None
