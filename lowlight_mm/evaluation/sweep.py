@@ -25,12 +25,13 @@ import math
 import os
 import os.path as osp
 import pickle
+import shutil
 import time
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ..fileio import atomic_dump_json, atomic_write_text
+from ..fileio import atomic_dump_json, atomic_path, atomic_write_text
 from ..thresholds import ThresholdError, fit_threshold, save_thresholds
 from ..utils.cli import InputError
 from .classification import json_safe
@@ -342,11 +343,14 @@ def run_sweep(models: Sequence[ModelSpec], config: str, checkpoint: str,
         key = cache.key(config=cfg_hash, checkpoint=ckpt_hash, ann=file_sha256(spec.path),
                         split=spec.split, method=label, threshold=threshold, metric=metric)
         hit = cache.get(key)
-        if hit is not None and (dump is None or osp.isfile(dump)):
+        # The predictions are kept per key, so that a row from the cache always
+        # brings its own dump (not the last one written to `dump`).
+        kept = None if dump is None else cache.path(key)[:-len('.json')] + '_preds.pkl'
+        if hit is not None and (kept is None or osp.isfile(kept)):
             value, cached = hit, True
         else:
             work = osp.join(out_dir, 'work', _safe(model), f'{split_tag}_{_safe(label)}')
-            metrics = evaluate(config, checkpoint, spec, threshold, work, cfg_options, dump)
+            metrics = evaluate(config, checkpoint, spec, threshold, work, cfg_options, kept)
             value = dict(top1=_metric(metrics, metric, str(spec)),
                          mean_class=(float(metrics[mean_key]) if mean_key in metrics
                                      else None),
@@ -354,6 +358,9 @@ def run_sweep(models: Sequence[ModelSpec], config: str, checkpoint: str,
                          work_dir=work)
             cache.put(key, value)
             cached = False
+        if dump is not None:
+            with atomic_path(dump) as tmp:
+                shutil.copyfile(kept, tmp)
         if bar is not None:
             bar.update(1)
         return value, cached

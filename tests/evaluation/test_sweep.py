@@ -33,7 +33,7 @@ class FakeEvaluate:
         t = 0.0 if threshold is None else threshold
         if dump:
             with open(dump, 'wb') as f:
-                pickle.dump([], f)
+                pickle.dump(dict(split=spec.split, threshold=threshold), f)
         # peaks at t = 0.45; the test split is 0.1 lower
         top1 = 0.8 - abs(t - 0.45) - (0.1 if spec.split == 'test1' else 0)
         return {'acc/top1': top1, 'acc/mean1': top1 / 2, 'acc/class/drink': float('nan')}
@@ -58,7 +58,9 @@ def test_sweep_chooses_on_val_tests_once_and_caches(tmp_path):
     assert rows['otsu']['fit']['params']['means'][0] < rows['otsu']['fit']['params']['means'][1]
     # 5 validation runs, then one test run with the best (0.45: 0.8 by construction).
     assert [c[0] for c in ev.calls] == ['val1'] * 5 + ['test1']
-    assert ev.calls[-1][1] == 0.45 and ev.calls[-1][2].endswith('M_a_test_preds.pkl')
+    assert ev.calls[-1][1] == 0.45
+    dump = tmp_path / 'out' / 'M_a_test_preds.pkl'
+    assert pickle.load(open(dump, 'rb')) == dict(split='test1', threshold=0.45)
     assert ev.calls[0][1] is None  # 'none': no filter
     entry = doc['models']['M_a']
     assert entry['chosen'] == '0.45' and entry['val_top1'] == pytest.approx(0.8)
@@ -83,9 +85,19 @@ def test_sweep_chooses_on_val_tests_once_and_caches(tmp_path):
     assert ev2.calls == [] and doc2['table'] == doc['table']
     assert all(r['cached'] for r in doc2['models']['M_a']['rows'])
     ev3 = FakeEvaluate()
-    sweep.run_sweep([model], CONFIG, str(ckpt), methods + ['0.5'], str(tmp_path / 'out'),
-                    evaluate=ev3, progress=False)
-    assert ev3.calls == [('val1', 0.5, None)]
+    doc3 = sweep.run_sweep([model], CONFIG, str(ckpt), ['0.5', '0.45', '0.9'],
+                           str(tmp_path / 'out'), evaluate=ev3, progress=False)
+    assert ev3.calls == [('val1', 0.5, None)]  # 0.45 still wins: its test row is cached
+    assert doc3['models']['M_a']['test_cached']
+    ev3b = FakeEvaluate()
+    sweep.run_sweep([model], CONFIG, str(ckpt), ['0.5', '0.9'], str(tmp_path / 'out'),
+                    evaluate=ev3b, progress=False)
+    assert [c[:2] for c in ev3b.calls] == [('test1', 0.5)]
+    assert pickle.load(open(dump, 'rb'))['threshold'] == 0.5
+    # Back to 0.45 from the cache: the dump is 0.45's again, not the last one written.
+    sweep.run_sweep([model], CONFIG, str(ckpt), methods, str(tmp_path / 'out'),
+                    evaluate=FakeEvaluate(), progress=False)
+    assert pickle.load(open(dump, 'rb'))['threshold'] == 0.45
     ckpt.write_bytes(b'other weights')
     ev4 = FakeEvaluate()
     sweep.run_sweep([model], CONFIG, str(ckpt), ['none'], str(tmp_path / 'out'),
