@@ -6,11 +6,12 @@ The run itself is :func:`lowlight_mm.evaluation.testing.run_test`, shared with
 ``tools/analysis/threshold_sweep.py``.
 """
 import argparse
-import os
-import os.path as osp
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
+from lowlight_mm.engine.runner_utils import (add_launcher_args, require_file, set_local_rank,
+                                             set_visualization)
 from lowlight_mm.evaluation.testing import apply_test_args, run_test
+from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 
 
@@ -27,32 +28,26 @@ def parse_args(argv=None):
     parser.add_argument('--show-dir', help='save visualised predictions here')
     parser.add_argument('--interval', type=int, default=1,
                         help='visualise every n-th sample')
-    parser.add_argument('--launcher', choices=['none', 'pytorch', 'slurm', 'mpi'],
-                        default='none', help='job launcher')
-    parser.add_argument('--local_rank', '--local-rank', type=int, default=0)
+    add_launcher_args(parser)
     args = parser.parse_args(argv)
-    if 'LOCAL_RANK' not in os.environ:
-        os.environ['LOCAL_RANK'] = str(args.local_rank)
+    set_local_rank(args)
     return args
 
 
 def merge_args(cfg, args):
     """Apply the command-line arguments to ``cfg``."""
-    if args.dump is not None and not args.dump.endswith(('.pkl', '.pickle')):
-        raise SystemExit(f'--dump must name a .pkl file, got {args.dump}')
     apply_test_args(cfg, args.checkpoint, config_path=args.config, work_dir=args.work_dir,
                     cfg_options=args.cfg_options, launcher=args.launcher, dump=args.dump)
     if args.show_dir is not None:
-        from train import set_visualization
         set_visualization(cfg, args.show_dir, args.interval)
     return cfg
 
 
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
-    for path, what in ((args.config, 'config'), (args.checkpoint, 'checkpoint')):
-        if not osp.isfile(path):
-            raise SystemExit(f'{what} file not found: {path}')
+    require_file(args.config, 'config')
+    require_file(args.checkpoint, 'checkpoint')
     cfg = merge_args(Config.fromfile(args.config), args)
     run_test(cfg, out=args.out)
     return 0

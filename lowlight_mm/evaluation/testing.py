@@ -6,21 +6,12 @@ same run as ``tools/test.py CONFIG CKPT --cfg-options ...`` with the row's
 overrides. This is the Runner side of :mod:`lowlight_mm.evaluation`; the
 package's ``__init__`` does not import it.
 """
-import os.path as osp
 from typing import Optional
 
-from mmengine.hooks import Hook
+from ..engine.runner_utils import set_work_dir
+from ..utils.cli import CLIError
 
-from ..fileio import atomic_dump_json
-
-__all__ = ['apply_test_args', 'run_test', 'SaveMetricsHook', 'json_default']
-
-
-def json_default(o):
-    """numpy scalars and arrays, tensors -> plain JSON values; anything else -> str."""
-    if hasattr(o, 'tolist'):
-        return o.tolist()
-    return str(o)
+__all__ = ['apply_test_args', 'run_test']
 
 
 def apply_test_args(cfg, checkpoint: str, config_path: Optional[str] = None,
@@ -47,34 +38,15 @@ def apply_test_args(cfg, checkpoint: str, config_path: Optional[str] = None,
         cfg.merge_from_dict(cfg_options)
     cfg.launcher = launcher
     cfg.load_from = checkpoint
-    if work_dir is not None:
-        cfg.work_dir = work_dir
-    elif cfg.get('work_dir', None) is None:
-        name = osp.splitext(osp.basename(config_path or cfg.filename or 'test'))[0]
-        cfg.work_dir = osp.join('./work_dirs', name)
+    set_work_dir(cfg, work_dir, config_path or cfg.filename or 'test')
     if dump is not None:
         if not dump.endswith(('.pkl', '.pickle')):
-            raise ValueError(f'--dump must name a .pkl file, got {dump}')
+            raise CLIError(f'--dump must name a .pkl file, got {dump}')
         evaluator = cfg.test_evaluator
         entry = dict(type='DumpResults', out_file_path=dump)
         cfg.test_evaluator = ([*evaluator, entry] if isinstance(evaluator, (list, tuple))
                               else [evaluator, entry])
     return cfg
-
-
-class SaveMetricsHook(Hook):
-    """Write the test metrics to a JSON file (atomically, on rank 0).
-
-    Args:
-        out (str): the JSON file.
-    """
-
-    def __init__(self, out):
-        self.out = out
-
-    def after_test_epoch(self, runner, metrics=None):
-        if metrics is not None and runner.rank == 0:
-            atomic_dump_json(metrics, self.out, indent=2, default=json_default)
 
 
 def run_test(cfg, out: Optional[str] = None) -> dict:
@@ -90,6 +62,7 @@ def run_test(cfg, out: Optional[str] = None) -> dict:
     from mmengine.runner import Runner
 
     from ..compat import init_cpu_distributed
+    from ..engine.runner_utils import SaveMetricsHook
     init_cpu_distributed(cfg)
     runner = Runner.from_cfg(cfg)
     if out:

@@ -2,7 +2,7 @@
 import pytest
 from mmengine.config import Config
 
-from lowlight_mm.evaluation.testing import apply_test_args, json_default
+from lowlight_mm.evaluation.testing import apply_test_args
 
 
 def test_options_then_dump_then_defaults():
@@ -21,9 +21,3 @@ def test_options_then_dump_then_defaults():
     with pytest.raises(ValueError, match='must name a .pkl'):
         apply_test_args(Config(dict(test_evaluator=[])), 'ck.pth', dump='p.json')
 
-
-def test_json_default():
-    import numpy as np
-    assert json_default(np.float32(0.5)) == 0.5
-    assert json_default(np.arange(3)) == [0, 1, 2]
-    assert json_default(object).startswith("<class")
