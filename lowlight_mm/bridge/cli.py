@@ -12,7 +12,7 @@ import os.path as osp
 import sys
 from typing import Callable, Dict, List, Optional
 
-from ..utils.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL, CLIError
+from ..utils.cli import EXIT_OK, EXIT_PARTIAL, CLIError
 from .skeleton import convert_videos, write_annotations
 
 __all__ = ['STGCN_CONFIG', 'add_conversion_args', 'check_conversion_args',
@@ -116,8 +116,11 @@ def convert_and_write(args, jobs, errors: List[str],
             threshold=T, mode=M)``; the bridge does not import the thresholds.
 
     Returns:
-        int: ``EXIT_OK``; ``EXIT_BAD_INPUT`` when nothing could be converted
-        (nothing is written); ``EXIT_PARTIAL`` when some videos failed.
+        int: ``EXIT_OK``, or ``EXIT_PARTIAL`` when some videos failed.
+
+    Raises:
+        CLIError: nothing could be converted (nothing is written); under
+            ``cli_main`` that is one error line and ``EXIT_BAD_INPUT``.
     """
     if args.score_thr is not None and keypoint_filter is None:
         raise CLIError('--score-thr: the tool gave no keypoint filter to apply it with')
@@ -131,10 +134,9 @@ def convert_and_write(args, jobs, errors: List[str],
     errors = errors + conv_errors
     stats.failed = len(errors)
     if not anns:
-        for e in errors:
-            print(f'error: {e}', file=sys.stderr)
-        print(f'error: nothing converted ({len(errors)} file(s) failed)', file=sys.stderr)
-        return EXIT_BAD_INPUT
+        # One line (the tools' convention): the first cause and the count.
+        first = f'; first: {errors[0]}' if errors else ''
+        raise CLIError(f'nothing converted ({len(errors)} file(s) failed){first}')
     done = [a['frame_dir'] for a in anns]
     if splits is None:
         splits = {args.split_name: done}

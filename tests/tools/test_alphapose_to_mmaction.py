@@ -219,9 +219,9 @@ def test_per_frame_dirs_of_mmpose_predictions(tmp_path):
     # Without the flag the same folder is read as one file per frame: every
     # frame becomes its own one-frame "video", so the flag is needed.
     assert tool.find_results(str(root))[0][1].endswith('000000')
-    with pytest.raises(tool.CliError, match='needs a folder'):
+    with pytest.raises(tool.CLIError, match='needs a folder'):
         tool.find_results(out, per_frame_dirs=True)
-    with pytest.raises(tool.CliError, match='no folder holds .json'):
+    with pytest.raises(tool.CLIError, match='no folder holds .json'):
         empty = tmp_path / 'empty'
         empty.mkdir()
         tool.find_results(str(empty), per_frame_dirs=True)

@@ -34,18 +34,15 @@ from typing import Dict, List, Optional, Sequence, Tuple
 # Runnable as a script from anywhere in the repository.
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
-from lowlight_mm.bridge.skeleton import (VideoJob, convert_videos,  # noqa: E402
-                                         write_annotations)
+# The conversion options and run shared with arid_to_mmaction.py.
+from lowlight_mm.bridge.cli import (add_conversion_args, check_annotations,  # noqa: E402,F401
+                                    check_conversion_args,
+                                    convert_and_write)
+from lowlight_mm.bridge.skeleton import VideoJob  # noqa: E402
 from lowlight_mm.thresholds.filter import filter_keypoints  # noqa: E402
-from lowlight_mm.utils.cli import (EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL,  # noqa: E402
-                                   CLIError, cli_main, report)
+from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 
 RESULT_EXTS = ('.json', '.pkl', '.pickle')
-STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
-
-
-# The name arid_to_mmaction.py uses.
-CliError = CLIError
 
 
 def find_results(spec: str, per_frame_dirs: bool = False) -> List[Tuple[str, str]]:
@@ -128,84 +125,6 @@ def _is_int(s: str) -> bool:
         return False
 
 
-def check_annotations(ann_file: str, split: Optional[str], num_person: int,
-                      clip_len: int = 100, num_clips: int = 10, limit: int = 3) -> List[tuple]:
-    """Load ``ann_file`` through ``PoseDataset`` and the ST-GCN test pipeline.
-
-    The pipeline is ``test_pipeline`` of mmaction2's
-    ``stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py``, unchanged except
-    for ``FormatGCNInput.num_person`` (set to ``num_person``) and, when given,
-    the clip length / number of clips of ``UniformSampleFrames``.
-
-    Returns:
-        list[tuple]: ``(frame_dir, inputs shape (num_clips, M, T, V, C), label)``
-        for the first ``limit`` samples.
-    """
-    import lowlight_mm  # noqa: F401  (compat first, then mmaction imports work)
-    import mmaction
-    from mmengine.config import Config
-    from mmengine.registry import DefaultScope
-    from mmaction.datasets import PoseDataset
-
-    cfg_path = osp.join(osp.dirname(mmaction.__file__), '.mim', STGCN_CONFIG)
-    pipeline = [dict(t) for t in Config.fromfile(cfg_path).test_pipeline]
-    for t in pipeline:
-        if t['type'] == 'FormatGCNInput':
-            t['num_person'] = num_person
-        if t['type'] == 'UniformSampleFrames':
-            t['clip_len'], t['num_clips'] = clip_len, num_clips
-    out = []
-    # The pipeline's names are mmaction's; the caller's scope is left as it was.
-    with DefaultScope.overwrite_default_scope('mmaction'):
-        ds = PoseDataset(ann_file=ann_file, pipeline=pipeline, split=split, test_mode=True)
-        for i in range(min(limit, len(ds))):
-            item = ds[i]
-            out.append((ds.get_data_info(i)['frame_dir'], tuple(item['inputs'].shape),
-                        int(item['data_samples'].gt_label.item())))
-    return out
-
-
-def add_conversion_args(p: argparse.ArgumentParser) -> None:
-    """The conversion options shared with ``arid_to_mmaction.py``."""
-    p.add_argument('--format', default='auto', choices=['auto', 'alphapose', 'mmpose'],
-                   help='input format (default: told from the file)')
-    p.add_argument('--out', required=True, help='output annotation .pkl')
-    p.add_argument('--num-person', type=int, default=2,
-                   help='persons kept per video, M (default 2, as the NTU ST-GCN configs)')
-    p.add_argument('--short-side', type=int,
-                   help='scale frames and keypoints so the short side is this')
-    p.add_argument('--frame-base', type=int, default=0,
-                   help='subtract from frame numbers in image ids (1 if numbered from 1)')
-    p.add_argument('--tracker', default='hungarian', choices=['hungarian', 'greedy'],
-                   help='matching for inputs without track ids')
-    p.add_argument('--max-gap', type=int, default=10,
-                   help='most missing frames a track may bridge (default 10)')
-    p.add_argument('--ignore-track-ids', action='store_true',
-                   help="always use the package's tracker, even when idx are track ids")
-    p.add_argument('--score-thr', type=float,
-                   help='drop keypoints scoring below this at conversion time')
-    p.add_argument('--filter-mode', default='zero', choices=['zero', 'interpolate'],
-                   help='what a dropped keypoint becomes (with --score-thr)')
-    p.add_argument('--drop-empty', action='store_true',
-                   help='leave out videos without detections (they are still reported)')
-    p.add_argument('--workers', type=int, default=1, help='processes (default 1)')
-    p.add_argument('--check', action='store_true',
-                   help='load the result through PoseDataset and the ST-GCN test pipeline')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
-
-
-def check_conversion_args(args) -> None:
-    """Raise CLIError on out-of-range shared options."""
-    if args.num_person < 1:
-        raise CLIError(f'--num-person must be >= 1, got {args.num_person}')
-    if args.workers < 1:
-        raise CLIError(f'--workers must be >= 1, got {args.workers}')
-    if args.short_side is not None and args.short_side < 1:
-        raise CLIError(f'--short-side must be >= 1, got {args.short_side}')
-    if args.max_gap < 0:
-        raise CLIError(f'--max-gap must be >= 0, got {args.max_gap}')
-
-
 def parse_args(argv=None):
     p = argparse.ArgumentParser(
         description='Convert AlphaPose / MMPose keypoints to an MMAction2 skeleton '
@@ -275,64 +194,6 @@ def make_jobs(found: Sequence[Tuple[str, str]], labels: Optional[Dict[str, dict]
     return jobs, errors
 
 
-def run(args, jobs: List[VideoJob], errors: List[str],
-        splits: Optional[Dict[str, List[str]]] = None) -> int:
-    """Convert ``jobs``, write, report, optionally check. Shared with the ARID tool.
-
-    Args:
-        args (argparse.Namespace): Parsed options of :func:`parse_args`.
-        jobs (list[VideoJob]): The videos.
-        errors (list[str]): Errors found before converting, reported with the rest.
-        splits (dict, optional): ``{name: [frame_dir, ...]}``; default
-            ``{args.split_name: every converted video}``. Videos that failed
-            are left out of every split.
-
-    Returns:
-        int: 0, 2 (:data:`EXIT_BAD_INPUT`) when nothing could be converted,
-        3 (:data:`EXIT_PARTIAL`) when some files failed.
-    """
-    anns, stats, conv_errors = convert_videos(
-        jobs, workers=args.workers, progress=not args.no_progress,
-        drop_empty=args.drop_empty, fmt=args.format,
-        read_kwargs=dict(frame_base=args.frame_base), num_person=args.num_person,
-        short_side=args.short_side, use_track_ids=not args.ignore_track_ids,
-        tracker=dict(method=args.tracker, max_gap=args.max_gap),
-        keypoint_filter=(None if args.score_thr is None else partial(
-            filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)))
-    errors = errors + conv_errors
-    stats.failed = len(errors)
-    if not anns:
-        # One line: the first cause and the count (the rest follow the pattern).
-        first = f'; first: {errors[0]}' if errors else ''
-        report('alphapose_to_mmaction',
-               f'nothing converted ({len(errors)} file(s) failed){first}')
-        return EXIT_BAD_INPUT
-    done = [a['frame_dir'] for a in anns]
-    if splits is None:
-        splits = {args.split_name: done}
-    else:
-        have = set(done)
-        splits = {k: [d for d in v if d in have] for k, v in splits.items()}
-    write_annotations(anns, args.out, splits)
-    print(f'wrote {args.out}: {stats.summary()}')
-    print('splits: ' + ', '.join(f'{k}={len(v)}' for k, v in splits.items()))
-    if stats.empty_videos:
-        names = ', '.join(stats.empty_names[:20]) + (', ...' if stats.empty_videos > 20 else '')
-        print(f'note: {stats.empty_videos} video(s) had no detection'
-              + (' and were left out' if args.drop_empty else ' (kept with 0 persons)')
-              + f': {names}')
-    if args.check:
-        first = next((k for k, v in splits.items() if v), None)
-        for frame_dir, shape, lab in check_annotations(args.out, first, args.num_person):
-            print(f'check: {frame_dir}: inputs {shape} (num_clips, M, T, V, C), label {lab}')
-    if errors:
-        print(f'{len(errors)} file(s) could not be converted:', file=sys.stderr)
-        for e in errors:
-            print(f'  {e}', file=sys.stderr)
-        return EXIT_PARTIAL
-    return EXIT_OK
-
-
 @cli_main
 def main(argv=None) -> int:
     """Entry point; returns the exit code (0 ok, 2 bad input, 3 some files failed)."""
@@ -342,7 +203,9 @@ def main(argv=None) -> int:
     labels = read_labels(args.labels) if args.labels else None
     frame_maps = read_frame_map(args.frame_map) if args.frame_map else None
     jobs, errors = make_jobs(found, labels, args.label, args.img_shape, frame_maps)
-    return run(args, jobs, errors)
+    keypoint_filter = None if args.score_thr is None else partial(
+        filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)
+    return convert_and_write(args, jobs, errors, keypoint_filter=keypoint_filter)
 
 
 if __name__ == '__main__':

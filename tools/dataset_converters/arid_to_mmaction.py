@@ -37,7 +37,7 @@ from lowlight_mm.bridge.cli import add_conversion_args, check_conversion_args, c
 from lowlight_mm.datasets.arid import ARID_CLASSES, build_jobs, class_map, holdout_lines
 from lowlight_mm.fileio import atomic_dump_json, atomic_write_text
 from lowlight_mm.thresholds.filter import filter_keypoints
-from lowlight_mm.utils.cli import EXIT_BAD_INPUT, CLIError, cli_main
+from lowlight_mm.utils.cli import CLIError, cli_main
 
 
 def parse_args(argv=None):
@@ -96,10 +96,9 @@ def main(argv=None) -> int:
     keypoint_filter = None if args.score_thr is None else partial(
         filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)
     rc = convert_and_write(args, jobs, errors, splits, keypoint_filter)
-    if rc != EXIT_BAD_INPUT:
-        out = args.class_map or osp.splitext(args.out)[0] + '_classes.json'
-        atomic_dump_json(class_map(args.all_classes), out, indent=2)
-        print(f'wrote {out}')
+    out = args.class_map or osp.splitext(args.out)[0] + '_classes.json'
+    atomic_dump_json(class_map(args.all_classes), out, indent=2)
+    print(f'wrote {out}')
     return rc
 
 
