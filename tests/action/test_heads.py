@@ -65,11 +65,13 @@ def test_subset_prediction_is_argmax_of_the_five_full_logits(num_clips):
 
 
 def test_subset_head_rejects_bad_subsets():
+    from mmengine.registry import DefaultScope
     from lowlight_mm.action.heads import ClassSubsetGCNHead
     for bad in ([], [0, 0], [60], [-1]):
         with pytest.raises(ValueError, match='class_subset'):
             ClassSubsetGCNHead(bad, num_classes=60, in_channels=8)
-    head = ClassSubsetGCNHead([3, 1], num_classes=5, in_channels=8)
+    with DefaultScope.overwrite_default_scope('mmaction'):  # its loss is mmaction's
+        head = ClassSubsetGCNHead([3, 1], num_classes=5, in_channels=8)
     assert head.num_classes == 2 and head.fc.out_features == 5
     assert 'class_subset' not in head.state_dict()  # the checkpoint's keys stay the same
 
