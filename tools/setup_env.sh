@@ -39,7 +39,7 @@ inputs_hash() {
 HASH=$(inputs_hash)
 # The peers the tests compare against (requirements/tests.txt): without them those
 # tests would skip, and tests/conftest.py fails a run with a skip that is not the GPU one.
-TEST_PEERS='import skimage.filters, sklearn.mixture'
+TEST_PEERS='import skimage.filters, sklearn.mixture, statsmodels.stats.contingency_tables'
 if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$HASH" ] && "$PY" tools/check_env.py --quiet \
     && "$PY" -c "$TEST_PEERS" >/dev/null 2>&1; then
   log "already set up ($PY); nothing to do"

@@ -2,17 +2,17 @@
 
 One script serves both: the config's ``default_scope`` picks the registries.
 ``--out`` writes the metrics as JSON; ``--dump`` pickles every prediction.
+The run itself is :func:`lowlight_mm.evaluation.testing.run_test`, shared with
+``tools/analysis/threshold_sweep.py``.
 """
 import argparse
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
-from lowlight_mm.compat import init_cpu_distributed
-from lowlight_mm.engine.runner_utils import (SaveMetricsHook, add_launcher_args,
-                                             require_file, set_local_rank,
-                                             set_visualization, set_work_dir)
-from lowlight_mm.utils.cli import CLIError, cli_main
+from lowlight_mm.engine.runner_utils import (add_launcher_args, require_file, set_local_rank,
+                                             set_visualization)
+from lowlight_mm.evaluation.testing import apply_test_args, run_test
+from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
-from mmengine.runner import Runner
 
 
 def parse_args(argv=None):
@@ -36,22 +36,10 @@ def parse_args(argv=None):
 
 def merge_args(cfg, args):
     """Apply the command-line arguments to ``cfg``."""
-    # --cfg-options first: they may name test_evaluator fields, which --dump
-    # then turns into a list.
-    if args.cfg_options:
-        cfg.merge_from_dict(args.cfg_options)
-    cfg.launcher = args.launcher
-    cfg.load_from = args.checkpoint
-    set_work_dir(cfg, args.work_dir, args.config)
+    apply_test_args(cfg, args.checkpoint, config_path=args.config, work_dir=args.work_dir,
+                    cfg_options=args.cfg_options, launcher=args.launcher, dump=args.dump)
     if args.show_dir is not None:
         set_visualization(cfg, args.show_dir, args.interval)
-    if args.dump is not None:
-        if not args.dump.endswith(('.pkl', '.pickle')):
-            raise CLIError(f'--dump must name a .pkl file, got {args.dump}')
-        dump = dict(type='DumpResults', out_file_path=args.dump)
-        evaluator = cfg.test_evaluator
-        cfg.test_evaluator = ([*evaluator, dump] if isinstance(evaluator, (list, tuple))
-                              else [evaluator, dump])
     return cfg
 
 
@@ -61,11 +49,7 @@ def main(argv=None):
     require_file(args.config, 'config')
     require_file(args.checkpoint, 'checkpoint')
     cfg = merge_args(Config.fromfile(args.config), args)
-    init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(cfg)
-    if args.out:
-        runner.register_hook(SaveMetricsHook(args.out), 'LOWEST')
-    runner.test()
+    run_test(cfg, out=args.out)
     return 0
 
 
