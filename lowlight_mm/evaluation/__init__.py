@@ -1,5 +1,10 @@
-"""Evaluation pieces: metafile writer and model-zoo renderer, leaderboard.
+"""lowlight_mm.evaluation: classification reports, confusion figures, significance, the sweep.
 
-Submodules are imported on use (``from lowlight_mm.evaluation import
-metafile``); importing this package costs nothing.
+Pure numpy/scipy (matplotlib for figures, imported when drawing). The Runner
+side of the threshold sweep lives in :mod:`.sweep` and imports mmengine only
+when it evaluates. The model zoo's :mod:`.metafile` (metafile writer,
+model-zoo renderer) and :mod:`.leaderboard` (stdlib only) are imported on use.
 """
+from .classification import classification_report, confusion_matrix, row_normalise
+
+__all__ = ['classification_report', 'confusion_matrix', 'row_normalise']

@@ -4,8 +4,7 @@ A missing input file (or, for the generators, which read none, an invalid
 count) gives exit code 2 and exactly one stderr line,
 ``<tool>: error: <cause>``, the cause naming the file. Not covered:
 train/test (tests/tools/test_train_test.py checks them), the dist/slurm
-shell scripts, the demo, check_env.py (it reads no input) and
-arid_to_mmaction.py (converted on its own branch; add it here once merged).
+shell scripts, the demo and check_env.py (it reads no input).
 """
 import os
 import os.path as osp
@@ -24,10 +23,15 @@ def _cases(tmp):
     miss = osp.join(tmp, MISSING)
     out = osp.join(tmp, 'out')
     return {
+        'analysis/compare_pipelines.py': [miss, miss, '--out-dir', out],
         'analysis/fit_threshold.py': [miss],
         'analysis/score_histogram.py': [miss, '--out', out + '.png'],
         'analysis/show_night_pairs.py': ['--ann', miss, '--img-dir', tmp, '--out',
                                          out + '.png'],
+        'analysis/threshold_sweep.py': ['--model', 'M', miss, miss, '--config', miss,
+                                        '--checkpoint', miss, '--out-dir', out],
+        'dataset_converters/arid_to_mmaction.py': ['--results', tmp, '--split-list', miss,
+                                                   '--out', out + '.pkl'],
         'dataset_converters/alphapose_to_mmaction.py': [
             '--results', miss, '--label', '0', '--img-shape', '2', '2', '--out',
             out + '.pkl'],
@@ -53,7 +57,7 @@ def test_every_tool_is_listed():
     import glob
     found = {osp.relpath(p, osp.join(ROOT, 'tools'))
              for p in glob.glob(osp.join(ROOT, 'tools', '*', '*.py'))}
-    excluded = {'demo/run_demo.py', 'dataset_converters/arid_to_mmaction.py'}
+    excluded = {'demo/run_demo.py'}
     excluded |= {p for p in found if p.startswith('demo/')}
     assert found - excluded == set(TOOLS)
 
