@@ -31,6 +31,7 @@ REGISTRATIONS = (
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.datasets.transforms'),
     ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.transforms'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
+    ('mmpose.registry', 'METRICS', 'lowlight_mm.evaluation.pose_metrics'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
 )
 

@@ -1,5 +1,6 @@
-"""lowlight_mm.datasets: CocoNightDataset and AlphaPose's box augmentation."""
+"""lowlight_mm.datasets: CocoNightDataset, the online toy world and AlphaPose's box augmentation."""
 from .coco_night import CocoNightDataset
+from .toy_online import ToyOnlineDataset
 from .transforms import AlphaPoseBBoxTransform
 
-__all__ = ['CocoNightDataset', 'AlphaPoseBBoxTransform']
+__all__ = ['CocoNightDataset', 'ToyOnlineDataset', 'AlphaPoseBBoxTransform']

@@ -99,12 +99,16 @@ class FastPoseResNet(BaseModule):
         frozen_stages (int): stages (with the stem, from -1 = none) whose
             parameters are frozen and BN put in eval mode.
         norm_eval (bool): keep every BN in eval mode while training.
+        base_channels (int): width of the stem and the first stage (64 in
+            AlphaPose and torchvision); stage i has ``base_channels * 2**i``
+            planes. Smaller widths make CPU-sized models for the toy world.
         init_cfg (dict | list, optional): e.g.
             ``dict(type='Pretrained', checkpoint='torchvision://resnet50')``,
             which fills every weight except the SE blocks'.
 
     Inputs / outputs: ``x`` (B, 3, H, W) -> tuple of (B, C_i, H/2^(i+2),
-    W/2^(i+2)); C_3 = 2048 for depth >= 50, 512 otherwise.
+    W/2^(i+2)); C_3 = 32 * base_channels for depth >= 50, 8 * base_channels
+    otherwise (2048 and 512 at the default width).
     """
 
     arch_settings = {
@@ -120,6 +124,7 @@ class FastPoseResNet(BaseModule):
                  out_indices: Sequence[int] = (3, ),
                  frozen_stages: int = -1,
                  norm_eval: bool = False,
+                 base_channels: int = 64,
                  init_cfg=None):
         super().__init__(conv_bn_init_cfg() if init_cfg is None else init_cfg)
         if depth not in self.arch_settings:
@@ -135,16 +140,20 @@ class FastPoseResNet(BaseModule):
         self.norm_eval = norm_eval
         block, stage_blocks = self.arch_settings[depth]
 
-        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
-        self.bn1 = nn.BatchNorm2d(64, eps=1e-5, momentum=0.1)
+        if base_channels < 1:
+            raise ValueError(f'base_channels must be >= 1, got {base_channels}')
+        self.base_channels = int(base_channels)
+        c = self.base_channels
+        self.conv1 = nn.Conv2d(3, c, 7, 2, 3, bias=False)
+        self.bn1 = nn.BatchNorm2d(c, eps=1e-5, momentum=0.1)
         self.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
-        self.inplanes = 64
+        self.inplanes = c
         for i, num_blocks in enumerate(stage_blocks):
             self.add_module(
                 f'layer{i + 1}',
-                self._make_layer(block, 64 * 2**i, num_blocks,
+                self._make_layer(block, c * 2**i, num_blocks,
                                  1 if i == 0 else 2))
-        self.out_channels = tuple(64 * 2**i * block.expansion
+        self.out_channels = tuple(c * 2**i * block.expansion
                                   for i in range(4))
         self._freeze_stages()
 

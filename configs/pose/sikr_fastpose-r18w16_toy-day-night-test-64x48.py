@@ -1,0 +1,35 @@
+# The toy counterpart of sikr_fastpose-r50_coco-day-night-test-256x192.py:
+# one checkpoint of the demo's M_b or M_a scored on the toy val split and on
+# its night twin in one tools/test.py run (coco/AP and coco-night/AP), with
+# each domain's keypoint scores in work_dirs/toy_day_night/scores/{day,night}.keypoints.json.
+#   python tools/dataset_converters/make_toy_coco.py --out data/toy_coco
+#   python tools/dataset_converters/coco_to_night.py \
+#       --ann data/toy_coco/annotations/toy_val.json --img-dir data/toy_coco/images/val \
+#       --out-img-dir data/toy_coco/images/val_night \
+#       --out-ann data/toy_coco/annotations/toy_val_night.json --seed 0
+#   python tools/test.py configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py CKPT
+_base_ = ['./sikr_fastpose-r18w16_toy-online-64x48.py']
+
+pack_keys = ('id', 'img_id', 'img_path', 'category_id', 'crowd_index', 'ori_shape',
+             'img_shape', 'input_size', 'input_center', 'input_scale', 'flip',
+             'flip_direction', 'flip_indices', 'raw_ann_info', 'dataset_name', 'domain')
+test_pipeline = [
+    dict(t, meta_keys=pack_keys) if t['type'] == 'PackPoseInputs' else t
+    for t in _base_.val_pipeline
+]
+test_dataloader = dict(
+    dataset=dict(
+        type='CocoNightDataset',
+        mode='both',
+        night_data_prefix=dict(img='images/val_night/'),
+        pipeline=test_pipeline))
+# Each domain's results file (COCO results, per-keypoint scores) goes to
+# <score_prefix>{day,night}.keypoints.json; move it with
+#   --cfg-options test_evaluator.0.outfile_prefix=DIR/day test_evaluator.1.outfile_prefix=DIR/night
+score_prefix = 'work_dirs/toy_day_night/scores/'
+test_evaluator = [
+    dict(type='DomainCocoMetric', domain='day', ann_file=_base_.val_evaluator.ann_file,
+         outfile_prefix=score_prefix + 'day'),
+    dict(type='DomainCocoMetric', domain='night', ann_file=_base_.val_evaluator.ann_file,
+         outfile_prefix=score_prefix + 'night'),
+]
