@@ -1,6 +1,25 @@
-"""lowlight_mm.datasets: CocoNightDataset, the online toy world and AlphaPose's box augmentation."""
-from .coco_night import CocoNightDataset
-from .toy_online import ToyOnlineDataset
-from .transforms import AlphaPoseBBoxTransform
+"""lowlight_mm.datasets: CocoNightDataset, the toy world, and the pipeline transforms.
 
-__all__ = ['CocoNightDataset', 'ToyOnlineDataset', 'AlphaPoseBBoxTransform']
+* :class:`CocoNightDataset` (``mmpose.registry.DATASETS``): COCO plus its
+  synthetic low-light twin;
+* :mod:`.transforms`: every mmpose pipeline transform of the package;
+* :class:`ToyOnlineDataset` (``mmpose.registry.DATASETS``): the toy world
+  rendered on the fly, an endless training set;
+* :mod:`.toy`, :mod:`.toy_actions`, :mod:`.toy_videos`: the procedural toy
+  world, its action clips and videos (pure numpy/cv2).
+
+The registered classes are imported on first access, so that the pure toy
+world and dataset tables do not pull in mmpose.
+"""
+import importlib
+
+_LAZY = {'CocoNightDataset': '.coco_night', 'ToyOnlineDataset': '.toy_online',
+         'AlphaPoseBBoxTransform': '.transforms', 'RandomLowLight': '.transforms'}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
