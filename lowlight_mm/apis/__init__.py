@@ -1,0 +1,28 @@
+"""lowlight_mm.apis: Python entry points for inference on videos.
+
+* :mod:`.inference`: frames from videos, folders, cameras or arrays; any mmdet
+  person detector and any top-down MMPose model, persons batched.
+* :mod:`.boxes`: precomputed person boxes (the ``--boxes`` JSON).
+* :mod:`.extract`: videos to pose files, resumably (``extract_poses.py``).
+
+Submodules are imported on first use, so ``import lowlight_mm.apis`` stays cheap;
+torch, mmdet and mmpose are imported only when a model is built.
+"""
+import importlib
+
+_EXPORTS = {
+    'iter_frames': 'inference', 'Frame': 'inference', 'FrameSourceError': 'inference',
+    'PersonDetector': 'inference', 'BatchTopdownPose': 'inference',
+    'PosePrediction': 'inference',
+    'BoxTable': 'boxes', 'read_boxes': 'boxes', 'BoxesInputError': 'boxes',
+    'VideoInput': 'extract', 'PoseExtractor': 'extract', 'run_extraction': 'extract',
+    'find_inputs': 'extract', 'read_video_list': 'extract', 'read_labels': 'extract',
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f'{__name__}.{_EXPORTS[name]}'), name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

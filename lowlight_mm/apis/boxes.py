@@ -1,0 +1,235 @@
+"""Precomputed person boxes: the ``--boxes`` JSON of ``extract_poses.py``.
+
+Two forms are read (docs/extract_poses.md has the full schema):
+
+* **A list of records**, one person box each::
+
+      [{"video": "clip_000", "frame": 0, "bbox": [x, y, w, h],
+        "score": 0.98, "category_id": 1}, ...]
+
+* **A COCO-style object** whose ``images`` table says which video and frame
+  each ``image_id`` is (``video`` + ``frame``, or ``file_name`` =
+  ``<video id>/<name ending in the frame number>``), and whose
+  ``annotations`` (or ``detections``) list holds ``{image_id, bbox, score,
+  category_id}``.
+
+``bbox`` is COCO's ``[x, y, w, h]`` in source-frame pixels; frames are
+0-based in decode order; ``score`` defaults to 1 and ``category_id`` to 1
+(person); other categories are skipped. Pure numpy and the stdlib.
+"""
+import json
+import os.path as osp
+import re
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from ..utils.cli import InputError
+from .inference import VIDEO_EXTS
+
+__all__ = ['BoxesInputError', 'BoxTable', 'read_boxes']
+
+_TRAILING_INT = re.compile(r'(\d+)\D*$')
+
+
+class BoxesInputError(InputError):
+    """A malformed boxes file; the message names the file, the record and the field."""
+
+    def __init__(self, path, message, record=None, field=None):
+        where = str(path)
+        if record is not None:
+            where += f': record {record}'
+        if field is not None:
+            where += f", field '{field}'"
+        super().__init__(f'{where}: {message}')
+
+
+class BoxTable:
+    """Person boxes by video and frame.
+
+    Attributes:
+        source (str): The file they came from.
+        videos (dict): ``video id -> {frame: (n, 5) float32 x1, y1, x2, y2, score}``,
+            highest score first within a frame.
+        num_records (int): Boxes read (before ``score_thr``).
+        num_kept (int): Boxes kept.
+    """
+
+    def __init__(self, source: str, videos: Dict[str, Dict[int, np.ndarray]],
+                 num_records: int = 0, num_kept: int = 0):
+        self.source = source
+        self.videos = videos
+        self.num_records = num_records
+        self.num_kept = num_kept
+        stems: Dict[str, List[str]] = {}
+        for v in videos:
+            stems.setdefault(v.rsplit('/', 1)[-1], []).append(v)
+        self._stems = stems
+
+    def key_of(self, video_id: str) -> Optional[str]:
+        """The table's key for a video: its id, its base name, or its id's base name.
+
+        ``Drink/Drink_1_1`` finds a table keyed ``Drink_1_1`` (and the reverse)
+        when that base name is unique, so a boxes file may name videos either way.
+        """
+        if video_id in self.videos:
+            return video_id
+        base = video_id.rsplit('/', 1)[-1]
+        if base in self.videos:
+            return base
+        cands = self._stems.get(base, [])
+        return cands[0] if len(cands) == 1 else None
+
+    def for_video(self, video_id: str) -> Dict[int, np.ndarray]:
+        """``{frame: (n, 5) boxes}`` of a video; empty when the file names it nowhere."""
+        key = self.key_of(video_id)
+        return {} if key is None else self.videos[key]
+
+    def boxes(self, video_id: str, frame: int) -> np.ndarray:
+        """``(n, 5)`` float32 xyxy + score boxes of one frame (``(0, 5)`` when none)."""
+        return self.for_video(video_id).get(int(frame), np.zeros((0, 5), np.float32))
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _video_name(v: str) -> str:
+    v = v.replace('\\', '/').strip('/')
+    stem, ext = osp.splitext(v)
+    # "clip.mp4" and "clip" name the same video; other dots are part of the id.
+    return stem if ext.lower() in VIDEO_EXTS else v
+
+
+def _image_table(path, images, frame_base) -> Dict[int, tuple]:
+    if not isinstance(images, list):
+        raise BoxesInputError(path, f'expected a list, got {type(images).__name__}',
+                              None, 'images')
+    table = {}
+    for i, im in enumerate(images):
+        if not isinstance(im, dict) or 'id' not in im:
+            raise BoxesInputError(path, 'expected an object with "id"', i, 'images')
+        if 'video' in im and 'frame' in im:
+            video, frame = im['video'], im['frame']
+            if not isinstance(video, str) or not _is_int(frame) or frame < 0:
+                raise BoxesInputError(path, 'expected "video": str and "frame": int >= 0, '
+                                      f'got {video!r}, {frame!r}', i, 'images')
+        elif isinstance(im.get('file_name'), str) and '/' in im['file_name'].replace('\\', '/'):
+            name = im['file_name'].replace('\\', '/')
+            video, base = name.rsplit('/', 1)
+            m = _TRAILING_INT.search(osp.splitext(base)[0])
+            if m is None:
+                raise BoxesInputError(path, f'{name!r}: the file name has no frame number',
+                                      i, 'file_name')
+            frame = int(m.group(1)) - frame_base
+            if frame < 0:
+                raise BoxesInputError(path, f'{name!r} gives frame {frame} (< 0) with '
+                                      f'frame_base={frame_base}', i, 'file_name')
+        else:
+            raise BoxesInputError(path, 'an image needs "video" and "frame", or "file_name" '
+                                  '= "<video>/<frame file>"', i, 'images')
+        table[im['id']] = (_video_name(video), int(frame))
+    return table
+
+
+def read_boxes(path: str, score_thr: float = 0.0, frame_base: int = 0,
+               category_id: int = 1) -> BoxTable:
+    """Read a boxes JSON.
+
+    Args:
+        path (str): The file (either form, see the module docstring).
+        score_thr (float): Boxes scoring below this are dropped.
+        frame_base (int): Subtracted from the frame numbers parsed from
+            ``file_name`` (1 when files are numbered from 1); explicit
+            ``frame`` values are always 0-based.
+        category_id (int): The category kept (COCO person: 1).
+
+    Returns:
+        BoxTable: boxes as ``x1, y1, x2, y2, score``.
+
+    Raises:
+        BoxesInputError: unreadable or malformed input, naming the record and field.
+    """
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = json.load(f)
+    except OSError as e:
+        raise BoxesInputError(path, f'cannot read: {e}') from None
+    except ValueError as e:
+        raise BoxesInputError(path, f'malformed JSON: {e}') from None
+    images = None
+    if isinstance(data, dict):
+        images = _image_table(path, data.get('images'), frame_base)
+        recs = data.get('annotations', data.get('detections'))
+        if not isinstance(recs, list):
+            raise BoxesInputError(path, 'expected an "annotations" (or "detections") list '
+                                  'beside "images"')
+    elif isinstance(data, list):
+        recs = data
+    else:
+        raise BoxesInputError(path, 'expected a list of {video, frame, bbox, score} records '
+                              'or an object with "images" and "annotations"')
+
+    keys, frames, boxes, scores = [], [], [], []
+    for i, r in enumerate(recs):
+        if not isinstance(r, dict):
+            raise BoxesInputError(path, f'expected an object, got {type(r).__name__}', i)
+        cat = r.get('category_id', 1)
+        if cat != category_id:
+            continue
+        if images is not None:
+            if 'image_id' not in r:
+                raise BoxesInputError(path, 'missing field', i, 'image_id')
+            try:
+                video, frame = images[r['image_id']]
+            except (KeyError, TypeError):
+                raise BoxesInputError(path, f'image_id {r["image_id"]!r} is not in the '
+                                      'images table', i, 'image_id') from None
+        else:
+            for name in ('video', 'frame', 'bbox'):
+                if name not in r:
+                    raise BoxesInputError(path, 'missing field', i, name)
+            video, frame = r['video'], r['frame']
+            if not isinstance(video, str) or not video:
+                raise BoxesInputError(path, f'expected a video id (str), got {video!r}', i,
+                                      'video')
+            if not _is_int(frame) or frame < 0:
+                raise BoxesInputError(path, f'expected an int >= 0, got {frame!r}', i,
+                                      'frame')
+            video = _video_name(video)
+        if 'bbox' not in r:
+            raise BoxesInputError(path, 'missing field', i, 'bbox')
+        b = r['bbox']
+        if (not isinstance(b, (list, tuple)) or len(b) != 4
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in b)
+                or not all(np.isfinite(b))):
+            raise BoxesInputError(path, f'expected [x, y, w, h] (4 finite numbers), got '
+                                  f'{b!r:.80}', i, 'bbox')
+        if b[2] <= 0 or b[3] <= 0:
+            raise BoxesInputError(path, f'width and height must be > 0 (COCO [x, y, w, h]), '
+                                  f'got {b!r}', i, 'bbox')
+        s = r.get('score', 1.0)
+        if not isinstance(s, (int, float)) or isinstance(s, bool) or not np.isfinite(s):
+            raise BoxesInputError(path, f'expected a number, got {s!r}', i, 'score')
+        keys.append(video)
+        frames.append(frame)
+        boxes.append(b)
+        scores.append(s)
+
+    n = len(keys)
+    videos: Dict[str, Dict[int, np.ndarray]] = {}
+    if n:
+        xywh = np.asarray(boxes, np.float64)
+        arr = np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:],
+                              np.asarray(scores, np.float64)[:, None]], 1).astype(np.float32)
+        keep = arr[:, 4] >= score_thr
+        by = {}
+        for j in np.flatnonzero(keep).tolist():
+            by.setdefault((keys[j], frames[j]), []).append(j)
+        for (video, frame), rows in by.items():
+            a = arr[rows]
+            videos.setdefault(video, {})[frame] = a[np.argsort(-a[:, 4], kind='stable')]
+        kept = int(keep.sum())
+    else:
+        kept = 0
+    return BoxTable(str(path), videos, n, kept)

@@ -1,0 +1,196 @@
+"""The extraction job: inputs, labels, shards, resume and failures (with a stand-in pose model)."""
+import json
+import os
+import os.path as osp
+
+import numpy as np
+import pytest
+
+from lowlight_mm.apis.boxes import read_boxes
+from lowlight_mm.apis.extract import (ExtractInputError, PoseExtractor, VideoInput,
+                                      alphapose_records, find_inputs, fingerprint,
+                                      parse_shard, read_labels, read_video_list,
+                                      run_extraction, select_shard)
+from lowlight_mm.apis.inference import PosePrediction
+from lowlight_mm.bridge.readers import read_alphapose
+from lowlight_mm.datasets.toy_video import (ToyActor, boxes_records, render_toy_frames,
+                                            write_video)
+
+
+class BoxPose:
+    """A stand-in pose model: joint j of a person sits at a known place in its box."""
+    num_keypoints = 17
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, images, boxes):
+        self.calls += 1
+        out = []
+        frac = np.linspace(0, 1, 17, dtype=np.float32)
+        for b in boxes:
+            b = np.asarray(b, np.float32).reshape(-1, 5)
+            kp = np.stack([b[:, None, 0] + frac * (b[:, None, 2] - b[:, None, 0]),
+                           b[:, None, 1] + frac * (b[:, None, 3] - b[:, None, 1])], -1)
+            out.append(PosePrediction(kp.astype(np.float32), np.full((len(b), 17), 0.75,
+                                                                     np.float32),
+                                      b[:, :4], b[:, 4]))
+        return out
+
+
+@pytest.fixture
+def clips(tmp_path):
+    root = tmp_path / 'clips'
+    recs = []
+    for i, (name, n) in enumerate([('a.avi', 6), ('sub/b.mp4', 5), ('c', 4)]):
+        vid = render_toy_frames([ToyActor('drink', (0.3, 0.4))], n, seed=i)
+        write_video(str(root / name), vid.frames)
+        recs += boxes_records(osp.splitext(name)[0], vid.boxes, score=0.9)
+    (root / 'bad.mp4').write_bytes(b'junk' * 50)
+    boxes = tmp_path / 'boxes.json'
+    boxes.write_text(json.dumps(recs))
+    return root, str(boxes)
+
+
+def test_find_inputs_ids_and_kinds(clips):
+    root, _ = clips
+    inputs = find_inputs(str(root))
+    assert [v.id for v in inputs] == ['a', 'bad', 'c', 'sub/b']
+    assert osp.isdir(inputs[2].path) and inputs[3].path.endswith('b.mp4')
+    assert [v.id for v in find_inputs(str(root / 'c'))] == ['c']  # a frame folder itself
+    with pytest.raises(ExtractInputError, match='no such file'):
+        find_inputs(str(root / 'missing'))
+
+
+def test_video_list_plain_and_arid(tmp_path):
+    lst = tmp_path / 'list.txt'
+    lst.write_text('# comment\nDrink/Drink_1_1.avi\n\nclips/c\n')
+    got = read_video_list(str(lst), root='/data')
+    assert [(n, v.id, v.path, v.label) for n, v in got] == [
+        (2, 'Drink/Drink_1_1', '/data/Drink/Drink_1_1.avi', None),
+        (4, 'clips/c', '/data/clips/c', None)]
+    lst.write_text('0\t0\tDrink/Drink_1_1.avi\n1\t1\tJump/Jump_2_1.avi\n')
+    got = read_video_list(str(lst))
+    assert [(v.id, v.label) for _, v in got] == [('Drink/Drink_1_1', 0), ('Jump/Jump_2_1', 1)]
+    assert got[0][1].path == osp.join(str(tmp_path), 'Drink/Drink_1_1.avi')
+    lst.write_text('0\tx\tDrink/Drink_1_1.avi\n')
+    with pytest.raises(ExtractInputError, match='line 1'):
+        read_video_list(str(lst))
+
+
+def test_labels_json_and_text(tmp_path):
+    j = tmp_path / 'l.json'
+    j.write_text(json.dumps({'a': 1, 'sub/b': 4}))
+    assert read_labels(str(j)) == {'a': 1, 'sub/b': 4}
+    t = tmp_path / 'l.txt'
+    t.write_text('video,label\n# c\na 1\nsub/b,4\n')
+    assert read_labels(str(t)) == {'a': 1, 'sub/b': 4}
+    t.write_text('a 1\nb two\n')
+    with pytest.raises(ExtractInputError, match='line 2'):
+        read_labels(str(t))
+    j.write_text(json.dumps({'a': 'drink'}))
+    with pytest.raises(ExtractInputError, match="video 'a': expected an int"):
+        read_labels(str(j))
+
+
+def test_shards_partition_the_inputs():
+    inputs = [VideoInput(f'v{i:02d}', '') for i in range(11)]
+    parts = [select_shard(inputs[::-1], i, 3) for i in range(3)]  # input order is irrelevant
+    ids = [v.id for p in parts for v in p]
+    assert sorted(ids) == [v.id for v in inputs] and len(ids) == len(set(ids))
+    assert [len(p) for p in parts] == [4, 4, 3]
+    assert parse_shard('2/3') == (2, 3)
+    for bad in ('3/3', '-1/2', 'a/b', '1'):
+        with pytest.raises(ExtractInputError, match='--shard'):
+            parse_shard(bad)
+
+
+def test_alphapose_records_roundtrip_through_the_bridge(tmp_path):
+    rng = np.random.default_rng(0)
+    kp = rng.uniform(0, 300, (3, 17, 2)).astype(np.float32)
+    sc = rng.uniform(0.1, 0.9, (3, 17)).astype(np.float32)
+    xyxy = np.float32([[1, 2, 11, 22], [5, 5, 50, 60], [0, 0, 3, 4]])
+    bs = np.float32([0.9, 0.5, 0.7])
+    recs = alphapose_records(np.array([0, 0, 4]), kp, sc, xyxy, bs)
+    # AlphaPose's own definition: score = mean(c) + box score + 1.25 max(c)
+    assert recs[1]['score'] == pytest.approx(sc[1].mean() + 0.5 + 1.25 * sc[1].max(), 1e-6)
+    assert recs[2]['image_id'] == '4.jpg' and recs[0]['box'] == [1, 2, 10, 20]
+    p = tmp_path / 'r.json'
+    p.write_text(json.dumps(recs))
+    det = read_alphapose(str(p))
+    np.testing.assert_array_equal(det.frame, [0, 0, 4])
+    np.testing.assert_array_equal(det.keypoints, kp)
+    np.testing.assert_array_equal(det.scores, sc)
+    np.testing.assert_allclose(det.box_scores, bs, atol=1e-6)
+
+
+def _run(inputs, boxes_path, work, pose=None, **kw):
+    pose = pose or BoxPose()
+    ex = PoseExtractor(pose, boxes=read_boxes(boxes_path), chunk=2)
+    fp = fingerprint(__file__, None, boxes=boxes_path)
+    return run_extraction(inputs, ex, str(work), fp, progress=False, **kw), pose
+
+
+def test_extract_writes_each_video_and_reports_the_corrupt_one(clips, tmp_path):
+    root, boxes = clips
+    inputs = find_inputs(str(root))
+    summary, _ = _run(inputs, boxes, tmp_path / 'work')
+    status = {r.id: r.status for r in summary.results}
+    assert status == {'a': 'done', 'bad': 'failed', 'c': 'done', 'sub/b': 'done'}
+    assert 'bad.mp4' in summary.failed[0].error and '\n' not in summary.failed[0].error
+    det = read_alphapose(str(tmp_path / 'work' / 'sub' / 'b.json'))
+    tab = read_boxes(boxes)
+    # one pose per box of the file, at the place the stand-in puts joint 16: the box corner
+    assert len(det) == 5
+    np.testing.assert_allclose(det.keypoints[:, 16], np.stack(
+        [tab.boxes('sub/b', f)[0, 2:4] for f in det.frame.tolist()]), atol=1e-4)
+    man = json.loads((tmp_path / 'work' / 'manifest.json').read_text())
+    assert man['videos']['bad']['status'] == 'failed'
+    assert man['videos']['c'] == dict(status='done', frames=4, persons=4, img_shape=[240, 320],
+                                      result='c.json', error=None)
+
+
+def test_resume_skips_done_videos_and_redoes_an_unfinished_one(clips, tmp_path):
+    root, boxes = clips
+    inputs = [v for v in find_inputs(str(root)) if v.id != 'bad']
+    work = tmp_path / 'work'
+    _run(inputs, boxes, work)
+    a_json = work / 'a.json'
+    stamp = os.stat(a_json).st_mtime_ns
+    # a run killed while writing c: its marker is missing, a temporary file is left
+    os.remove(work / 'c.meta.json')
+    (work / '.tmp-x.json').write_text('[')
+    summary, pose = _run(inputs, boxes, work)
+    assert {r.id: r.status for r in summary.results} == {'a': 'skipped', 'c': 'done',
+                                                        'sub/b': 'skipped'}
+    assert pose.calls == 2  # c's 4 frames in chunks of 2; nothing else was posed
+    assert os.stat(a_json).st_mtime_ns == stamp
+    assert not (work / '.tmp-x.json').exists()
+    assert summary.results[0].frames == 6  # a skipped video keeps its counts
+
+
+def test_resume_refuses_results_of_other_settings(clips, tmp_path):
+    root, boxes = clips
+    inputs = [v for v in find_inputs(str(root)) if v.id == 'a']
+    work = tmp_path / 'work'
+    _run(inputs, boxes, work)
+    ex = PoseExtractor(BoxPose(), boxes=read_boxes(boxes))
+    other = fingerprint(__file__, None, boxes=boxes, det_score_thr=0.1)
+    with pytest.raises(ExtractInputError, match='a.meta.json: a was extracted with another '
+                                                 'settings; pass --overwrite'):
+        run_extraction(inputs, ex, str(work), other, progress=False)
+    s = run_extraction(inputs, ex, str(work), other, progress=False, overwrite=True)
+    assert s.results[0].status == 'done'
+
+
+def test_shards_then_a_full_run_extracts_nothing_twice(clips, tmp_path):
+    root, boxes = clips
+    inputs = [v for v in find_inputs(str(root)) if v.id != 'bad']
+    work = tmp_path / 'work'
+    done = []
+    for i in range(2):
+        s, _ = _run(select_shard(inputs, i, 2), boxes, work, manifest_name=f'm{i}.json')
+        done += [r.id for r in s.results if r.status == 'done']
+    assert sorted(done) == ['a', 'c', 'sub/b']
+    s, pose = _run(inputs, boxes, work)
+    assert pose.calls == 0 and s.count('skipped') == 3

@@ -1,0 +1,147 @@
+"""Frames, the batched detector and the batched pose model against mmdet's and mmpose's own APIs."""
+import numpy as np
+import pytest
+
+from lowlight_mm.apis.inference import (FrameSourceError, chunked, iter_frames,
+                                        list_frame_files, resolve_config)
+from lowlight_mm.datasets.toy_video import ToyActor, render_toy_frames, write_video
+from toy_models import (rtmdet_tiny_config, save_random_pose_checkpoint,
+                        save_random_rtmdet_checkpoint, TOY_POSE_CONFIG)
+
+
+@pytest.fixture(scope='module')
+def toy():
+    return render_toy_frames([ToyActor('drink', (0.25, 0.3)), ToyActor('jump', (0.75, 0.7))],
+                             num_frames=6, seed=3)
+
+
+@pytest.fixture(scope='module')
+def pose(tmp_path_factory):
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    ckpt = save_random_pose_checkpoint(tmp_path_factory.mktemp('pose') / 'pose.pth')
+    return BatchTopdownPose(TOY_POSE_CONFIG, ckpt, batch_size=3)
+
+
+@pytest.fixture(scope='module')
+def rtmdet_ckpt(tmp_path_factory):
+    return save_random_rtmdet_checkpoint(tmp_path_factory.mktemp('det') / 'rtmdet.pth')
+
+
+# ---------------------------------------------------------------------------
+# frames
+# ---------------------------------------------------------------------------
+def test_video_roundtrip_keeps_count_order_and_size(tmp_path, toy):
+    path = write_video(str(tmp_path / 'v.avi'), toy.frames, fps=25)
+    frames = list(iter_frames(path))
+    assert [f.index for f in frames] == list(range(len(toy.frames)))
+    assert frames[0].image.shape == toy.frames[0].shape
+    # MJPG is lossy: the decoded frame is close to, not equal to, the rendered one,
+    # and each frame is nearer its own source than the next one.
+    err = [np.abs(f.image.astype(int) - s.astype(int)).mean() for f, s in zip(frames, toy.frames)]
+    assert max(err) < 6
+    np.testing.assert_allclose([f.time for f in frames], np.arange(len(frames)) / 25, atol=1e-3)
+
+
+def test_folder_is_read_in_numeric_order(tmp_path, toy):
+    import cv2
+    for i in (10, 2, 1):  # not zero-padded: 'f10' sorts after 'f2'
+        cv2.imwrite(str(tmp_path / f'f{i}.png'), toy.frames[i % 6])
+    assert [p.rsplit('/', 1)[-1] for p in list_frame_files(str(tmp_path))] == \
+        ['f1.png', 'f2.png', 'f10.png']
+    frames = list(iter_frames(str(tmp_path)))
+    np.testing.assert_array_equal(frames[2].image, toy.frames[10 % 6])  # png: lossless
+
+
+def test_corrupt_and_empty_sources_name_themselves(tmp_path):
+    bad = tmp_path / 'bad.mp4'
+    bad.write_bytes(b'not a video' * 10)
+    with pytest.raises(FrameSourceError, match='bad.mp4'):
+        list(iter_frames(str(bad)))
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    with pytest.raises(FrameSourceError, match='no image files'):
+        list(iter_frames(str(empty)))
+    (empty / 'x.jpg').write_bytes(b'broken')
+    with pytest.raises(FrameSourceError, match='x.jpg'):
+        list(iter_frames(str(empty)))
+    with pytest.raises(FrameSourceError, match='frame 1'):
+        list(iter_frames([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4))]))
+
+
+def test_array_iterator_skips_bad_frames_when_asked():
+    frames = [np.zeros((4, 4, 3), np.uint8), None, np.ones((4, 4, 3), np.uint8)]
+    got = list(iter_frames(frames, on_bad='skip'))
+    assert [f.index for f in got] == [0, 2]
+
+
+def test_chunked():
+    assert list(chunked(range(7), 3)) == [[0, 1, 2], [3, 4, 5], [6]]
+
+
+def test_resolve_config_finds_package_configs():
+    assert resolve_config('mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py').endswith(
+        'mmdet/.mim/configs/rtmdet/rtmdet_tiny_8xb32-300e_coco.py')
+    from lowlight_mm.utils.cli import InputError
+    with pytest.raises(InputError, match='ships no config'):
+        resolve_config('mmdet::nope/none.py')
+
+
+# ---------------------------------------------------------------------------
+# pose: batched across frames == mmpose's inference_topdown per frame
+# ---------------------------------------------------------------------------
+def test_batched_pose_equals_inference_topdown(pose, toy):
+    from mmpose.apis import inference_topdown
+    xywh = toy.boxes.transpose(1, 0, 2)                    # (T, P, 4)
+    xyxy = np.concatenate([xywh[..., :2], xywh[..., :2] + xywh[..., 2:]], -1)
+    boxes = [np.concatenate([b, np.full((len(b), 1), 0.9, np.float32)], 1) for b in xyxy]
+    boxes[3] = boxes[3][:1]                                 # frames with 1 and 0 persons
+    boxes[4] = boxes[4][:0]
+    # batch_size 3 with 2 persons a frame: batches straddle frames
+    preds = pose(toy.frames, boxes)
+    assert [len(p) for p in preds] == [2, 2, 2, 1, 0, 2]
+    for img, b, p in zip(toy.frames, boxes, preds):
+        if not len(b):
+            assert p.keypoints.shape == (0, 17, 2)
+            continue
+        ref = inference_topdown(pose.model, img, b[:, :4], bbox_format='xyxy')
+        kp = np.concatenate([r.pred_instances.keypoints for r in ref])
+        sc = np.concatenate([r.pred_instances.keypoint_scores for r in ref])
+        np.testing.assert_allclose(p.keypoints, kp, rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(p.keypoint_scores, sc, rtol=1e-4, atol=1e-5)
+        np.testing.assert_array_equal(p.bboxes, b[:, :4])
+        np.testing.assert_array_equal(p.bbox_scores, b[:, 4])
+
+
+def test_pose_rejects_mismatched_inputs(pose, toy):
+    with pytest.raises(ValueError, match='2 images but 1'):
+        pose(toy.frames[:2], [np.zeros((0, 5))])
+
+
+# ---------------------------------------------------------------------------
+# detector: a real mmdet architecture (RTMDet-tiny) at random weights
+# ---------------------------------------------------------------------------
+def test_batched_detector_equals_inference_detector(rtmdet_ckpt, toy, pose):
+    from mmdet.apis import inference_detector
+    from lowlight_mm.apis.inference import PersonDetector
+    cfg = rtmdet_tiny_config()
+    cfg.model.test_cfg.max_per_img = 10  # keeps the pose step of the test short
+    det = PersonDetector(cfg, rtmdet_ckpt, score_thr=0.3, batch_size=2)
+    frames = toy.frames[:3]
+    got = det(frames)
+    total = 0
+    for img, boxes in zip(frames, got):
+        inst = inference_detector(det.model, img).pred_instances.cpu().numpy()
+        w = inst.bboxes[:, 2] - inst.bboxes[:, 0]
+        h = inst.bboxes[:, 3] - inst.bboxes[:, 1]
+        keep = (inst.labels == 0) & (inst.scores >= 0.3) & (w >= 1) & (h >= 1)
+        ref = np.concatenate([inst.bboxes[keep], inst.scores[keep, None]], 1)
+        ref = ref[np.argsort(-ref[:, 4], kind='stable')]
+        assert boxes.shape == ref.shape and boxes.shape[1] == 5
+        np.testing.assert_allclose(boxes, ref, rtol=1e-4, atol=1e-2)
+        total += len(boxes)
+    assert total > 0  # the biases set in the fixture make it find boxes
+    # and what it finds goes through the pose model, one pose per box
+    preds = pose(frames, got)
+    assert [len(p) for p in preds] == [len(b) for b in got]
+    for p, b in zip(preds, got):
+        np.testing.assert_array_equal(p.bboxes, b[:, :4])
