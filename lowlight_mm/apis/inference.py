@@ -15,6 +15,7 @@ and the streaming recogniser:
 
 mmdet, mmpose and torch are imported when a model is built, not at import.
 """
+import copy
 import os
 import os.path as osp
 import re
@@ -264,7 +265,9 @@ class PersonDetector:
             self.model = init_detector(config, checkpoint, device=device,
                                        cfg_options=cfg_options)
         self.model.eval()
-        pipeline = get_test_pipeline_cfg(self.model.cfg.copy())
+        # A deep copy: Config.copy() is shallow, and editing the loader in place
+        # would break later file-path calls of inference_detector on this model.
+        pipeline = copy.deepcopy(get_test_pipeline_cfg(self.model.cfg))
         pipeline[0].type = 'mmdet.LoadImageFromNDArray'
         # Ground-truth loading has no data at inference (inference_detector keeps
         # it, and mmdet's LoadAnnotations skips missing keys; drop it all the same).

@@ -126,6 +126,8 @@ def test_batched_detector_equals_inference_detector(rtmdet_ckpt, toy, pose):
     cfg = rtmdet_tiny_config()
     cfg.model.test_cfg.max_per_img = 10  # keeps the pose step of the test short
     det = PersonDetector(cfg, rtmdet_ckpt, score_thr=0.3, batch_size=2)
+    # the model's own config keeps its file loader (inference_detector on paths needs it)
+    assert det.model.cfg.test_dataloader.dataset.pipeline[0].type == 'LoadImageFromFile'
     frames = toy.frames[:3]
     got = det(frames)
     total = 0
