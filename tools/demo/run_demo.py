@@ -1,66 +1,348 @@
-"""The main job on the embedded default data: render the toy world, train a
-pose model on it through tools/train.py, test it through tools/test.py, and
-print the AP and where the checkpoint, logs and metrics are.
+"""The whole paper in miniature, on the toy world, through the project's own tools.
+
+Stages (each one a project tool, tools/train.py or tools/test.py, run as a
+subprocess; this script only orchestrates, times and reports):
+
+  world       make_toy_coco.py: the toy COCO val split (training is online)
+  night       coco_to_night.py: its night twin; show_night_pairs.py: Fig. pairs
+  train_mb    tools/train.py: M_b, day only
+  train_ma    tools/train.py: M_a, day u synthetic night, same model and iterations
+  pose_test   tools/test.py: each model on day val and night val in one run;
+              pose_ap_bootstrap.py: the night gain with a paired bootstrap CI
+  videos      make_toy_videos.py: well-lit (NTU-60 stand-in) and dark (ARID
+              stand-in, its own sensor model) clips with boxes and labels
+  extract     extract_poses.py: M_b on well-lit and dark clips, M_a on dark
+  train_action tools/train.py: ST-GCN on M_b's well-lit poses; tools/test.py
+              on other well-lit clips
+  fig3        score_histogram.py on each model's dark-val scores
+  table1      threshold_sweep.py: both models x none/otsu/gmm/wmm on dark val,
+              the best on dark test
+  fig4        compare_pipelines.py: confusions, paired bootstrap, McNemar
+  publish     publish_model.py + update_metafile.py (when the tools exist)
+  report      work_dirs/demo/REPORT.md and report.json
+
+    python tools/demo/run_demo.py                  # everything
+    python tools/demo/run_demo.py --skip-train     # reuse trained models
+    python tools/demo/run_demo.py --stage table1   # rerun one stage
 """
 import argparse
 import glob
 import json
+import os
 import os.path as osp
 import subprocess
 import sys
 import time
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
-DEFAULT_CONFIG = 'configs/pose/sikr_fastpose-r18_toy-128x96.py'
+sys.path.insert(0, ROOT)
+
+from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
+
+STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract',
+          'train_action', 'fig3', 'table1', 'fig4', 'publish', 'report')
+TRAIN_STAGES = ('train_mb', 'train_ma', 'train_action')
+MODELS = ('M_b', 'M_a')
+POSE_CONFIGS = dict(M_b='configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py',
+                    M_a='configs/pose/sikr_fastpose-r18w16_toy-online-night-64x48.py')
+POSE_TEST_CONFIG = 'configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py'
+ACTION_CONFIG = 'configs/action/stgcn_toy5-lit-keypoint-2d.py'
+CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
+DATA = 'data/toy_coco'
+VIDEOS = 'data/toy_videos'
+# The paper's own figures (Table 1, Section 4.4), shown beside ours.
+PAPER = dict(M_b_top1=0.4263, M_a_top1=0.4405, otsu_threshold=0.507)
+
+# Sizes of the miniature; --quick shrinks them for a smoke test.
+SIZES = dict(num_val=200, lit_train=150, lit_val=50, dark_val=60, dark_test=100, frames=32,
+             pose_iters=None)
+QUICK = dict(num_val=20, lit_train=10, lit_val=5, dark_val=5, dark_test=5, frames=16,
+             pose_iters=20)
 
 
 def parse_args(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', default=DEFAULT_CONFIG, help='toy pose config')
-    parser.add_argument('--data', default='data/toy_coco', help='toy world root')
-    parser.add_argument('--work-dir', default='work_dirs/demo', help='outputs go here')
-    parser.add_argument('--seed', type=int, default=0, help='toy world seed')
-    return parser.parse_args(argv)
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog='\n'.join(__doc__.splitlines()[2:]))
+    p.add_argument('--work-dir', default='work_dirs/demo', help='outputs go here')
+    p.add_argument('--stage', nargs='+', choices=STAGES, help='run only these stages')
+    p.add_argument('--skip-train', action='store_true',
+                   help='reuse the trained models (their stages are skipped when the '
+                        'checkpoints exist)')
+    p.add_argument('--threads', type=int, default=1,
+                   help='torch/OpenMP threads of every step (default 1: on a shared '
+                        '2-core machine two threads per process are many times slower)')
+    p.add_argument('--quick', action='store_true', help='a tiny smoke run (minutes)')
+    p.add_argument('--dry-run', action='store_true', help='print the commands only')
+    return p.parse_args(argv)
 
 
-def run(cmd):
-    print('+', ' '.join(cmd), flush=True)
-    subprocess.run(cmd, cwd=ROOT, check=True)
+class Demo:
+    """The stage runner: paths, commands, timings."""
+
+    def __init__(self, args):
+        self.args = args
+        self.wd = args.work_dir
+        self.sizes = dict(QUICK if args.quick else SIZES)
+        self.py = sys.executable
+        self.env = dict(os.environ, OMP_NUM_THREADS=str(args.threads),
+                        MKL_NUM_THREADS=str(args.threads),
+                        PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+        self.timings = {}
+        self.commands = {}
+        # The default data live where the configs look; a --quick run keeps
+        # its own under the work dir.
+        self.data = osp.join(self.wd, 'data', 'toy_coco') if args.quick else DATA
+        self.videos_root = osp.join(self.wd, 'data', 'toy_videos') if args.quick else VIDEOS
+
+    # -- helpers ------------------------------------------------------------
+    def p(self, *parts):
+        return osp.join(self.wd, *parts)
+
+    def run(self, stage, cmd):
+        cmd = [str(c) for c in cmd]
+        self.commands.setdefault(stage, []).append(' '.join(
+            ['python' if c == self.py else c for c in cmd]))
+        print('  +', ' '.join(cmd[1:]), flush=True)
+        if self.args.dry_run:
+            return
+        log = self.p('logs', f'{stage}.log')
+        os.makedirs(osp.dirname(osp.join(ROOT, log)), exist_ok=True)
+        with open(osp.join(ROOT, log), 'a') as f:
+            f.write('+ ' + ' '.join(cmd) + '\n')
+            f.flush()
+            r = subprocess.run(cmd, cwd=ROOT, env=self.env, stdout=f, stderr=subprocess.STDOUT)
+        if r.returncode != 0:
+            tail = open(osp.join(ROOT, log)).read().splitlines()[-15:]
+            raise RuntimeError(f'stage {stage}: {cmd[1]} exited {r.returncode}; log {log}:\n'
+                               + '\n'.join(tail))
+
+    def tool(self, stage, script, *args):
+        self.run(stage, [self.py, script, *args])
+
+    def checkpoint(self, work_dir):
+        cks = glob.glob(osp.join(ROOT, work_dir, '*.pth'))
+        cks = [c for c in cks if not osp.basename(c).startswith('best')] or cks
+        if not cks:
+            return None
+        return osp.relpath(max(cks, key=lambda c: (osp.getmtime(c), c)), ROOT)
+
+    def pose_ckpt(self, model):
+        ck = self.checkpoint(self.p('pose', model))
+        if ck is None:
+            raise RuntimeError(f'no checkpoint of {model} in {self.p("pose", model)}: run '
+                               f'its train stage first')
+        return ck
+
+    def poses(self, set_name, model):
+        return self.p('poses', f'{set_name}_{model}.pkl')
+
+    # -- stages -------------------------------------------------------------
+    def world(self):
+        self.tool('world', 'tools/dataset_converters/make_toy_coco.py', '--out', self.data,
+                  '--num-train', 1, '--num-val', self.sizes['num_val'], '--seed', 0, '--force')
+
+    def night(self):
+        self.tool('night', 'tools/dataset_converters/coco_to_night.py',
+                  '--ann', f'{self.data}/annotations/toy_val.json',
+                  '--img-dir', f'{self.data}/images/val',
+                  '--out-img-dir', f'{self.data}/images/val_night',
+                  '--out-ann', f'{self.data}/annotations/toy_val_night.json', '--seed', 0,
+                  '--resume')
+        self.tool('night', 'tools/analysis/show_night_pairs.py',
+                  '--ann', f'{self.data}/annotations/toy_val.json', '--img-dir', f'{self.data}/images/val',
+                  '--night-img-dir', f'{self.data}/images/val_night', '--num', 6, '--cols', 3,
+                  '--out', self.p('figures', 'night_pairs.png'))
+
+    def _train_pose(self, model):
+        opts = []
+        if self.sizes['pose_iters']:
+            n = self.sizes['pose_iters']
+            opts = ['--cfg-options', f'train_cfg.max_iters={n}', f'train_cfg.val_interval={n}',
+                    f'default_hooks.checkpoint.interval={n}',
+                    f'train_dataloader.dataset.num_samples={n * 64}']
+        self.tool('train_mb' if model == 'M_b' else 'train_ma', 'tools/train.py', POSE_CONFIGS[model],
+                  '--work-dir', self.p('pose', model), '--no-validate', *opts)
+
+    def train_mb(self):
+        self._train_pose('M_b')
+
+    def train_ma(self):
+        self._train_pose('M_a')
+
+    def pose_test(self):
+        for m in MODELS:
+            d = self.p('pose', m, 'test')
+            self.tool('pose_test', 'tools/test.py', POSE_TEST_CONFIG, self.pose_ckpt(m),
+                      '--work-dir', d, '--out', osp.join(d, 'metrics.json'),
+                      '--cfg-options', f'test_evaluator.0.outfile_prefix={d}/scores/day',
+                      f'test_evaluator.1.outfile_prefix={d}/scores/night',
+                      f'test_dataloader.dataset.data_root={self.data}/',
+                      f'test_dataloader.dataset.bbox_file={self.data}/annotations/toy_val_dets.json',
+                      f'test_evaluator.0.ann_file={self.data}/annotations/toy_val.json',
+                      f'test_evaluator.1.ann_file={self.data}/annotations/toy_val.json')
+        for dom in ('night', 'day'):
+            self.tool('pose_test', 'tools/analysis/pose_ap_bootstrap.py',
+                      '--ann', f'{self.data}/annotations/toy_val.json',
+                      self.p('pose', 'M_b', 'test', 'scores', f'{dom}.keypoints.json'),
+                      self.p('pose', 'M_a', 'test', 'scores', f'{dom}.keypoints.json'),
+                      '--names', 'M_b', 'M_a', '--seed', 0,
+                      '--out', self.p('pose', f'{dom}_gain.json'))
+
+    def videos(self):
+        s = self.sizes
+        self.tool('videos', 'tools/dataset_converters/make_toy_videos.py', '--out', self.videos_root,
+                  '--lit-train', s['lit_train'], '--lit-val', s['lit_val'],
+                  '--dark-val', s['dark_val'], '--dark-test', s['dark_test'],
+                  '--frames', s['frames'], '--seed', 0)
+
+    def extract(self):
+        jobs = [('M_b', 'lit_train'), ('M_b', 'lit_val'), ('M_b', 'dark_val'),
+                ('M_b', 'dark_test'), ('M_a', 'dark_val'), ('M_a', 'dark_test')]
+        for m, s in jobs:
+            self.tool('extract', 'tools/dataset_converters/extract_poses.py',
+                      f'{self.videos_root}/{s}/videos', '--boxes', f'{self.videos_root}/{s}/boxes.json',
+                      '--labels', f'{self.videos_root}/{s}/labels.json',
+                      '--pose-config', POSE_CONFIGS[m], '--pose-checkpoint', self.pose_ckpt(m),
+                      '--split-name', s, '--out', self.poses(s, m), '--no-progress')
+
+    def train_action(self):
+        opts = ['--cfg-options',
+                f'train_dataloader.dataset.dataset.ann_file={self.poses("lit_train", "M_b")}',
+                f'val_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}',
+                f'test_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}']
+        self.tool('train_action', 'tools/train.py', ACTION_CONFIG,
+                  '--work-dir', self.p('action'), '--no-validate', *opts)
+        self.test_action_lit()
+
+    def test_action_lit(self):
+        d = self.p('action', 'test_lit')
+        self.tool('train_action', 'tools/test.py', ACTION_CONFIG, self.action_ckpt(),
+                  '--work-dir', d, '--out', osp.join(d, 'metrics.json'),
+                  '--cfg-options', f'test_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}')
+
+    def action_ckpt(self):
+        ck = self.checkpoint(self.p('action'))
+        if ck is None:
+            raise RuntimeError(f'no action checkpoint in {self.p("action")}: run train_action')
+        return ck
+
+    def fig3(self):
+        for m in MODELS:
+            self.tool('fig3', 'tools/analysis/score_histogram.py', self.poses('dark_val', m),
+                      '--out', self.p('figures', f'fig3_{m}.png'))
+
+    def table1(self):
+        args = []
+        for m in MODELS:
+            args += ['--model', m, self.poses('dark_val', m), self.poses('dark_test', m)]
+        self.tool('table1', 'tools/analysis/threshold_sweep.py', *args,
+                  '--config', ACTION_CONFIG, '--checkpoint', self.action_ckpt(),
+                  '--methods', 'none', 'otsu', 'gmm', 'wmm', '--out-dir', self.p('table1'),
+                  '--no-progress')
+
+    def fig4(self):
+        self.tool('fig4', 'tools/analysis/compare_pipelines.py',
+                  self.p('table1', 'M_b_test_preds.pkl'), self.p('table1', 'M_a_test_preds.pkl'),
+                  '--names', 'M_b', 'M_a', '--out-dir', self.p('compare'))
+
+    def publish(self):
+        if not osp.isfile(osp.join(ROOT, 'tools/model_converters/publish_model.py')):
+            print('  (publish_model.py is not in this checkout: stage left out)')
+            self.skipped_publish = True
+            return
+        for m in MODELS:
+            self.tool('publish', 'tools/model_converters/publish_model.py', self.pose_ckpt(m),
+                      self.p('zoo', f'toy_{m}.pth'))
+        self.tool('publish', 'tools/model_converters/publish_model.py', self.action_ckpt(),
+                  self.p('zoo', 'toy_stgcn.pth'))
+
+    def report(self):
+        from lowlight_mm.evaluation.demo_report import summary_lines, write_report
+        figs = dict(night_pairs='figures/night_pairs.png', fig3_M_b='figures/fig3_M_b.png',
+                    fig3_M_a='figures/fig3_M_a.png', fig4='compare/confusion.png')
+        figs = {k: v for k, v in figs.items() if osp.isfile(osp.join(ROOT, self.wd, v))}
+        meta = dict(timings=self.timings, commands=self.commands, threads=self.args.threads,
+                    load=getattr(self, 'load', None), figures=figs, sizes=self.sizes)
+        if self.args.dry_run:
+            return
+        doc = write_report(osp.join(ROOT, self.wd), meta)
+        print('\n== lowlight_mm demo: the paper in miniature ==')
+        for line in summary_lines(doc):
+            print('  ' + line)
+        print(f'  report: {self.p("REPORT.md")}, {self.p("report.json")}')
 
 
+STAGE_DOC = {
+    'world': 'toy COCO val split', 'night': 'night twin + day/night pairs',
+    'train_mb': 'train M_b (day)', 'train_ma': 'train M_a (day u night)',
+    'pose_test': 'pose AP day+night, night gain CI', 'videos': 'toy action videos',
+    'extract': 'poses from videos', 'train_action': 'ST-GCN on M_b well-lit poses',
+    'fig3': 'Fig. 3 score histograms', 'table1': 'Table 1 threshold sweep',
+    'fig4': 'Fig. 4 + significance', 'publish': 'publish toy models', 'report': 'report'}
+
+
+def selected_stages(args, demo=None):
+    """The stages to run, in order, after --stage and --skip-train.
+
+    Args:
+        args (argparse.Namespace): the parsed arguments.
+        demo (Demo, optional): to look for existing checkpoints.
+
+    Returns:
+        list[str]: stage names.
+    """
+    stages = list(args.stage) if args.stage else list(STAGES)
+    stages = [s for s in STAGES if s in stages]
+    if args.skip_train and demo is not None:
+        have = dict(train_mb=demo.checkpoint(demo.p('pose', 'M_b')),
+                    train_ma=demo.checkpoint(demo.p('pose', 'M_a')),
+                    train_action=demo.checkpoint(demo.p('action')))
+        missing = [s for s in TRAIN_STAGES if s in stages and not have[s]]
+        if missing:
+            raise CLIError(f'--skip-train: no checkpoint for {", ".join(missing)} under '
+                           f'{demo.wd}; run without --skip-train first')
+        stages = [s for s in stages if s not in TRAIN_STAGES]
+    return stages
+
+
+@cli_main
 def main(argv=None):
     args = parse_args(argv)
-    py = sys.executable
+    demo = Demo(args)
+    stages = selected_stages(args, demo)
     t0 = time.perf_counter()
-    run([py, 'tools/dataset_converters/make_toy_coco.py', '--out', args.data,
-         '--seed', str(args.seed)])
-    data_opt = ['--cfg-options', f'train_dataloader.dataset.data_root={args.data}/',
-                f'val_dataloader.dataset.data_root={args.data}/',
-                f'val_dataloader.dataset.bbox_file={args.data}/annotations/toy_val_dets.json',
-                f'test_dataloader.dataset.data_root={args.data}/',
-                f'test_dataloader.dataset.bbox_file={args.data}/annotations/toy_val_dets.json',
-                f'val_evaluator.ann_file={args.data}/annotations/toy_val.json',
-                f'test_evaluator.ann_file={args.data}/annotations/toy_val.json']
-    run([py, 'tools/train.py', args.config, '--work-dir', args.work_dir, '--no-validate']
-        + data_opt)
-    t_train = time.perf_counter() - t0
-    ckpts = sorted(glob.glob(osp.join(ROOT, args.work_dir, 'epoch_*.pth')),
-                   key=lambda p: int(p.rsplit('_', 1)[1].split('.')[0]))
-    if not ckpts:
-        print(f'error: training wrote no checkpoint in {args.work_dir}', file=sys.stderr)
-        return 1
-    metrics = osp.join(args.work_dir, 'metrics.json')
-    run([py, 'tools/test.py', args.config, ckpts[-1], '--work-dir', args.work_dir,
-         '--out', metrics] + data_opt)
-    result = json.load(open(osp.join(ROOT, metrics)))
-    ap = result.get('coco/AP')
-    print('\n== lowlight_mm demo ==')
-    print(f'config      {args.config}')
-    print(f'AP          {ap:.3f}  (toy world val, CocoMetric, detected boxes)')
-    print(f'checkpoint  {osp.relpath(ckpts[-1], ROOT)}')
-    print(f'logs        {args.work_dir}/<timestamp>/')
-    print(f'metrics     {metrics}')
-    print(f'wall time   {time.perf_counter() - t0:.0f}s (train {t_train:.0f}s)')
+    timings_path = osp.join(ROOT, demo.p('stages.json'))
+    if osp.isfile(timings_path) and not args.dry_run:
+        with open(timings_path) as f:
+            saved = json.load(f)
+        demo.timings = saved.get('timings', {})
+        demo.commands = saved.get('commands', {})
+    load0 = os.getloadavg()
+    print(f'lowlight_mm demo: {len(stages)} stage(s), {args.threads} thread(s), '
+          f'load average {load0[0]:.1f} on {os.cpu_count()} cores')
+    for i, s in enumerate(stages, 1):
+        print(f'[{i}/{len(stages)}] {s}: {STAGE_DOC[s]}', flush=True)
+        ts = time.perf_counter()
+        demo.commands[s] = []
+        if s == 'report':
+            demo.timings['_total_this_run'] = time.perf_counter() - t0
+            demo.load = (load0, os.getloadavg())
+        try:
+            getattr(demo, s)()
+        except RuntimeError as e:
+            print(f'demo: error: {e}', file=sys.stderr)
+            return 1
+        dt = time.perf_counter() - ts
+        if s != 'report':
+            demo.timings[s] = dt
+        print(f'    done in {dt:.0f}s', flush=True)
+        if not args.dry_run and s != 'report':
+            from lowlight_mm.fileio import atomic_dump_json
+            atomic_dump_json(dict(timings=demo.timings, commands=demo.commands,
+                                  load_average=os.getloadavg(), threads=args.threads),
+                             timings_path, indent=2)
+    print(f'demo: {len(stages)} stage(s) in {time.perf_counter() - t0:.0f}s')
     return 0
 
 

@@ -1,0 +1,255 @@
+"""The demo's report: ``report.json`` (issue #13's schema) and ``REPORT.md``.
+
+Pure stdlib: it reads what the demo's tools wrote (metrics JSON of
+tools/test.py, the sweep's ``table1.json``, ``compare.json``, the pose
+bootstrap) and says plainly which of the paper's five claims the miniature
+reproduces.
+"""
+import json
+import os.path as osp
+
+__all__ = ['collect', 'claims', 'write_report', 'summary_lines']
+
+CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
+METHODS = ('none', 'otsu', 'gmm', 'wmm')
+MODELS = ('M_b', 'M_a')
+# The paper's own figures (Table 1 and Section 4.4).
+PAPER = dict(M_b_top1=0.4263, M_a_top1=0.4405, otsu_threshold=0.507)
+
+
+def _load(path):
+    if not osp.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def _f(v):
+    return None if v is None else float(v)
+
+
+def collect(wd, timings=None):
+    """Gather the report.json document from the demo's outputs under ``wd``.
+
+    Args:
+        wd (str): the demo's work directory (absolute or relative to the cwd).
+        timings (dict, optional): stage -> seconds.
+
+    Returns:
+        dict: exactly the keys of issue #13's schema (values None where a
+        stage did not run).
+    """
+    j = lambda *p: osp.join(wd, *p)  # noqa: E731
+    pose = {}
+    for m in MODELS:
+        met = _load(j('pose', m, 'test', 'metrics.json')) or {}
+        pose[m] = dict(day=dict(AP=_f(met.get('coco/AP'))),
+                       night=dict(AP=_f(met.get('coco-night/AP'))))
+    gain = _load(j('pose', 'night_gain.json')) or {}
+    pose['night_gain'] = dict(AP=_f(gain.get('diff')), ci95=gain.get('ci95'))
+
+    table = _load(j('table1', 'table1.json')) or {}
+    rows = table.get('table', [])
+    thresholds = {}
+    for m in MODELS:
+        thresholds[m] = {}
+        for meth in METHODS:
+            r = next((r for r in rows if r['model'] == m and r['method'] == meth), None)
+            thresholds[m][meth] = dict(
+                threshold=_f(r['threshold']) if r and r['threshold'] is not None else
+                (0.0 if meth == 'none' and r else None),
+                val_top1=_f(r['val_top1']) if r else None)
+
+    lit = _load(j('action', 'test_lit', 'metrics.json')) or {}
+    comp = _load(j('compare', 'compare.json')) or {}
+    action = dict(well_lit_top1=_f(lit.get('acc/top1')), classes=list(CLASSES))
+    for m in MODELS:
+        r = next((r for r in rows if r['model'] == m and r.get('chosen')), None)
+        conf = (comp.get('confusion') or {}).get(m)
+        action[m] = dict(method=r['method'] if r else None,
+                         threshold=(_f(r['threshold']) if r and r['threshold'] is not None
+                                    else (0.0 if r else None)),
+                         test_top1=_f(r['test_top1']) if r else None,
+                         confusion=conf,
+                         predictions=j('table1', f'{m}_test_preds.pkl'))
+    mc, diff = comp.get('mcnemar') or {}, comp.get('difference') or {}
+    acc = comp.get('accuracy') or {}
+    significance = dict(
+        n=comp.get('n_clips'), b=mc.get('b'), c=mc.get('c'), mcnemar_p=_f(mc.get('p_value')),
+        diff=(_f(acc['M_a'] - acc['M_b']) if 'M_a' in acc and 'M_b' in acc else None),
+        ci95=[_f(diff['low']), _f(diff['high'])] if 'low' in diff else None)
+    timings = timings or {}
+    wall = sum(v for k, v in timings.items() if not k.startswith('_'))
+    return dict(pose=pose, thresholds=thresholds, action=action, significance=significance,
+                wall_s=round(float(wall), 1))
+
+
+def _gt(a, b):
+    return a is not None and b is not None and a > b
+
+
+def claims(doc):
+    """The paper's five claims, each with what the miniature measured.
+
+    Args:
+        doc (dict): from :func:`collect`.
+
+    Returns:
+        list[tuple[str, bool | None, str]]: (claim, reproduced, evidence);
+        None where it could not be tested.
+    """
+    p, t, a, s = doc['pose'], doc['thresholds'], doc['action'], doc['significance']
+    out = []
+    g = p['night_gain']
+    ok1 = None if g['AP'] is None else bool(g['AP'] > 0 and g['ci95'] and g['ci95'][0] > 0)
+    out.append(('1. Training on day u synthetic night makes the pose model better in the dark',
+                ok1, f"night AP M_b {p['M_b']['night']['AP']}, M_a {p['M_a']['night']['AP']}; "
+                     f"gain {g['AP']} (95% CI {g['ci95']})"))
+    tb, ta = a['M_b']['test_top1'], a['M_a']['test_top1']
+    ok2 = None if tb is None or ta is None else bool(ta > tb)
+    out.append(('2. Better keypoints give better action recognition in dark video', ok2,
+                f'dark test top-1 M_b {tb}, M_a {ta}'))
+    ok3 = []
+    for m in MODELS:
+        none = t[m]['none']['val_top1']
+        best = max((t[m][k]['val_top1'] for k in ('otsu', 'gmm', 'wmm')
+                    if t[m][k]['val_top1'] is not None), default=None)
+        if none is not None and best is not None:
+            ok3.append(best > none)
+    out.append(('3. A keypoint-score threshold fitted on the score distribution helps',
+                None if not ok3 else all(ok3),
+                '; '.join(f"{m}: none {t[m]['none']['val_top1']}, otsu {t[m]['otsu']['val_top1']},"
+                          f" gmm {t[m]['gmm']['val_top1']}, wmm {t[m]['wmm']['val_top1']}"
+                          for m in MODELS) + ' (dark val top-1)'))
+    ok4 = []
+    for m in MODELS:
+        o, gm, w = (t[m][k]['val_top1'] for k in ('otsu', 'gmm', 'wmm'))
+        if o is not None and gm is not None and w is not None:
+            ok4.append(o >= gm and o >= w and (o > gm or o > w))
+    out.append(('4. Otsu beats GMM and WMM', None if not ok4 else all(ok4),
+                'chosen methods: ' + ', '.join(f"{m} {a[m]['method']}" for m in MODELS)))
+    ok5 = None if s['mcnemar_p'] is None else bool(
+        s['mcnemar_p'] < 0.05 and s['diff'] is not None and s['diff'] > 0)
+    out.append(('5. The gain is significant', ok5,
+                f"diff {s['diff']}, 95% CI {s['ci95']}, McNemar exact p {s['mcnemar_p']} "
+                f"(b={s['b']}, c={s['c']}, n={s['n']})"))
+    return out
+
+
+def _pct(v):
+    return '-' if v is None else f'{100 * v:.2f}'
+
+
+def _num(v, nd=3):
+    return '-' if v is None else f'{v:.{nd}f}'
+
+
+def summary_lines(doc):
+    """A few lines for the console."""
+    p, a, s = doc['pose'], doc['action'], doc['significance']
+    g = p['night_gain']
+    ci = g['ci95'] or [None, None]
+    lines = [
+        f"pose AP day   M_b {_num(p['M_b']['day']['AP'])}  M_a {_num(p['M_a']['day']['AP'])}",
+        f"pose AP night M_b {_num(p['M_b']['night']['AP'])}  M_a {_num(p['M_a']['night']['AP'])}"
+        f"  gain {_num(g['AP'])} [{_num(ci[0])}, {_num(ci[1])}]",
+        f"ST-GCN well-lit top-1 {_pct(a['well_lit_top1'])}%",
+        f"dark test top-1 M_b {_pct(a['M_b']['test_top1'])}% ({a['M_b']['method']}), "
+        f"M_a {_pct(a['M_a']['test_top1'])}% ({a['M_a']['method']}); paper 42.63% / 44.05%",
+        f"M_a - M_b {_pct(s['diff'])} points, McNemar p {_num(s['mcnemar_p'], 3)}",
+    ]
+    for c, ok, _ in claims(doc):
+        lines.append(f"{'yes' if ok else ('n/a' if ok is None else 'NO ')}  {c}")
+    lines.append(f"wall time {doc['wall_s']:.0f}s")
+    return lines
+
+
+def markdown(doc, wd, meta):
+    """REPORT.md text.
+
+    Args:
+        doc (dict): from :func:`collect`.
+        wd (str): the work directory (figure paths are relative to it).
+        meta (dict): ``timings``, ``commands``, ``load``, ``threads``, ``sizes``,
+            ``figures`` (name -> path relative to ``wd``), ``well_lit_pose``.
+    """
+    p, t, a, s = doc['pose'], doc['thresholds'], doc['action'], doc['significance']
+    L = ['# lowlight_mm: the paper in miniature', '',
+         'Everything below was measured by `make demo` (tools/demo/run_demo.py) on the toy '
+         'world; the paper\'s own figures are labelled **paper**. Where the miniature does '
+         'not reproduce a claim, it says so.', '', '## The five claims', '',
+         '| claim | reproduced here? | evidence |', '|---|---|---|']
+    for c, ok, ev in claims(doc):
+        L.append(f"| {c} | {'yes' if ok else ('not tested' if ok is None else '**no**')} | {ev} |")
+    g = p['night_gain']
+    L += ['', '## Pose: M_b (day) vs M_a (day u synthetic night)', '',
+          'Toy val split (held out; training images are rendered on the fly from other '
+          'indices) and its night twin (coco_to_night.py, the ISP), scored in one '
+          '`tools/test.py` run per model (DomainCocoMetric: `coco/` and `coco-night/`).', '',
+          '| model | day AP | night AP |', '|---|---|---|']
+    for m in MODELS:
+        L.append(f"| {m} | {_num(p[m]['day']['AP'])} | {_num(p[m]['night']['AP'])} |")
+    L += ['', f"Night gain M_a - M_b: {_num(g['AP'])} AP, 95% CI "
+          f"{[round(v, 4) for v in g['ci95']] if g['ci95'] else '-'} (paired bootstrap over "
+          'val images: AP recomputed on each resample, the same draw for both models, 1000 '
+          'resamples, seed 0).', '']
+    if meta.get('figures', {}).get('night_pairs'):
+        L += ['Day / synthetic-night pairs of the toy val split:', '',
+              f"![pairs]({meta['figures']['night_pairs']})", '']
+    L += ['## Action: ST-GCN trained on M_b\'s well-lit poses', '',
+          f"Well-lit held-out top-1: {_pct(a['well_lit_top1'])}% (it never saw a dark frame).",
+          '', '### Table 1 (dark val, best method applied to dark test)', '',
+          '| model | method | threshold | dark val top-1 (%) | dark test top-1 (%) |',
+          '|---|---|---|---|---|']
+    for m in MODELS:
+        for meth in METHODS:
+            r = t[m][meth]
+            chosen = a[m]['method'] == meth
+            L.append(f"| {m} | {meth}{' (chosen)' if chosen else ''} | {_num(r['threshold'])} | "
+                     f"{_pct(r['val_top1'])} | {_pct(a[m]['test_top1']) if chosen else ''} |")
+    L += ['', f"**paper** (ARID-5 test, Otsu {PAPER['otsu_threshold']}): M_b "
+          f"{100 * PAPER['M_b_top1']:.2f}%, M_a {100 * PAPER['M_a_top1']:.2f}%.", '']
+    figs = meta.get('figures', {})
+    if figs.get('fig3_M_b') or figs.get('fig3_M_a'):
+        L += ['### Fig. 3 analogue: keypoint scores on dark val, with the three thresholds', '']
+        for m in MODELS:
+            if figs.get(f'fig3_{m}'):
+                L += [f'{m}:', '', f"![fig3 {m}]({figs[f'fig3_{m}']})", '']
+        L += ['(**paper**, Fig. 3: the Otsu threshold on ARID is 0.507.)', '']
+    L += ['### Section 4.4 / Fig. 4 analogue: M_a vs M_b on dark test', '',
+          f"n = {s['n']} clips; M_a - M_b = {_pct(s['diff'])} points, 95% paired bootstrap CI "
+          f"{[round(100 * v, 2) for v in s['ci95']] if s['ci95'] else '-'}; McNemar exact p = "
+          f"{_num(s['mcnemar_p'], 4)} (b = {s['b']} clips right under M_b only, c = {s['c']} "
+          'under M_a only).', '']
+    if figs.get('fig4'):
+        L += [f"![fig4]({figs['fig4']})", '']
+    for m in MODELS:
+        if a[m]['confusion']:
+            L += [f"{m} confusion (rows true, columns predicted; {', '.join(CLASSES)}):", '',
+                  '| | ' + ' | '.join(CLASSES) + ' |', '|---' * (len(CLASSES) + 1) + '|']
+            for c, row in zip(CLASSES, a[m]['confusion']):
+                L.append(f'| {c} | ' + ' | '.join(str(v) for v in row) + ' |')
+            L.append('')
+    L += ['## Run', '']
+    load = meta.get('load')
+    if load:
+        L.append(f"Load average at start {load[0][0]:.1f}, at the report {load[1][0]:.1f} "
+                 f"(2 cores shared with other jobs); {meta.get('threads')} thread(s) per step.")
+    L += ['', '| stage | seconds |', '|---|---|']
+    for k, v in (meta.get('timings') or {}).items():
+        if not k.startswith('_'):
+            L.append(f'| {k} | {v:.0f} |')
+    L += [f"| **total** | {doc['wall_s']:.0f} |", '', '### Commands', '']
+    for stage, cmds in (meta.get('commands') or {}).items():
+        L.append(f'- {stage}:')
+        L += [f'  - `{c}`' for c in cmds]
+    return '\n'.join(L) + '\n'
+
+
+def write_report(wd, meta):
+    """Write ``report.json`` and ``REPORT.md`` into ``wd``; return the document."""
+    from ..fileio import atomic_dump_json, atomic_write_text
+    doc = collect(wd, meta.get('timings'))
+    atomic_dump_json(doc, osp.join(wd, 'report.json'), indent=2)
+    atomic_write_text(osp.join(wd, 'REPORT.md'), markdown(doc, wd, meta))
+    return doc
