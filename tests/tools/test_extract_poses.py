@@ -89,13 +89,20 @@ def test_boxes_to_pkl_with_a_corrupt_video(tool, world, capsys):
 
     # A second run with other bridge options reuses the poses (resume) and scales them.
     out2 = world['root'] / 'ann_half.pkl'
+    thr = float(np.median(anns['a']['keypoint_score']))  # drops about half the joints
     rc = tool.main(_args(world, out2, '--labels', world['labels'], '--short-side', '120',
-                         '--work-dir', str(world['root'] / 'ann_poses')))
+                         '--score-thr', str(thr), '--work-dir', str(world['root'] / 'ann_poses')))
     text = capsys.readouterr().out
     assert rc == 3 and '0 extracted, 2 already done, 1 failed' in text
     half = {a['frame_dir']: a for a in _load(out2)['annotations']}
     assert half['a']['img_shape'] == (120, 160)
-    np.testing.assert_allclose(half['a']['keypoint'], anns['a']['keypoint'] * 0.5, rtol=1e-6)
+    kept = anns['a']['keypoint_score'] >= np.float32(thr)
+    assert 0 < kept.sum() < kept.size
+    np.testing.assert_allclose(half['a']['keypoint'],
+                               np.where(kept[..., None], anns['a']['keypoint'] * 0.5, 0),
+                               rtol=1e-6)
+    np.testing.assert_array_equal(half['a']['keypoint_score'],
+                                  np.where(kept, anns['a']['keypoint_score'], 0))
 
 
 def test_alphapose_folder_output_and_missing_label(tool, world, tmp_path, capsys):

@@ -25,6 +25,7 @@ others were written; the failed ones are listed).
 import argparse
 import os.path as osp
 import sys
+from functools import partial
 
 # Runnable as a script from anywhere in the repository.
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
@@ -164,12 +165,14 @@ def _annotate(args, summary, labels, out_pkl, split_name, errors):
     """Build and write the pkl from the per-video results; returns the number written."""
     from lowlight_mm.apis.extract import result_jobs
     from lowlight_mm.bridge.skeleton import convert_videos, write_annotations
+    from lowlight_mm.thresholds.filter import filter_keypoints
     jobs = result_jobs(summary, labels)
     anns, stats, conv_errors = convert_videos(
         jobs, progress=False, drop_empty=args.drop_empty, num_person=args.num_person,
         short_side=args.short_side, use_track_ids=False,
         tracker=dict(method=args.tracker, max_gap=args.max_gap),
-        score_thr=args.score_thr, filter_mode=args.filter_mode)
+        keypoint_filter=None if args.score_thr is None else partial(
+            filter_keypoints, threshold=args.score_thr, mode=args.filter_mode))
     errors.extend(conv_errors)
     if not anns:
         return 0
