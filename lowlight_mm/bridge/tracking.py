@@ -19,7 +19,7 @@ from scipy.optimize import linear_sum_assignment
 from .formats import COCO17_SIGMAS
 
 __all__ = ['box_iou_pairs', 'oks_pairs', 'pair_similarity', 'link_tracks',
-           'dedupe', 'rank_tracks']
+           'match_pairs', 'OnlineTracker', 'dedupe', 'rank_tracks']
 
 _EPS = 1e-9
 _PAIR_CHUNK = 1 << 18
@@ -184,38 +184,7 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
                 score(*np.array(todo, np.int64).T)
             pairs = [(s_, t, j) for t in live for j in range(a, b)
                      for s_ in (sim_all[(last_det[t], j)],) if s_ >= min_similarity]
-            if not pairs:
-                pass
-            elif (len({p[1] for p in pairs}) == len(pairs)
-                  and len({p[2] for p in pairs}) == len(pairs)):
-                # No track or detection has two candidates: every method links
-                # them all (the usual case of people apart from each other).
-                matched = {j: t for _, t, j in pairs}
-            elif method == 'greedy':
-                used_t = set()
-                for s, t, j in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):
-                    if t not in used_t and j not in matched:
-                        matched[j] = t
-                        used_t.add(t)
-            elif len(live) * (b - a) <= _BRUTE_FORCE_CELLS:
-                matched = _best_matching_small(pairs)
-            else:
-                ts = sorted({p[1] for p in pairs})
-                js = sorted({p[2] for p in pairs})
-                # Non-candidates weigh 0, like leaving both unmatched, so this is
-                # the maximum-weight matching over candidate pairs; they are
-                # dropped after.
-                mat = np.zeros((len(ts), len(js)))
-                cand = np.zeros((len(ts), len(js)), bool)
-                ti = {t: k for k, t in enumerate(ts)}
-                ji = {j: k for k, j in enumerate(js)}
-                for s, t, j in pairs:
-                    mat[ti[t], ji[j]] = s
-                    cand[ti[t], ji[j]] = True
-                rows, cols = linear_sum_assignment(mat, maximize=True)
-                for r, c in zip(rows.tolist(), cols.tolist()):
-                    if cand[r, c]:
-                        matched[js[c]] = ts[r]
+            matched = match_pairs(pairs, method, len(live), b - a)
         for j in range(a, b):
             t = matched.get(j)
             if t is None:
@@ -227,6 +196,144 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
             tid[j] = t
     out[order] = tid
     return out
+
+
+def match_pairs(pairs, method: str = 'hungarian', num_tracks: Optional[int] = None,
+                num_detections: Optional[int] = None) -> dict:
+    """One frame's assignment of detections to live tracks.
+
+    The step that :func:`link_tracks` runs on every frame and
+    :class:`OnlineTracker` on each new one: maximum total similarity
+    (``'hungarian'``) or best pair first (``'greedy'``) over the candidate
+    pairs, each track and each detection used at most once.
+
+    Args:
+        pairs (list[tuple]): ``(similarity, track, detection)`` candidates,
+            already at least the least similarity that links.
+        method (str): ``'hungarian'`` or ``'greedy'``.
+        num_tracks (int, optional): Live tracks (with ``num_detections``:
+            small problems are solved by enumeration).
+        num_detections (int, optional): Detections of the frame.
+
+    Returns:
+        dict: detection -> track.
+    """
+    matched = {}
+    if not pairs:
+        return matched
+    if (len({p[1] for p in pairs}) == len(pairs)
+            and len({p[2] for p in pairs}) == len(pairs)):
+        # No track or detection has two candidates: every method links
+        # them all (the usual case of people apart from each other).
+        return {j: t for _, t, j in pairs}
+    if method == 'greedy':
+        used_t = set()
+        for s, t, j in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):
+            if t not in used_t and j not in matched:
+                matched[j] = t
+                used_t.add(t)
+        return matched
+    n_t = len({p[1] for p in pairs}) if num_tracks is None else num_tracks
+    n_d = len({p[2] for p in pairs}) if num_detections is None else num_detections
+    if n_t * n_d <= _BRUTE_FORCE_CELLS:
+        return _best_matching_small(pairs)
+    ts = sorted({p[1] for p in pairs})
+    js = sorted({p[2] for p in pairs})
+    # Non-candidates weigh 0, like leaving both unmatched, so this is
+    # the maximum-weight matching over candidate pairs; they are
+    # dropped after.
+    mat = np.zeros((len(ts), len(js)))
+    cand = np.zeros((len(ts), len(js)), bool)
+    ti = {t: k for k, t in enumerate(ts)}
+    ji = {j: k for k, j in enumerate(js)}
+    for s, t, j in pairs:
+        mat[ti[t], ji[j]] = s
+        cand[ti[t], ji[j]] = True
+    rows, cols = linear_sum_assignment(mat, maximize=True)
+    for r, c in zip(rows.tolist(), cols.tolist()):
+        if cand[r, c]:
+            matched[js[c]] = ts[r]
+    return matched
+
+
+class OnlineTracker:
+    """:func:`link_tracks`, one frame at a time, for streams.
+
+    The same rule as the offline linker: a detection is matched to a live
+    track (whose last detection is at most ``max_gap`` missing frames back)
+    by :func:`match_pairs` on :func:`pair_similarity` with the track's last
+    detection; pairs below ``min_similarity`` are never linked; an unmatched
+    detection starts a new track, ids counting up from 0 in order of first
+    appearance. Fed the frames of a video in order, it gives the ids
+    :func:`link_tracks` gives.
+
+    Args:
+        max_gap (int): Most missing frames a track may bridge.
+        method (str): ``'hungarian'`` or ``'greedy'``.
+        iou_weight (float): Weight of box IoU against OKS.
+        min_similarity (float): The least similarity that links two detections.
+    """
+
+    def __init__(self, max_gap: int = 10, method: str = 'hungarian',
+                 iou_weight: float = 0.5, min_similarity: float = 0.1):
+        if method not in ('hungarian', 'greedy'):
+            raise ValueError(f"method must be 'hungarian' or 'greedy', got {method!r}")
+        if max_gap < 0:
+            raise ValueError(f'max_gap must be >= 0, got {max_gap}')
+        self.max_gap, self.method = int(max_gap), method
+        self.iou_weight, self.min_similarity = float(iou_weight), float(min_similarity)
+        self.next_id = 0
+        # id -> (last frame, box (4,), keypoints (V, 2), scores (V,))
+        self.tracks = {}
+
+    def live(self, frame: int) -> list:
+        """Ids of the tracks a detection at ``frame`` may continue."""
+        return [t for t, (f, *_rest) in self.tracks.items()
+                if 0 < frame - f <= self.max_gap + 1]
+
+    def step(self, frame: int, boxes: np.ndarray, keypoints: np.ndarray,
+             scores: np.ndarray) -> np.ndarray:
+        """Track ids of one frame's detections.
+
+        Args:
+            frame (int): The frame index; increasing from call to call (gaps
+                are missing frames).
+            boxes (np.ndarray): ``(n, 4)`` xywh boxes.
+            keypoints (np.ndarray): ``(n, V, 2)`` keypoints.
+            scores (np.ndarray): ``(n, V)`` keypoint scores.
+
+        Returns:
+            np.ndarray: ``(n,)`` int64 track ids.
+        """
+        n = len(boxes)
+        live = self.live(frame)
+        for t in [t for t, v in self.tracks.items() if frame - v[0] > self.max_gap + 1]:
+            del self.tracks[t]  # past any gap a track may bridge: never matched again
+        matched = {}
+        if live and n:
+            ti = np.repeat(np.arange(len(live)), n)
+            dj = np.tile(np.arange(n), len(live))
+            last = [self.tracks[t] for t in live]
+            sim = pair_similarity(
+                np.stack([v[1] for v in last])[ti], np.stack([v[2] for v in last])[ti],
+                np.stack([v[3] for v in last])[ti], np.asarray(boxes, np.float32)[dj],
+                np.asarray(keypoints, np.float32)[dj], np.asarray(scores, np.float32)[dj],
+                self.iou_weight)
+            pairs = [(s_, live[i], j) for s_, i, j in zip(sim.tolist(), ti.tolist(),
+                                                          dj.tolist())
+                     if s_ >= self.min_similarity]
+            matched = match_pairs(pairs, self.method, len(live), n)
+        ids = np.empty(n, np.int64)
+        for j in range(n):
+            t = matched.get(j)
+            if t is None:
+                t = self.next_id
+                self.next_id += 1
+            ids[j] = t
+            self.tracks[t] = (int(frame), np.asarray(boxes[j], np.float32),
+                              np.asarray(keypoints[j], np.float32),
+                              np.asarray(scores[j], np.float32))
+        return ids
 
 
 def _best_matching_small(pairs) -> dict:
