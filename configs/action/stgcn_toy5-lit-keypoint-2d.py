@@ -13,7 +13,7 @@ _base_ = ['./stgcn_toy5-keypoint-2d.py']
 
 train_ann = 'data/toy_videos/poses/lit_train_M_b.pkl'
 test_ann = 'data/toy_videos/poses/lit_val_M_b.pkl'
-clip_len = 32
+clip_len = 24
 train_pipeline = [
     dict(type='PreNormalize2D'),
     dict(type='GenSkeFeat', dataset='coco', feats=['j']),

@@ -11,7 +11,7 @@ input_size = (48, 64)
 codec = dict(type='RegressionLabel', input_size=input_size)
 
 # Iterations, not epochs: the online set has no natural epoch.
-max_iters = 600
+max_iters = 500
 batch_size = 64
 train_cfg = dict(_delete_=True, type='IterBasedTrainLoop', max_iters=max_iters,
                  val_interval=max_iters)

@@ -54,7 +54,7 @@ VIDEOS = 'data/toy_videos'
 PAPER = dict(M_b_top1=0.4263, M_a_top1=0.4405, otsu_threshold=0.507)
 
 # Sizes of the miniature; --quick shrinks them for a smoke test.
-SIZES = dict(num_val=200, lit_train=150, lit_val=50, dark_val=60, dark_test=100, frames=32,
+SIZES = dict(num_val=200, lit_train=100, lit_val=40, dark_val=50, dark_test=80, frames=24,
              pose_iters=None)
 QUICK = dict(num_val=20, lit_train=10, lit_val=5, dark_val=5, dark_test=5, frames=16,
              pose_iters=20)
@@ -235,7 +235,8 @@ class Demo:
     def table1(self):
         args = []
         for m in MODELS:
-            args += ['--model', m, self.poses('dark_val', m), self.poses('dark_test', m)]
+            args += ['--model', m, self.poses('dark_val', m) + ':dark_val',
+                     self.poses('dark_test', m) + ':dark_test']
         self.tool('table1', 'tools/analysis/threshold_sweep.py', *args,
                   '--config', ACTION_CONFIG, '--checkpoint', self.action_ckpt(),
                   '--methods', 'none', 'otsu', 'gmm', 'wmm', '--out-dir', self.p('table1'),
