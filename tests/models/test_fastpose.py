@@ -116,3 +116,25 @@ def test_toy_config_swaps_model_and_target_encoder_only():
     with torch.no_grad():
         logits = model.head(model.neck(model.backbone(torch.randn(1, 3, 128, 96))))
     assert logits.shape == (1, 17, 32, 24)
+
+
+def test_base_channels_scales_every_stage_and_the_demo_config_fits():
+    net = MODELS.build(dict(type='FastPoseResNet', depth=18, base_channels=16,
+                            out_indices=(0, 1, 2, 3)))
+    outs = net(torch.randn(2, 3, 64, 48))
+    assert [tuple(o.shape) for o in outs] == [
+        (2, 16, 16, 12), (2, 32, 8, 6), (2, 64, 4, 3), (2, 128, 2, 2)]
+    assert net.conv1.out_channels == 16 and net.out_channels == (16, 32, 64, 128)
+    # a quarter width has 1/16 of the conv weights of each layer
+    full = MODELS.build(dict(type='FastPoseResNet', depth=18))
+    assert full.layer3[1].conv1.weight.numel() == 16 * net.layer3[1].conv1.weight.numel()
+    with pytest.raises(ValueError, match='base_channels'):
+        MODELS.build(dict(type='FastPoseResNet', depth=18, base_channels=0))
+    init_default_scope('mmpose')
+    cfg = Config.fromfile(osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py'))
+    model = MODELS.build(cfg.model)
+    feats = model.extract_feat(torch.randn(1, 3, 64, 48))
+    # 48 is not a multiple of the backbone's stride 32: layer4 is 2x2 (ceil),
+    # so the 8x neck gives 16x16 logits, not the 16x12 of an exact stride 4
+    # (a width of 64 would align them; see docs/demo.md).
+    assert tuple(model.head(feats).shape) == (1, 17, 16, 16)
