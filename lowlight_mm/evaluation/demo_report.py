@@ -7,6 +7,7 @@ reproduces.
 """
 import json
 import os.path as osp
+import re
 
 __all__ = ['collect', 'claims', 'write_report', 'summary_lines']
 
@@ -106,9 +107,14 @@ def claims(doc):
                 ok1, f"night AP M_b {p['M_b']['night']['AP']}, M_a {p['M_a']['night']['AP']}; "
                      f"gain {g['AP']} (95% CI {g['ci95']})"))
     tb, ta = a['M_b']['test_top1'], a['M_a']['test_top1']
-    ok2 = None if tb is None or ta is None else bool(ta > tb)
+    # Only a claim about *better keypoints*: without claim 1 a higher top-1
+    # is not evidence for it.
+    ok2 = None if tb is None or ta is None else bool(ta > tb and ok1)
+    note = '' if ok1 or tb is None or ta is None or not ta > tb else (
+        "; M_a's top-1 is higher, but its keypoints are not measurably better (claim 1), "
+        'so this does not support the claim')
     out.append(('2. Better keypoints give better action recognition in dark video', ok2,
-                f'dark test top-1 M_b {tb}, M_a {ta}'))
+                f'dark test top-1 M_b {tb}, M_a {ta}{note}'))
     ok3 = []
     for m in MODELS:
         none = t[m]['none']['val_top1']
@@ -133,6 +139,34 @@ def claims(doc):
     out.append(('5. The gain is significant', ok5,
                 f"diff {s['diff']}, 95% CI {s['ci95']}, McNemar exact p {s['mcnemar_p']} "
                 f"(b={s['b']}, c={s['c']}, n={s['n']})"))
+    return out
+
+
+def caveats(doc):
+    """Plain statements of the goals this run missed (issue #13's targets)."""
+    p, a, s = doc['pose'], doc['action'], doc['significance']
+    out = []
+    ap = p['M_b']['day']['AP']
+    if ap is not None and ap < 0.5:
+        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} (goal >= 0.5). '
+                   'The pose models have barely learned, so the action-side numbers below '
+                   'exercise the pipeline; they are not evidence for or against the method.')
+    g = p['night_gain']
+    if g['AP'] is not None and not (g['AP'] >= 0.05 and g['ci95'] and g['ci95'][0] > 0):
+        out.append(f"The night-gain goal is not met: M_a - M_b night AP = {g['AP']:.4f} "
+                   f"(goal >= 0.05 with a 95% CI excluding 0; CI {g['ci95']}).")
+    w = a['well_lit_top1']
+    if w is not None and w < 0.9:
+        out.append(f'The action goal is not met: well-lit ST-GCN top-1 {100 * w:.1f}% '
+                   '(goal >= 90%), trained on the weak M_b\'s poses.')
+    if s['mcnemar_p'] is not None and s['mcnemar_p'] >= 0.05:
+        out.append(f"M_a vs M_b on dark test is not significant (McNemar exact p "
+                   f"{s['mcnemar_p']:.3f}, n = {s['n']}).")
+    if doc['wall_s'] > 600:
+        out.append(f"The run took {doc['wall_s']:.0f} s, over the 10-minute goal (see Run for "
+                   'the machine load).')
+    if not out:
+        out.append('Every goal of issue #13 is met.')
     return out
 
 
@@ -180,8 +214,12 @@ def markdown(doc, wd, meta):
          'not reproduce a claim, it says so.', '', '## The five claims', '',
          '| claim | reproduced here? | evidence |', '|---|---|---|']
     for c, ok, ev in claims(doc):
+        ev = re.sub(r'-?\d+\.\d{5,}', lambda m: f'{float(m.group()):.4f}', ev)
         L.append(f"| {c} | {'yes' if ok else ('not tested' if ok is None else '**no**')} | {ev} |")
     g = p['night_gain']
+    L += ['', '## What this run shows', '']
+    for line in caveats(doc):
+        L.append(f'- {line}')
     L += ['', '## Pose: M_b (day) vs M_a (day u synthetic night)', '',
           'Toy val split (held out; training images are rendered on the fly from other '
           'indices) and its night twin (coco_to_night.py, the ISP), scored in one '
@@ -233,7 +271,7 @@ def markdown(doc, wd, meta):
     L += ['## Run', '']
     load = meta.get('load')
     if load:
-        L.append(f"Load average at start {load[0][0]:.1f}, at the report {load[1][0]:.1f} "
+        L.append(f"Load average (1 min) when the full run started {load[0][0]:.1f}, at the report {load[1][0]:.1f} "
                  f"(2 cores shared with other jobs); {meta.get('threads')} thread(s) per step.")
     L += ['', '| stage | seconds |', '|---|---|']
     for k, v in (meta.get('timings') or {}).items():

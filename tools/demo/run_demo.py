@@ -319,7 +319,10 @@ def main(argv=None):
             saved = json.load(f)
         demo.timings = saved.get('timings', {})
         demo.commands = saved.get('commands', {})
+        demo.load_start = saved.get('load_start')
     load0 = os.getloadavg()
+    if stages[0] == 'world' or getattr(demo, 'load_start', None) is None:
+        demo.load_start = load0  # the load when the whole pipeline began
     print(f'lowlight_mm demo: {len(stages)} stage(s), {args.threads} thread(s), '
           f'load average {load0[0]:.1f} on {os.cpu_count()} cores')
     for i, s in enumerate(stages, 1):
@@ -328,7 +331,7 @@ def main(argv=None):
         demo.commands[s] = []
         if s == 'report':
             demo.timings['_total_this_run'] = time.perf_counter() - t0
-            demo.load = (load0, os.getloadavg())
+            demo.load = (demo.load_start, os.getloadavg())
         try:
             getattr(demo, s)()
         except RuntimeError as e:
@@ -341,7 +344,8 @@ def main(argv=None):
         if not args.dry_run and s != 'report':
             from lowlight_mm.fileio import atomic_dump_json
             atomic_dump_json(dict(timings=demo.timings, commands=demo.commands,
-                                  load_average=os.getloadavg(), threads=args.threads),
+                                  load_average=os.getloadavg(), load_start=demo.load_start,
+                                  threads=args.threads),
                              timings_path, indent=2)
     print(f'demo: {len(stages)} stage(s) in {time.perf_counter() - t0:.0f}s')
     return 0
