@@ -24,4 +24,4 @@ bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean-demo:
-	rm -rf data/toy_coco work_dirs/demo
+	rm -rf data/toy_coco data/toy_videos work_dirs/demo
