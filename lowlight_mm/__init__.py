@@ -34,6 +34,7 @@ from . import compat  # noqa: F401,E402
 REGISTRATIONS = (
     ('mmpose.registry', 'MODELS', 'lowlight_mm.models'),
     ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets.coco_night'),
+    ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets.toy_online'),
     ('mmpose.registry', 'TRANSFORMS', 'lowlight_mm.datasets.transforms'),
     ('mmaction.registry', 'TRANSFORMS', 'lowlight_mm.action.transforms'),
     ('mmaction.registry', 'MODELS', 'lowlight_mm.action.heads'),
@@ -42,6 +43,7 @@ REGISTRATIONS = (
     ('mmengine.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
+    ('mmpose.registry', 'METRICS', 'lowlight_mm.evaluation.pose_metrics'),
 )
 
 
