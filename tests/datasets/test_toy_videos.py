@@ -151,7 +151,17 @@ def test_make_set_writes_videos_boxes_labels_and_resumes(tmp_path):
 
 
 def test_dark_capture_is_not_the_isp_twin():
-    # The dark set must come from another process than the training twin.
-    import lowlight_mm.datasets.toy_videos as tv
-    src = open(tv.__file__).read()
-    assert 'lowlight.isp' not in src and 'from ..lowlight' not in src
+    # The dark set must come from another process than the training twin:
+    # rendering a dark clip in a fresh interpreter never imports the ISP.
+    import subprocess
+    import sys
+    code = ('import sys\n'
+            'from lowlight_mm.datasets.toy_videos import render_clip\n'
+            'clip = render_clip(0, 0, 0, num_frames=2, dark=True)\n'
+            'print("isp" if "lowlight_mm.lowlight.isp" in sys.modules else "no isp")\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith('no isp'), out.stdout
+
+
