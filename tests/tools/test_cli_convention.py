@@ -41,11 +41,16 @@ def _cases(tmp):
         'model_converters/alphapose_to_mmpose.py': [miss, out + '.pth'],
         'model_converters/publish_model.py': [miss, out],
         'analysis/leaderboard.py': [miss, '--out', out + '.md'],
+        'analysis/pose_ap_bootstrap.py': [miss, miss, '--ann', miss, '--out', out + '.json'],
+        'dataset_converters/extract_poses.py': [miss, '--boxes', miss, '--pose-config', miss,
+                                                '--pose-checkpoint', miss, '--out',
+                                                out + '.pkl'],
         'misc/update_metafile.py': [out + '.yml', '--config', osp.join(ROOT, 'configs', 'pose',
                                     'td-hm_res18_toy-128x96.py'), '--metrics', miss],
         # No input file: an impossible count is their bad input.
         'dataset_converters/make_toy_coco.py': ['--out', out, '--num-train', '0'],
         'dataset_converters/make_toy_actions.py': ['--out', out + '.pkl', '--num-val', '0'],
+        'dataset_converters/make_toy_videos.py': ['--out', out, '--frames', '0'],
     }
 
 
