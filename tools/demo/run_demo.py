@@ -254,9 +254,9 @@ class Demo:
             return
         for m in MODELS:
             self.tool('publish', 'tools/model_converters/publish_model.py', self.pose_ckpt(m),
-                      self.p('zoo', f'toy_{m}.pth'))
+                      self.p('zoo', f'toy_{m}'))
         self.tool('publish', 'tools/model_converters/publish_model.py', self.action_ckpt(),
-                  self.p('zoo', 'toy_stgcn.pth'))
+                  self.p('zoo', 'toy_stgcn'))
 
     def report(self):
         from lowlight_mm.evaluation.demo_report import summary_lines, write_report
