@@ -58,3 +58,24 @@ def save_random_rtmdet_checkpoint(path, seed=0, person_logit=3.0, box_side=2.0):
             conv.bias.fill_(box_side)
     torch.save({'state_dict': model.state_dict(), 'meta': {}}, str(path))
     return str(path)
+
+
+TOY_ACTION_CONFIG = osp.join(ROOT, 'configs', 'action', 'stgcn_toy5-keypoint-2d.py')
+
+
+def save_random_action_checkpoint(path, config=TOY_ACTION_CONFIG, seed=0, head_gain=1000.0):
+    """The toy ST-GCN (5 classes) at random weights (seeded), saved locally.
+
+    mmaction's head init (std 0.01) gives near-uniform scores whatever the
+    input; ``head_gain`` scales the classifier so that different skeletons get
+    measurably different scores, which the equality tests need to be able to fail.
+    """
+    import torch
+    import lowlight_mm  # noqa: F401
+    from mmaction.apis import init_recognizer
+    torch.manual_seed(seed)
+    model = init_recognizer(config, None, device='cpu')
+    with torch.no_grad():
+        model.cls_head.fc.weight.mul_(head_gain)
+    torch.save({'state_dict': model.state_dict(), 'meta': {}}, str(path))
+    return str(path)
