@@ -1,0 +1,83 @@
+"""tools/demo/video_actions.py: JSONL events, annotated video, costmaps, a clean Ctrl-C."""
+import json
+import os.path as osp
+
+import cv2
+import pytest
+
+from helpers import load_tool
+from lowlight_mm.datasets.toy_video import ToyActor, boxes_records, write_toy_video
+from toy_models import (TOY_ACTION_CONFIG, TOY_POSE_CONFIG, save_random_action_checkpoint,
+                        save_random_pose_checkpoint)
+
+
+@pytest.fixture(scope='module')
+def setup(tmp_path_factory):
+    d = tmp_path_factory.mktemp('video_actions')
+    toy = write_toy_video(str(d / 'clip.avi'), [ToyActor('drink', (0.2, 0.4)),
+                                                ToyActor('jump', (0.8, 0.6), height=0.5)],
+                          12, seed=8)
+    (d / 'boxes.json').write_text(json.dumps(boxes_records('clip', toy.boxes)))
+    return dict(dir=d, video=str(d / 'clip.avi'), boxes=str(d / 'boxes.json'),
+                pose=save_random_pose_checkpoint(d / 'pose.pth'),
+                act=save_random_action_checkpoint(d / 'act.pth'), tool=load_tool(
+                    'demo/video_actions.py'))
+
+
+def _args(s, *extra):
+    return [s['video'], '--boxes', s['boxes'], '--pose-config', TOY_POSE_CONFIG,
+            '--pose-checkpoint', s['pose'], '--action-config', TOY_ACTION_CONFIG,
+            '--action-checkpoint', s['act'], '--labels', 'toy', '--window', '8',
+            '--stride', '4', '--print-every', '0', *extra]
+
+
+def test_jsonl_video_and_costmap(setup, tmp_path, capsys):
+    jsonl, video, cm = tmp_path / 'ev.jsonl', tmp_path / 'out.avi', tmp_path / 'costmap'
+    rc = setup['tool'].main(_args(setup, '--out-jsonl', str(jsonl), '--out-video', str(video),
+                                  '--costmap', str(cm), '--costmap-every', '5'))
+    out = capsys.readouterr().out
+    assert rc == 0 and 'video_actions: 12 frames' in out and 'first action label at frame 3' in out
+    events = [json.loads(ln) for ln in jsonl.read_text().splitlines()]
+    assert [e['frame'] for e in events] == list(range(12))
+    assert {t['action'] for t in events[-1]['tracks']} <= {'drink', 'jump', 'pickup',
+                                                            'sit down', 'stand up'}
+    assert events[2]['tracks'][0]['action'] is None and events[3]['tracks'][0]['action_age'] == 0
+    cap = cv2.VideoCapture(str(video))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, 8)
+    ok, img = cap.read()
+    assert ok and n == 12
+    cv2.imwrite(str(tmp_path / 'frame8.png'), img)
+    # costmaps on frames 0, 5 and 10 (every 5 frames from the first)
+    assert sorted(p.name for p in cm.glob('*.yaml')) == [
+        'costmap_000000.yaml', 'costmap_000005.yaml', 'costmap_000010.yaml']
+
+
+def test_jsonl_is_whole_after_ctrl_c(setup, tmp_path, capsys, monkeypatch):
+    tool = setup['tool']
+    real = tool._Frames.__iter__
+
+    def interrupted(self):
+        for i, fr in enumerate(real(self)):
+            if i == 5:
+                raise KeyboardInterrupt  # Ctrl-C while the 6th frame is read
+            yield fr
+
+    monkeypatch.setattr(tool._Frames, '__iter__', interrupted)
+    jsonl = tmp_path / 'ev.jsonl'
+    rc = tool.main(_args(setup, '--out-jsonl', str(jsonl)))
+    assert rc == 0 and '; interrupted' in capsys.readouterr().out
+    text = jsonl.read_text()
+    assert text.endswith('\n')
+    assert [json.loads(ln)['frame'] for ln in text.splitlines()] == [0, 1, 2, 3, 4]
+
+
+def test_bad_input_is_one_line(setup, tmp_path, capsys):
+    tool = setup['tool']
+    assert tool.main([str(tmp_path / 'none.mp4'), '--boxes', setup['boxes'], '--pose-config',
+                      TOY_POSE_CONFIG, '--pose-checkpoint', setup['pose']]) == 2
+    err = capsys.readouterr().err
+    assert 'none.mp4: no such video' in err and len(err.strip().splitlines()) == 1
+    assert tool.main(_args(setup, '--video-id', 'other')) == 2
+    assert "no boxes of video 'other'" in capsys.readouterr().err
+    assert osp.exists(setup['video'])
