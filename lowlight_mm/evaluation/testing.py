@@ -1,0 +1,70 @@
+"""The test run of ``tools/test.py``, importable: config overrides, Runner, metrics.
+
+``tools/test.py`` and ``tools/analysis/threshold_sweep.py`` both go through
+:func:`apply_test_args` and :func:`run_test`, so a row of the sweep is the
+same run as ``tools/test.py CONFIG CKPT --cfg-options ...`` with the row's
+overrides. This is the Runner side of :mod:`lowlight_mm.evaluation`; the
+package's ``__init__`` does not import it.
+"""
+from typing import Optional
+
+from ..engine.runner_utils import set_work_dir
+from ..utils.cli import CLIError
+
+__all__ = ['apply_test_args', 'run_test']
+
+
+def apply_test_args(cfg, checkpoint: str, config_path: Optional[str] = None,
+                    work_dir: Optional[str] = None, cfg_options: Optional[dict] = None,
+                    launcher: str = 'none', dump: Optional[str] = None):
+    """Apply ``tools/test.py``'s command-line arguments to ``cfg`` (in place).
+
+    Args:
+        cfg (mmengine.Config): the loaded config.
+        checkpoint (str): the weights (``load_from``).
+        config_path (str, optional): for the default work dir
+            ``./work_dirs/<config name>``.
+        work_dir (str, optional): where logs and figures go.
+        cfg_options (dict, optional): ``--cfg-options`` (dotted keys).
+        launcher (str): ``none``, ``pytorch``, ``slurm`` or ``mpi``.
+        dump (str, optional): a ``.pkl`` for every prediction (``DumpResults``).
+
+    Returns:
+        mmengine.Config: ``cfg``.
+    """
+    # --cfg-options first: they may name test_evaluator fields, which --dump
+    # then turns into a list.
+    if cfg_options:
+        cfg.merge_from_dict(cfg_options)
+    cfg.launcher = launcher
+    cfg.load_from = checkpoint
+    set_work_dir(cfg, work_dir, config_path or cfg.filename or 'test')
+    if dump is not None:
+        if not dump.endswith(('.pkl', '.pickle')):
+            raise CLIError(f'--dump must name a .pkl file, got {dump}')
+        evaluator = cfg.test_evaluator
+        entry = dict(type='DumpResults', out_file_path=dump)
+        cfg.test_evaluator = ([*evaluator, entry] if isinstance(evaluator, (list, tuple))
+                              else [evaluator, entry])
+    return cfg
+
+
+def run_test(cfg, out: Optional[str] = None) -> dict:
+    """Build the Runner from ``cfg`` and run its test loop.
+
+    Args:
+        cfg (mmengine.Config): after :func:`apply_test_args`.
+        out (str, optional): write the metrics there as JSON.
+
+    Returns:
+        dict: the metrics.
+    """
+    from mmengine.runner import Runner
+
+    from ..compat import init_cpu_distributed
+    from ..engine.runner_utils import SaveMetricsHook
+    init_cpu_distributed(cfg)
+    runner = Runner.from_cfg(cfg)
+    if out:
+        runner.register_hook(SaveMetricsHook(out), 'LOWEST')
+    return runner.test()
