@@ -36,14 +36,14 @@ import numpy as np
 
 from ..bridge.detections import sanitize
 from ..bridge.tracking import OnlineTracker
+from ..datasets.arid import ARID5_NAMES, ARID5_NTU60
 from .inference import BatchTopdownPose, Frame, PersonDetector, iter_frames
 
 __all__ = ['ActionStream', 'ActionModel', 'ARID5_NTU60_SUBSET', 'ARID5_NAMES',
            'STAGES', 'boxes_from_keypoints']
 
 #: NTU-60 indices of the five ARID-5 classes, in ARID-5 order, and their names.
-ARID5_NTU60_SUBSET = (0, 26, 5, 7, 8)
-ARID5_NAMES = ('drink', 'jump', 'pickup', 'sit down', 'stand up')
+ARID5_NTU60_SUBSET = ARID5_NTU60
 STAGES = ('decode', 'detect', 'pose', 'track', 'action')
 
 

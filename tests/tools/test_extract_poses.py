@@ -148,9 +148,9 @@ def test_arid_list_shards_then_merge(tool, world, tmp_path, capsys):
     assert tool.main(args) == 0
     assert '0 extracted, 2 already done' in capsys.readouterr().out
     data = _load(out)
-    # ARID-5 clips carry their NTU-60 labels (drink water 0, jump up 26), split test1
+    # ARID-5 clips carry their ARID-5 labels (drink 0, jump 1), split test1
     assert {a['frame_dir']: a['label'] for a in data['annotations']} == \
-        {'Drink/Drink_1_1': 0, 'Jump/Jump_1_2': 26}
+        {'Drink/Drink_1_1': 0, 'Jump/Jump_1_2': 1}
     assert list(data['split']) == ['test1']
 
 

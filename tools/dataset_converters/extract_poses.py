@@ -86,7 +86,8 @@ def parse_args(argv=None):
     out.add_argument('--split-name', help='split name in the pkl (default: test, or the '
                      'ARID list\'s split, e.g. test1)')
     out.add_argument('--all-classes', action='store_true',
-                     help='ARID list: keep all 11 classes with ARID labels (default ARID-5)')
+                     help='ARID list: keep all 11 classes with ARID labels (default: ARID-5, '
+                          'labelled 0-4 in ARID-5 order)')
     run = p.add_argument_group('running')
     run.add_argument('--shard', help='I/N: only every N-th video from the I-th (0 <= I < N)')
     run.add_argument('--overwrite', action='store_true', help='redo videos done before')
@@ -139,21 +140,17 @@ def collect_inputs(args):
     spec = args.input
     if osp.isfile(spec) and not spec.lower().endswith(VIDEO_EXTS):
         if _is_arid_list(spec):
-            import arid_to_mmaction as arid
-            try:
-                rows = arid.parse_split_list(spec)
-            except Exception as e:  # the ARID tool's own error type: one line
-                raise CLIError(str(e)) from None
-            keep = {n for n, _, cls, _ in rows
-                    if args.all_classes or cls in arid.ARID5_TO_NTU60}
+            from lowlight_mm.datasets import arid
+            rows = arid.parse_split_list(spec)
             cls_of = {n: cls for n, _, cls, _ in rows}
             inputs = []
             for n, inp in read_video_list(spec, args.video_root):
-                if n not in keep:
-                    continue
                 cls = cls_of[n]
-                inp.label = inp.label if args.all_classes else arid.ARID5_TO_NTU60[cls]
-                inputs.append(inp)
+                if args.all_classes:
+                    inputs.append(inp)  # the list's own ARID label
+                elif cls in arid.ARID5_CLASSES:
+                    inp.label = arid.ARID5_CLASSES.index(cls)
+                    inputs.append(inp)
             if not inputs:
                 raise CLIError(f'{spec}: no clip of the ARID-5 classes in the list')
             return inputs, arid.split_name_of(spec)
@@ -182,9 +179,8 @@ def _annotate(args, summary, labels, out_pkl, split_name, errors):
         names = ', '.join(stats.empty_names[:20]) + (', ...' if stats.empty_videos > 20 else '')
         print(f'note: {stats.empty_videos} video(s) had no person: {names}')
     if args.check:
-        import alphapose_to_mmaction as a2m
-        for frame_dir, shape, lab in a2m.check_annotations(out_pkl, split_name,
-                                                           args.num_person):
+        from lowlight_mm.bridge.cli import check_annotations
+        for frame_dir, shape, lab in check_annotations(out_pkl, split_name, args.num_person):
             print(f'check: {frame_dir}: inputs {shape} (num_clips, M, T, V, C), label {lab}')
     return len(anns)
 
