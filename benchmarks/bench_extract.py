@@ -182,11 +182,16 @@ def main(argv=None):
     p.add_argument('--det-batch-size', type=int, default=4)
     p.add_argument('--pose-batch-size', type=int, default=64)
     p.add_argument('--no-r50', action='store_true')
+    p.add_argument('--threads', type=int,
+                   help='torch threads (default: torch\'s own); 1 avoids thread thrashing '
+                        'on a machine loaded by other jobs')
     p.add_argument('--quick', action='store_true', help='12 frames, 1 round, no R50')
     args = p.parse_args(argv)
     if args.quick:
         args.frames, args.rounds, args.no_r50 = 12, 1, True
     import torch
+    if args.threads:
+        torch.set_num_threads(args.threads)
     print(f'# torch threads {torch.get_num_threads()}, os.cpu_count {os.cpu_count()}, '
           f'load average {os.getloadavg()[0]:.1f} (the machine is shared with other jobs)')
     tmp = tempfile.mkdtemp(prefix='bench_extract_video_')

@@ -119,11 +119,16 @@ def main(argv=None):
     p.add_argument('--window', type=int, default=48)
     p.add_argument('--stride', type=int, default=8)
     p.add_argument('--no-r50', action='store_true')
+    p.add_argument('--threads', type=int,
+                   help='torch threads (default: torch\'s own); 1 avoids thread thrashing '
+                        'on a machine loaded by other jobs')
     p.add_argument('--quick', action='store_true')
     args = p.parse_args(argv)
     if args.quick:
         args.frames, args.rounds, args.no_r50 = 24, 1, True
     import torch
+    if args.threads:
+        torch.set_num_threads(args.threads)
     print(f'# torch threads {torch.get_num_threads()}, os.cpu_count {os.cpu_count()}, '
           f'load average {os.getloadavg()[0]:.1f} (the machine is shared with other jobs)',
           flush=True)
