@@ -3,15 +3,18 @@
 * :class:`CocoNightDataset` (``mmpose.registry.DATASETS``): COCO plus its
   synthetic low-light twin;
 * :mod:`.transforms`: every mmpose pipeline transform of the package;
-* :mod:`.toy`, :mod:`.toy_actions`: the procedural toy world (pure numpy/cv2).
+* :class:`ToyOnlineDataset` (``mmpose.registry.DATASETS``): the toy world
+  rendered on the fly, an endless training set;
+* :mod:`.toy`, :mod:`.toy_actions`, :mod:`.toy_videos`: the procedural toy
+  world, its action clips and videos (pure numpy/cv2).
 
 The registered classes are imported on first access, so that the pure toy
 world and dataset tables do not pull in mmpose.
 """
 import importlib
 
-_LAZY = {'CocoNightDataset': '.coco_night', 'AlphaPoseBBoxTransform': '.transforms',
-         'RandomLowLight': '.transforms'}
+_LAZY = {'CocoNightDataset': '.coco_night', 'ToyOnlineDataset': '.toy_online',
+         'AlphaPoseBBoxTransform': '.transforms', 'RandomLowLight': '.transforms'}
 
 __all__ = list(_LAZY)
 
