@@ -50,7 +50,7 @@ from lowlight_mm.apis.boxes import BoxTable  # noqa: E402
 from lowlight_mm.apis.extract import PoseExtractor, VideoInput  # noqa: E402
 from lowlight_mm.apis.inference import (BatchTopdownPose, PersonDetector,  # noqa: E402
                                         resolve_config)
-from lowlight_mm.datasets.toy_video import ToyActor, write_toy_video  # noqa: E402
+from lowlight_mm.testing.videos import ToyActor, write_toy_video  # noqa: E402
 
 ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..'))
 POSE_CONFIGS = {

@@ -48,7 +48,7 @@ from bench_extract import POSE_CONFIGS, RTMDET, quiet, rendered_xyxy  # noqa: E4
 from lowlight_mm.apis.inference import (BatchTopdownPose, PersonDetector,  # noqa: E402
                                         resolve_config)
 from lowlight_mm.apis.stream import STAGES, ActionModel, ActionStream  # noqa: E402
-from lowlight_mm.datasets.toy_video import ToyActor, write_toy_video  # noqa: E402
+from lowlight_mm.testing.videos import ToyActor, write_toy_video  # noqa: E402
 
 ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..'))
 ACTION_CONFIG = osp.join(ROOT, 'configs/action/stgcn_toy5-keypoint-2d.py')

@@ -24,7 +24,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ..utils.cli import InputError
+from ..bridge.errors import BridgeInputError
 from .inference import VIDEO_EXTS
 
 __all__ = ['BoxesInputError', 'BoxTable', 'read_boxes']
@@ -32,16 +32,8 @@ __all__ = ['BoxesInputError', 'BoxTable', 'read_boxes']
 _TRAILING_INT = re.compile(r'(\d+)\D*$')
 
 
-class BoxesInputError(InputError):
+class BoxesInputError(BridgeInputError):
     """A malformed boxes file; the message names the file, the record and the field."""
-
-    def __init__(self, path, message, record=None, field=None):
-        where = str(path)
-        if record is not None:
-            where += f': record {record}'
-        if field is not None:
-            where += f", field '{field}'"
-        super().__init__(f'{where}: {message}')
 
 
 class BoxTable:

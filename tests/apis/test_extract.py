@@ -13,7 +13,7 @@ from lowlight_mm.apis.extract import (ExtractInputError, PoseExtractor, VideoInp
                                       run_extraction, select_shard)
 from lowlight_mm.apis.inference import PosePrediction
 from lowlight_mm.bridge.readers import read_alphapose
-from lowlight_mm.datasets.toy_video import (ToyActor, boxes_records, render_toy_frames,
+from lowlight_mm.testing.videos import (ToyActor, boxes_records, render_toy_frames,
                                             write_video)
 
 

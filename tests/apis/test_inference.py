@@ -4,7 +4,7 @@ import pytest
 
 from lowlight_mm.apis.inference import (FrameSourceError, chunked, iter_frames,
                                         list_frame_files, resolve_config)
-from lowlight_mm.datasets.toy_video import ToyActor, render_toy_frames, write_video
+from lowlight_mm.testing.videos import ToyActor, render_toy_frames, write_video
 from toy_models import (rtmdet_tiny_config, save_random_pose_checkpoint,
                         save_random_rtmdet_checkpoint, TOY_POSE_CONFIG)
 

@@ -8,7 +8,7 @@ import pytest
 
 from helpers import ROOT, load_tool
 from lowlight_mm.apis.stream import ActionModel, ActionStream, boxes_from_keypoints
-from lowlight_mm.datasets.toy_video import (ToyActor, boxes_records, render_toy_frames,
+from lowlight_mm.testing.videos import (ToyActor, boxes_records, render_toy_frames,
                                             write_video)
 from toy_models import (TOY_ACTION_CONFIG, TOY_POSE_CONFIG, save_random_action_checkpoint,
                         save_random_pose_checkpoint)

@@ -6,7 +6,7 @@ import cv2
 import pytest
 
 from helpers import load_tool
-from lowlight_mm.datasets.toy_video import ToyActor, boxes_records, write_toy_video
+from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
 from toy_models import (TOY_ACTION_CONFIG, TOY_POSE_CONFIG, save_random_action_checkpoint,
                         save_random_pose_checkpoint)
 

@@ -1,4 +1,4 @@
-"""Toy-world videos: the figures of :mod:`.toy` acting and walking, written with OpenCV.
+"""Toy-world videos for tests and benchmarks: the figures of :mod:`lowlight_mm.datasets.toy` acting and walking.
 
 For tests and benchmarks of the video tools (``extract_poses.py``, the
 streaming recogniser): each person does one of the toy actions
@@ -14,8 +14,8 @@ from typing import List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from .toy import _background, _draw_figure, articulate
-from .toy_actions import ACTIONS, action_angles
+from ..datasets.toy import _background, _draw_figure, articulate
+from ..datasets.toy_actions import ACTIONS, action_angles
 
 __all__ = ['ToyActor', 'ToyVideo', 'render_toy_frames', 'write_video', 'write_toy_video',
            'boxes_records']
