@@ -7,8 +7,8 @@
 _base_ = ['./td-hm_res18_toy-128x96.py']
 
 # 500 steps, more than the baseline's 300: from scratch, the integral head
-# needs them on the toy world (seen on this CPU with bf16: AP 0.051 after 16
-# epochs; in fp32, 0.014 after 12 and 0.089 after 24).
+# needs more of them (our schedule, not the paper's; docs/benchmarks.md has
+# what it reached).
 train_cfg = dict(max_epochs=20, val_interval=20)
 param_scheduler = [
     dict(type='LinearLR', begin=0, end=30, start_factor=0.01, by_epoch=False),

@@ -1,7 +1,7 @@
 # A small top-down baseline on the procedural toy world: ResNet-18 (from
 # scratch; nothing can be downloaded) with mmpose's HeatmapHead at 128x96.
-# It trains in a few CPU minutes and is the reference the toy SIKR config
-# (sikr_fastpose-r18_toy-128x96.py) inherits from.
+# It is the reference the toy SIKR config (sikr_fastpose-r18_toy-128x96.py)
+# inherits from. The schedule is ours, sized for a CPU.
 _base_ = ['mmpose::_base_/default_runtime.py']
 
 custom_imports = dict(imports=['lowlight_mm'], allow_failed_imports=False)
@@ -72,7 +72,7 @@ val_pipeline = [
 ]
 
 # No loader workers: on 2 cores they take CPU from the 2 compute threads
-# (measured: 0.74 s/iter without workers, 0.82-0.83 s/iter with 1 or 2).
+# (docs/benchmarks.md, "Set-up and the demo").
 train_dataloader = dict(
     batch_size=32,
     num_workers=0,
