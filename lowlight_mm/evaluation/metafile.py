@@ -269,11 +269,17 @@ def config_metadata(config, checkpoint_meta=None, flops=True):
     data = _dataset_names(loader.get('dataset'))
     if data:
         md['Training Data'] = data
-    epochs = (checkpoint_meta or {}).get('epoch')
-    if epochs is None:
-        epochs = (train_cfg.get('train_cfg') or {}).get('max_epochs')
-    if epochs is not None:
-        md['Epochs'] = int(epochs)
+    loop = train_cfg.get('train_cfg') or {}
+    meta = checkpoint_meta or {}
+    if loop.get('type') == 'IterBasedTrainLoop' or 'max_iters' in loop:
+        # An iteration-based run has no epochs (mmengine still saves epoch=0).
+        iters = meta.get('iter', loop.get('max_iters'))
+        if iters is not None:
+            md['Iterations'] = int(iters)
+    else:
+        epochs = meta.get('epoch', loop.get('max_epochs'))
+        if epochs is not None:
+            md['Epochs'] = int(epochs)
     if loader.get('batch_size') is not None:
         md['Batch Size'] = int(loader['batch_size'])
 

@@ -37,6 +37,7 @@ import time
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
+from lowlight_mm.fileio import atomic_write_text  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 
 STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract',
@@ -47,6 +48,16 @@ POSE_CONFIGS = dict(M_b='configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py',
                     M_a='configs/pose/sikr_fastpose-r18w16_toy-online-night-64x48.py')
 POSE_TEST_CONFIG = 'configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py'
 ACTION_CONFIG = 'configs/action/stgcn_toy5-lit-keypoint-2d.py'
+TOY_TRAINING_DATA = dict(M_b='Toy world, rendered on the fly, day (toy-world)',
+                         M_a='Toy world, rendered on the fly, day and night (toy-world)')
+ZOO_METAFILE_HEAD = '''Collections:
+- Name: Toy world
+  README: docs/demo.md
+  Paper:
+    Title: 'lowlight_mm demo: the paper in miniature on a procedural toy world'
+    URL: docs/demo.md
+Models: []
+'''
 CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
 DATA = 'data/toy_coco'
 VIDEOS = 'data/toy_videos'
@@ -248,15 +259,57 @@ class Demo:
                   '--names', 'M_b', 'M_a', '--out-dir', self.p('compare'))
 
     def publish(self):
-        if not osp.isfile(osp.join(ROOT, 'tools/model_converters/publish_model.py')):
-            print('  (publish_model.py is not in this checkout: stage left out)')
-            self.skipped_publish = True
-            return
+        """The model-zoo path on the toy models: publish, metafile entry, table.
+
+        Everything goes under ``<work-dir>/zoo``; the repository's metafiles and
+        README are left alone (a demo run must not edit the checkout).
+        """
+        zoo = self.p('zoo')
+        published = {}
         for m in MODELS:
             self.tool('publish', 'tools/model_converters/publish_model.py', self.pose_ckpt(m),
                       self.p('zoo', f'toy_{m}'))
+            published[m] = self._published(f'toy_{m}')
         self.tool('publish', 'tools/model_converters/publish_model.py', self.action_ckpt(),
                   self.p('zoo', 'toy_stgcn'))
+        published['stgcn'] = self._published('toy_stgcn')
+        if self.args.dry_run:
+            return
+        os.makedirs(osp.join(ROOT, zoo), exist_ok=True)
+        metafile = osp.join(zoo, 'metafile.yml')
+        atomic_write_text(osp.join(ROOT, metafile), ZOO_METAFILE_HEAD)
+        atomic_write_text(osp.join(ROOT, zoo, 'model-index.yml'), 'Import:\n- metafile.yml\n')
+        atomic_write_text(osp.join(ROOT, zoo, 'README.md'),
+                          '# Toy-world models of this demo run\n\n<!-- model-zoo:start -->\n'
+                          '<!-- model-zoo:end -->\n')
+        for m in MODELS:
+            d = self.p('pose', m, 'test')
+            self.tool('publish', 'tools/misc/update_metafile.py', metafile,
+                      '--config', POSE_CONFIGS[m], '--name', f'toy_{m}',
+                      '--metrics', osp.join(d, 'metrics.json'),
+                      '--dataset', 'coco=Toy world val (toy-world)',
+                      '--dataset', 'coco-night=Toy world val, night twin (toy-world)',
+                      '--training-data', TOY_TRAINING_DATA[m], '--collection', 'Toy world',
+                      '--checkpoint', published[m])
+        d = self.p('action', 'test_lit')
+        self.tool('publish', 'tools/misc/update_metafile.py', metafile,
+                  '--config', ACTION_CONFIG, '--name', 'toy_stgcn',
+                  '--metrics', osp.join(d, 'metrics.json'),
+                  '--training-data', "Toy action videos, well lit, M_b's poses (toy-world)",
+                  '--collection', 'Toy world', '--checkpoint', published['stgcn'])
+        self.tool('publish', 'tools/misc/update_metafile.py', '--render',
+                  '--index', osp.join(zoo, 'model-index.yml'),
+                  '--readme', osp.join(zoo, 'README.md'),
+                  '--zoo-doc', osp.join(zoo, 'model_zoo.md'))
+
+    def _published(self, prefix):
+        if self.args.dry_run:
+            return self.p('zoo', f'{prefix}_YYYYMMDD-sha8.pth')
+        found = sorted(glob.glob(osp.join(ROOT, self.p('zoo', f'{prefix}_*-*.pth'))),
+                       key=osp.getmtime)
+        if not found:
+            raise RuntimeError(f'publish_model.py wrote no {prefix}_<date>-<sha8>.pth')
+        return osp.relpath(found[-1], ROOT)
 
     def report(self):
         from lowlight_mm.evaluation.demo_report import summary_lines, write_report
