@@ -16,9 +16,12 @@ from lowlight_mm import compat
 def test_mmaction_models_imports_and_drn_fails_clearly():
     import mmaction.models  # noqa: F401  (fails without the placeholder)
     from mmaction.registry import MODELS
+    from mmengine.registry import DefaultScope
 
-    with pytest.raises(compat.MissingUpstreamModuleError, match='localizers/drn'):
-        MODELS.build(dict(type='DRN'))
+    # In mmaction's scope, whatever scope another test left current.
+    with DefaultScope.overwrite_default_scope('mmaction'):
+        with pytest.raises(compat.MissingUpstreamModuleError, match='localizers/drn'):
+            MODELS.build(dict(type='DRN'))
 
 
 def test_drn_placeholder_only_where_the_module_is_missing(tmp_path):
