@@ -21,3 +21,14 @@ def _restore_default_scope():
     saved = copy.copy(DefaultScope._instance_dict)
     yield
     DefaultScope._instance_dict = saved
+
+
+@pytest.fixture(autouse=True, scope='module')
+def _restore_default_scope_after_module():
+    """The same for module-scoped fixtures: ``init_model`` & co. set a scope there,
+    before any test's own snapshot, and it would outlive the module."""
+    from mmengine.registry import DefaultScope
+    saved = copy.copy(DefaultScope._instance_dict)
+    yield
+    DefaultScope._instance_dict = saved
+
