@@ -10,7 +10,7 @@
 The classes are imported on first access, so that a pipeline lookup does not
 import mmaction2's models.
 """
-import importlib
+from ..utils.import_hooks import lazy_exports
 
 _LAZY = {'KeypointScoreFilter': '.transforms', 'ClassSubsetGCNHead': '.heads',
          'PerClassAccMetric': '.metrics', 'ConfusionFigureHook': '.metrics'}
@@ -18,7 +18,4 @@ _LAZY = {'KeypointScoreFilter': '.transforms', 'ClassSubsetGCNHead': '.heads',
 __all__ = list(_LAZY)
 
 
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+__getattr__ = lazy_exports(__name__, _LAZY)

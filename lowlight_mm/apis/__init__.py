@@ -8,7 +8,7 @@
 Submodules are imported on first use, so ``import lowlight_mm.apis`` stays cheap;
 torch, mmdet and mmpose are imported only when a model is built.
 """
-import importlib
+from ..utils.import_hooks import lazy_exports
 
 _EXPORTS = {
     'iter_frames': 'inference', 'Frame': 'inference', 'FrameSourceError': 'inference',
@@ -22,7 +22,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f'{__name__}.{_EXPORTS[name]}'), name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+__getattr__ = lazy_exports(__name__, _EXPORTS)

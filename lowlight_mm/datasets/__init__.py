@@ -11,7 +11,7 @@
 The registered classes are imported on first access, so that the pure toy
 world and dataset tables do not pull in mmpose.
 """
-import importlib
+from ..utils.import_hooks import lazy_exports
 
 _LAZY = {'CocoNightDataset': '.coco_night', 'ToyOnlineDataset': '.toy_online',
          'AlphaPoseBBoxTransform': '.transforms', 'RandomLowLight': '.transforms'}
@@ -19,7 +19,4 @@ _LAZY = {'CocoNightDataset': '.coco_night', 'ToyOnlineDataset': '.toy_online',
 __all__ = list(_LAZY)
 
 
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+__getattr__ = lazy_exports(__name__, _LAZY)

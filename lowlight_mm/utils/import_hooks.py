@@ -9,12 +9,13 @@ upstream modules are imported*: :func:`when_imported` runs a callback at once
 if the module is already in ``sys.modules``, or right after its import
 completes otherwise. Stdlib only.
 """
+import importlib
 import importlib.abc
 import importlib.util
 import sys
 import threading
 
-__all__ = ['when_imported']
+__all__ = ['when_imported', 'lazy_exports']
 
 _callbacks = {}  # module name -> [callback, ...] still to run
 _lock = threading.RLock()
@@ -84,3 +85,26 @@ def when_imported(name, callback):
                 sys.meta_path.insert(0, _FINDER)
             return
     callback(module)
+
+
+def lazy_exports(package, exports):
+    """A module ``__getattr__`` that imports a package's names on first access.
+
+    Lets a package list its registered classes without importing their stack
+    until one is used (``lowlight_mm.action.KeypointScoreFilter``).
+
+    Args:
+        package (str): the package's ``__name__``.
+        exports (dict): name -> submodule, relative (``'.heads'``) or bare
+            (``'heads'``).
+
+    Returns:
+        callable: to assign to the package's ``__getattr__``.
+    """
+    def __getattr__(name):
+        if name in exports:
+            sub = exports[name].lstrip('.')
+            return getattr(importlib.import_module(f'{package}.{sub}'), name)
+        raise AttributeError(f'module {package!r} has no attribute {name!r}')
+
+    return __getattr__
