@@ -5,7 +5,10 @@ builds a ``GradScaler``. Neither is needed for bfloat16: it has fp32's
 exponent range, so gradients do not underflow and need no loss scaling, and
 torch autocasts to it on the CPU, where oneDNN runs bf16 convolutions on
 AMX / AVX512-BF16 units. On this project's 2-core Xeon (AMX) a toy training
-step runs about 1.7x faster (docs/benchmarks.md).
+step runs about 1.7x faster (docs/benchmarks.md). On a CPU without those
+units oneDNN emulates bf16 and the same step is about 17x slower (an AVX2
+EPYC, docs/benchmarks.md), so by default the wrapper then trains in fp32 and
+says so once.
 """
 from contextlib import contextmanager
 from fnmatch import fnmatch
@@ -13,6 +16,7 @@ from typing import Optional, Sequence
 
 import torch
 import torch.nn as nn
+from mmengine.logging import print_log
 from mmengine.optim import OptimWrapper
 from mmengine.registry import OPTIM_WRAPPERS
 from mmengine.runner.amp import autocast
@@ -24,6 +28,14 @@ def _to_fp32(module, args, output):
     if isinstance(output, (tuple, list)):
         return type(output)(_to_fp32(module, args, o) for o in output)
     return output
+
+
+UNSUPPORTED_POLICIES = ('fp32', 'error', 'emulate')
+
+
+def cpu_has_bf16() -> bool:
+    """Whether oneDNN runs bf16 natively on this CPU (AVX512-BF16 or AMX)."""
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
 class BF16OptimWrapper(OptimWrapper):
@@ -43,12 +55,21 @@ class BF16OptimWrapper(OptimWrapper):
             accuracy with ``to_numpy`` on the output of ``head.final_layer``.
             A name must exist; a pattern with ``*?[`` (fnmatch, e.g.
             ``'*final_layer'``) may match any number of modules.
+        unsupported (str): what to do on a CPU without native bf16:
+            ``'fp32'`` (default) trains without autocast and logs a warning
+            once, ``'error'`` raises, ``'emulate'`` autocasts anyway.
         **kwargs: ``OptimWrapper``'s arguments.
     """
 
     def __init__(self, device_type: Optional[str] = None,
-                 fp32_modules: Optional[Sequence[str]] = (), **kwargs):
+                 fp32_modules: Optional[Sequence[str]] = (),
+                 unsupported: str = 'fp32', **kwargs):
+        if unsupported not in UNSUPPORTED_POLICIES:
+            raise ValueError(f'BF16OptimWrapper: unsupported must be one of '
+                             f'{UNSUPPORTED_POLICIES}, got {unsupported!r}')
         super().__init__(**kwargs)
+        self.unsupported = unsupported
+        self._warned = False
         self.device_type = device_type
         self.fp32_modules = tuple(fp32_modules or ())
         self._hooked = None
@@ -81,6 +102,18 @@ class BF16OptimWrapper(OptimWrapper):
         if device_type == 'cuda' and not torch.cuda.is_bf16_supported():
             raise RuntimeError('BF16OptimWrapper: this CUDA device has no bfloat16 '
                                "support; use mmengine's AmpOptimWrapper (fp16) instead")
+        if device_type == 'cpu' and self.unsupported != 'emulate' and not cpu_has_bf16():
+            if self.unsupported == 'error':
+                raise RuntimeError('BF16OptimWrapper: this CPU has no native bfloat16 '
+                                   '(AVX512-BF16 or AMX); set unsupported="fp32" or "emulate"')
+            if not self._warned:
+                print_log('BF16OptimWrapper: this CPU has no native bfloat16 (AVX512-BF16 '
+                          'or AMX), where emulated bf16 is many times slower; training in '
+                          'fp32', logger='current', level=30)
+                self._warned = True
+            with super().optim_context(model):
+                yield
+            return
         self._hook_fp32_modules(model)
         with super().optim_context(model), autocast(device_type=device_type,
                                                     dtype=torch.bfloat16):

@@ -19,6 +19,9 @@ class _Net(nn.Module):
 
 
 def _wrapper(model, **kw):
+    # 'emulate': these tests are about bf16 semantics, which hold on any CPU;
+    # the policy for CPUs without native bf16 has its own tests below.
+    kw.setdefault('unsupported', 'emulate')
     return BF16OptimWrapper(optimizer=torch.optim.Adam(model.parameters(), 1e-2), **kw)
 
 
@@ -96,3 +99,53 @@ def test_fp32_module_patterns_may_match_several_or_none():
     with ow.optim_context(model):
         assert model(x).dtype == torch.float32
         assert model.body(x).dtype == torch.bfloat16
+
+
+@pytest.mark.parametrize('native', [True, False])
+def test_default_policy_autocasts_only_where_the_cpu_has_native_bf16(monkeypatch, native):
+    from lowlight_mm.engine import optim_wrappers
+    monkeypatch.setattr(optim_wrappers, 'cpu_has_bf16', lambda: native)
+    model = _Net()
+    ow = BF16OptimWrapper(optimizer=torch.optim.Adam(model.parameters(), 1e-2))
+    x = torch.randn(2, 3, 8, 8)
+    for _ in range(2):
+        with ow.optim_context(model):
+            dtype = model.body(x).dtype
+        assert dtype == (torch.bfloat16 if native else torch.float32)
+    assert ow._warned is (not native)  # warned once, on the fallback only
+
+
+def test_fp32_fallback_still_steps_the_optimizer(monkeypatch):
+    from lowlight_mm.engine import optim_wrappers
+    monkeypatch.setattr(optim_wrappers, 'cpu_has_bf16', lambda: False)
+    torch.manual_seed(0)
+    model = _Net()
+    before = [p.detach().clone() for p in model.parameters()]
+    ow = BF16OptimWrapper(optimizer=torch.optim.SGD(model.parameters(), 0.1))
+    x = torch.randn(4, 3, 8, 8)
+    with ow.optim_context(model):
+        loss = model(x).square().mean()
+    ow.update_params(loss)
+    # One SGD step in fp32: p - lr * grad, the gradient taken by hand again.
+    model2 = _Net()
+    for p2, p0 in zip(model2.parameters(), before):
+        p2.data.copy_(p0)
+    model2(x).square().mean().backward()
+    for p, p2 in zip(model.parameters(), model2.parameters()):
+        torch.testing.assert_close(p, p2.detach() - 0.1 * p2.grad)
+
+
+def test_error_policy_refuses_a_cpu_without_bf16(monkeypatch):
+    from lowlight_mm.engine import optim_wrappers
+    monkeypatch.setattr(optim_wrappers, 'cpu_has_bf16', lambda: False)
+    model = _Net()
+    ow = _wrapper(model, unsupported='error')
+    with pytest.raises(RuntimeError, match='no native bfloat16'):
+        with ow.optim_context(model):
+            pass
+
+
+def test_unknown_policy_is_a_clear_error():
+    model = _Net()
+    with pytest.raises(ValueError, match="unsupported must be one of"):
+        _wrapper(model, unsupported='fp16')
