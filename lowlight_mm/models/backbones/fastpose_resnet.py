@@ -102,12 +102,16 @@ class FastPoseResNet(BaseModule):
         base_channels (int): width of the stem and the first stage (64 in
             AlphaPose and torchvision); stage i has ``base_channels * 2**i``
             planes. Smaller widths make CPU-sized models for the toy world.
+        strides (sequence[int]): the stride of each of the four stages
+            (AlphaPose: ``(1, 2, 2, 2)``, output stride 32). ``(1, 2, 2, 1)``
+            keeps stage 4 at stride 16, for inputs so small that a stride-32
+            map has only a few cells (the toy world's 64x48).
         init_cfg (dict | list, optional): e.g.
             ``dict(type='Pretrained', checkpoint='torchvision://resnet50')``,
             which fills every weight except the SE blocks'.
 
     Inputs / outputs: ``x`` (B, 3, H, W) -> tuple of (B, C_i, H/2^(i+2),
-    W/2^(i+2)); C_3 = 32 * base_channels for depth >= 50, 8 * base_channels
+    W/2^(i+2)) at the default strides; C_3 = 32 * base_channels for depth >= 50, 8 * base_channels
     otherwise (2048 and 512 at the default width).
     """
 
@@ -125,6 +129,7 @@ class FastPoseResNet(BaseModule):
                  frozen_stages: int = -1,
                  norm_eval: bool = False,
                  base_channels: int = 64,
+                 strides: Sequence[int] = (1, 2, 2, 2),
                  init_cfg=None):
         super().__init__(conv_bn_init_cfg() if init_cfg is None else init_cfg)
         if depth not in self.arch_settings:
@@ -143,6 +148,9 @@ class FastPoseResNet(BaseModule):
         if base_channels < 1:
             raise ValueError(f'base_channels must be >= 1, got {base_channels}')
         self.base_channels = int(base_channels)
+        if len(strides) != 4 or any(s not in (1, 2) for s in strides):
+            raise ValueError(f'strides must be four values of 1 or 2, got {strides!r}')
+        self.strides = tuple(int(s) for s in strides)
         c = self.base_channels
         self.conv1 = nn.Conv2d(3, c, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(c, eps=1e-5, momentum=0.1)
@@ -151,8 +159,7 @@ class FastPoseResNet(BaseModule):
         for i, num_blocks in enumerate(stage_blocks):
             self.add_module(
                 f'layer{i + 1}',
-                self._make_layer(block, c * 2**i, num_blocks,
-                                 1 if i == 0 else 2))
+                self._make_layer(block, c * 2**i, num_blocks, self.strides[i]))
         self.out_channels = tuple(c * 2**i * block.expansion
                                   for i in range(4))
         self._freeze_stages()
