@@ -138,3 +138,22 @@ def test_base_channels_scales_every_stage_and_the_demo_config_fits():
     # so the 8x neck gives 16x16 logits, not the 16x12 of an exact stride 4
     # (a width of 64 would align them; see docs/demo.md).
     assert tuple(model.head(feats).shape) == (1, 17, 16, 16)
+
+
+def test_strides_set_each_stage_and_keep_the_weights():
+    # (1, 2, 2, 1): stage 4 stays at stride 16, so a 64x48 input gives 4x3
+    # cells there (64 / 16, 48 / 16) instead of a padded 2x2.
+    net = MODELS.build(dict(type='FastPoseResNet', depth=18, base_channels=16,
+                            strides=(1, 2, 2, 1), out_indices=(0, 1, 2, 3)))
+    outs = net(torch.randn(2, 3, 64, 48))
+    assert [tuple(o.shape) for o in outs] == [
+        (2, 16, 16, 12), (2, 32, 8, 6), (2, 64, 4, 3), (2, 128, 4, 3)]
+    assert net.layer4[0].conv1.stride == (1, 1)
+    assert net.layer4[0].downsample[0].stride == (1, 1)
+    # Same parameters as the default strides: a checkpoint loads either way.
+    default = MODELS.build(dict(type='FastPoseResNet', depth=18, base_channels=16))
+    assert {k: v.shape for k, v in net.state_dict().items()} == {
+        k: v.shape for k, v in default.state_dict().items()}
+    for bad in [(1, 2, 2), (1, 2, 3, 2)]:
+        with pytest.raises(ValueError, match='strides'):
+            MODELS.build(dict(type='FastPoseResNet', depth=18, strides=bad))
