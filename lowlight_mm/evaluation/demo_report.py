@@ -80,7 +80,8 @@ def collect(wd, timings=None):
         diff=(_f(acc['M_a'] - acc['M_b']) if 'M_a' in acc and 'M_b' in acc else None),
         ci95=[_f(diff['low']), _f(diff['high'])] if 'low' in diff else None)
     timings = timings or {}
-    wall = sum(v for k, v in timings.items() if not k.startswith('_'))
+    # A whole run records its wall time (stages overlap); otherwise the sum.
+    wall = timings.get('_wall', sum(v for k, v in timings.items() if not k.startswith('_')))
     return dict(pose=pose, thresholds=thresholds, action=action, significance=significance,
                 wall_s=round(float(wall), 1))
 
@@ -273,6 +274,9 @@ def markdown(doc, wd, meta):
     if load:
         L.append(f"Load average (1 min) when the full run started {load[0][0]:.1f}, at the report {load[1][0]:.1f} "
                  f"(2 cores shared with other jobs); {meta.get('threads')} thread(s) per step.")
+    if meta.get('jobs', 1) > 1:
+        L.append(f"Up to {meta['jobs']} stages ran at once, so the stage times overlap; the "
+                 'total is the wall time of the whole run.')
     L += ['', '| stage | seconds |', '|---|---|']
     for k, v in (meta.get('timings') or {}).items():
         if not k.startswith('_'):

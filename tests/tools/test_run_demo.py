@@ -46,7 +46,7 @@ def test_dry_run_prints_every_tool_once_and_writes_nothing(tmp_path, capsys):
                  'score_histogram.py', 'threshold_sweep.py', 'compare_pipelines.py'):
         assert tool in out, tool
     assert out.count('extract_poses.py') == 6  # M_b x 4 sets, M_a x 2 dark sets
-    assert '[13/13] report' in out
+    assert f'[{len(demo.STAGES)}/{len(demo.STAGES)}] report' in out
     assert not (wd / 'report.json').exists() and not (wd / 'logs').exists()
 
 
@@ -92,3 +92,89 @@ def test_report_json_has_exactly_the_issue_schema(tmp_path):
     assert '42.63%' in md and '**paper**' in md
     verdicts = {c.split('.')[0]: ok for c, ok, _ in demo_report.claims(got)}
     assert verdicts['1'] is True and verdicts['5'] is False  # p = 0.625: not significant
+
+
+def test_every_stage_starts_after_what_it_needs(tmp_path, capsys):
+    """The start order (printed '[i/n] stage') respects NEEDS, hand-listed
+    from what each stage reads."""
+    wd = tmp_path / 'wd'
+    for sub in ('pose/M_b', 'pose/M_a', 'action'):
+        (wd / sub).mkdir(parents=True)
+        (wd / sub / 'epoch_1.pth').write_bytes(b'x')
+    assert demo.main(['--work-dir', str(wd), '--dry-run']) == 0
+    order = [line.split('] ')[1].split(':')[0] for line in capsys.readouterr().out.splitlines()
+             if line.startswith('[')]
+    assert sorted(order) == sorted(demo.STAGES)
+    reads = {'night': ['world'], 'pose_test': ['night', 'train_mb', 'train_ma'],
+             'extract_lit': ['videos', 'train_mb'],
+             'extract_dark': ['videos', 'train_mb', 'train_ma'],
+             'train_action': ['extract_lit'], 'fig3': ['extract_dark'],
+             'table1': ['extract_dark', 'train_action'], 'fig4': ['table1'],
+             'publish': ['pose_test', 'train_action']}
+    for stage, needs in reads.items():
+        for n in needs:
+            assert order.index(n) < order.index(stage), (n, stage)
+    assert order[-1] == 'report'
+
+
+class _Clock:
+    """Stage stand-ins that record when they start and end."""
+
+    def __init__(self, durations):
+        import threading
+        self.durations, self.events, self.lock = durations, [], threading.Lock()
+
+    def stage(self, name):
+        def run(*_):
+            import time
+            with self.lock:
+                self.events.append(('start', name))
+            time.sleep(self.durations.get(name, 0.01))
+            with self.lock:
+                self.events.append(('end', name))
+        return run
+
+
+def test_two_jobs_overlap_the_pose_trainings_and_keep_the_needs(tmp_path, monkeypatch):
+    clock = _Clock(dict(train_mb=0.4, train_ma=0.4))
+    for s in demo.STAGES:
+        if s != 'report':
+            monkeypatch.setattr(demo.Demo, s, clock.stage(s))
+    monkeypatch.setattr(demo.Demo, 'report', lambda self: None)
+    assert demo.main(['--work-dir', str(tmp_path), '--jobs', '2']) == 0
+    ev = clock.events
+    pos = {e: i for i, e in enumerate(ev)}
+    # M_a starts before M_b ends: the two trainings overlap.
+    assert pos[('start', 'train_ma')] < pos[('end', 'train_mb')]
+    for stage, needs in demo.NEEDS.items():
+        if stage == 'report':
+            continue
+        for n in needs:
+            assert pos[('end', n)] < pos[('start', stage)], (n, stage)
+    # Never more than two at once.
+    live = peak = 0
+    for kind, _ in ev:
+        live += 1 if kind == 'start' else -1
+        peak = max(peak, live)
+    assert peak == 2
+    timings = json.load(open(tmp_path / 'stages.json'))['timings']
+    assert timings['train_mb'] >= 0.4 and '_wall' in timings
+    assert timings['_wall'] < timings['train_mb'] + timings['train_ma']
+
+
+def test_a_failing_stage_stops_new_starts_and_exits_1(tmp_path, monkeypatch, capsys):
+    clock = _Clock({})
+    for s in demo.STAGES:
+        monkeypatch.setattr(demo.Demo, s, clock.stage(s))
+
+    def broken(self):
+        raise RuntimeError('stage night: make believe')
+    monkeypatch.setattr(demo.Demo, 'night', broken)
+    assert demo.main(['--work-dir', str(tmp_path), '--jobs', '1']) == 1
+    assert 'make believe' in capsys.readouterr().err
+    started = [n for k, n in clock.events if k == 'start']
+    assert 'pose_test' not in started and 'report' not in started
+
+
+def test_jobs_must_be_positive(tmp_path):
+    assert demo.main(['--work-dir', str(tmp_path), '--jobs', '0']) == 2

@@ -11,7 +11,8 @@ subprocess; this script only orchestrates, times and reports):
               pose_ap_bootstrap.py: the night gain with a paired bootstrap CI
   videos      make_toy_videos.py: well-lit (NTU-60 stand-in) and dark (ARID
               stand-in, its own sensor model) clips with boxes and labels
-  extract     extract_poses.py: M_b on well-lit and dark clips, M_a on dark
+  extract_lit  extract_poses.py: M_b on the well-lit clips
+  extract_dark extract_poses.py: M_b and M_a on the dark clips
   train_action tools/train.py: ST-GCN on M_b's well-lit poses; tools/test.py
               on other well-lit clips
   fig3        score_histogram.py on each model's dark-val scores
@@ -24,6 +25,11 @@ subprocess; this script only orchestrates, times and reports):
     python tools/demo/run_demo.py                  # everything
     python tools/demo/run_demo.py --skip-train     # reuse trained models
     python tools/demo/run_demo.py --stage table1   # rerun one stage
+
+Up to --jobs stages run at once (default 2, one per core of the 2-core
+machine it is sized for), each a chain of single-threaded subprocesses, in
+the order NEEDS allows: the two pose models train side by side. Every step
+is seeded and single-threaded, so the schedule does not change a number.
 """
 import argparse
 import glob
@@ -32,6 +38,7 @@ import os
 import os.path as osp
 import subprocess
 import sys
+import threading
 import time
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
@@ -40,8 +47,25 @@ sys.path.insert(0, ROOT)
 from lowlight_mm.fileio import atomic_write_text  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 
-STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract',
-          'train_action', 'fig3', 'table1', 'fig4', 'publish', 'report')
+STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract_lit',
+          'extract_dark', 'train_action', 'fig3', 'table1', 'fig4', 'publish', 'report')
+# What each stage reads from earlier ones. A stage starts once those of its
+# needs that this run includes have finished (a --stage rerun trusts the
+# outputs already on disk).
+NEEDS = dict(world=(), night=('world',), train_mb=(), train_ma=(),
+             pose_test=('night', 'train_mb', 'train_ma'), videos=(),
+             extract_lit=('videos', 'train_mb'),
+             extract_dark=('videos', 'train_mb', 'train_ma'),
+             train_action=('extract_lit',), fig3=('extract_dark',),
+             table1=('extract_dark', 'train_action'), fig4=('table1',),
+             publish=('pose_test', 'train_action'),
+             report=tuple(s for s in STAGES if s != 'report'))
+# Start order when several stages are ready: the long pose trainings first,
+# and M_a after the short data stages, so that the well-lit extraction and
+# the action training overlap M_a's last minutes.
+PRIORITY = ('train_mb', 'world', 'night', 'videos', 'train_ma', 'extract_lit',
+            'train_action', 'pose_test', 'extract_dark', 'fig3', 'table1', 'fig4',
+            'publish', 'report')
 TRAIN_STAGES = ('train_mb', 'train_ma', 'train_action')
 MODELS = ('M_b', 'M_a')
 POSE_CONFIGS = dict(M_b='configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py',
@@ -83,6 +107,8 @@ def parse_args(argv=None):
     p.add_argument('--threads', type=int, default=1,
                    help='torch/OpenMP threads of every step (default 1: on a shared '
                         '2-core machine two threads per process are many times slower)')
+    p.add_argument('--jobs', type=int, default=2,
+                   help='stages run at once (default 2; 1 runs them one after another)')
     p.add_argument('--quick', action='store_true', help='a tiny smoke run (minutes)')
     p.add_argument('--dry-run', action='store_true', help='print the commands only')
     return p.parse_args(argv)
@@ -114,7 +140,7 @@ class Demo:
         cmd = [str(c) for c in cmd]
         self.commands.setdefault(stage, []).append(' '.join(
             ['python' if c == self.py else c for c in cmd]))
-        print('  +', ' '.join(cmd[1:]), flush=True)
+        print(f'  {stage} +', ' '.join(cmd[1:]), flush=True)
         if self.args.dry_run:
             return
         log = self.p('logs', f'{stage}.log')
@@ -207,11 +233,16 @@ class Demo:
                   '--dark-val', s['dark_val'], '--dark-test', s['dark_test'],
                   '--frames', s['frames'], '--seed', 0)
 
-    def extract(self):
-        jobs = [('M_b', 'lit_train'), ('M_b', 'lit_val'), ('M_b', 'dark_val'),
-                ('M_b', 'dark_test'), ('M_a', 'dark_val'), ('M_a', 'dark_test')]
+    def extract_lit(self):
+        self._extract('extract_lit', [('M_b', 'lit_train'), ('M_b', 'lit_val')])
+
+    def extract_dark(self):
+        self._extract('extract_dark', [('M_b', 'dark_val'), ('M_b', 'dark_test'),
+                                       ('M_a', 'dark_val'), ('M_a', 'dark_test')])
+
+    def _extract(self, stage, jobs):
         for m, s in jobs:
-            self.tool('extract', 'tools/dataset_converters/extract_poses.py',
+            self.tool(stage, 'tools/dataset_converters/extract_poses.py',
                       f'{self.videos_root}/{s}/videos', '--boxes', f'{self.videos_root}/{s}/boxes.json',
                       '--labels', f'{self.videos_root}/{s}/labels.json',
                       '--pose-config', POSE_CONFIGS[m], '--pose-checkpoint', self.pose_ckpt(m),
@@ -317,6 +348,7 @@ class Demo:
                     fig3_M_a='figures/fig3_M_a.png', fig4='compare/confusion.png')
         figs = {k: v for k, v in figs.items() if osp.isfile(osp.join(ROOT, self.wd, v))}
         meta = dict(timings=self.timings, commands=self.commands, threads=self.args.threads,
+                    jobs=self.args.jobs,
                     load=getattr(self, 'load', None), figures=figs, sizes=self.sizes)
         if self.args.dry_run:
             return
@@ -331,7 +363,8 @@ STAGE_DOC = {
     'world': 'toy COCO val split', 'night': 'night twin + day/night pairs',
     'train_mb': 'train M_b (day)', 'train_ma': 'train M_a (day u night)',
     'pose_test': 'pose AP day+night, night gain CI', 'videos': 'toy action videos',
-    'extract': 'poses from videos', 'train_action': 'ST-GCN on M_b well-lit poses',
+    'extract_lit': "M_b's poses, well-lit clips",
+    'extract_dark': "M_b's and M_a's poses, dark clips", 'train_action': 'ST-GCN on M_b well-lit poses',
     'fig3': 'Fig. 3 score histograms', 'table1': 'Table 1 threshold sweep',
     'fig4': 'Fig. 4 + significance', 'publish': 'publish toy models', 'report': 'report'}
 
@@ -363,6 +396,8 @@ def selected_stages(args, demo=None):
 @cli_main
 def main(argv=None):
     args = parse_args(argv)
+    if args.jobs < 1:
+        raise CLIError(f'--jobs must be >= 1, got {args.jobs}')
     demo = Demo(args)
     stages = selected_stages(args, demo)
     t0 = time.perf_counter()
@@ -376,30 +411,74 @@ def main(argv=None):
     load0 = os.getloadavg()
     if stages[0] == 'world' or getattr(demo, 'load_start', None) is None:
         demo.load_start = load0  # the load when the whole pipeline began
-    print(f'lowlight_mm demo: {len(stages)} stage(s), {args.threads} thread(s), '
-          f'load average {load0[0]:.1f} on {os.cpu_count()} cores')
-    for i, s in enumerate(stages, 1):
-        print(f'[{i}/{len(stages)}] {s}: {STAGE_DOC[s]}', flush=True)
+    jobs = 1 if args.dry_run else args.jobs
+    print(f'lowlight_mm demo: {len(stages)} stage(s), {jobs} at once, {args.threads} '
+          f'thread(s) each, load average {load0[0]:.1f} on {os.cpu_count()} cores')
+    lock = threading.Lock()
+    done, failed, running, started = set(), [], {}, []
+
+    def save():
+        from lowlight_mm.fileio import atomic_dump_json
+        atomic_dump_json(dict(timings=demo.timings, commands=demo.commands,
+                              load_average=os.getloadavg(), load_start=demo.load_start,
+                              threads=args.threads, jobs=jobs),
+                         timings_path, indent=2)
+
+    def work(s):
         ts = time.perf_counter()
-        demo.commands[s] = []
-        if s == 'report':
-            demo.timings['_total_this_run'] = time.perf_counter() - t0
-            demo.load = (demo.load_start, os.getloadavg())
         try:
             getattr(demo, s)()
-        except RuntimeError as e:
-            print(f'demo: error: {e}', file=sys.stderr)
-            return 1
+        except RuntimeError as e:  # a tool exited non-zero: its log tail says why
+            with lock:
+                failed.append((s, e))
+            return
+        except Exception:  # a defect here: keep the whole traceback
+            import traceback
+            with lock:
+                failed.append((s, f'stage {s}:\n{traceback.format_exc()}'))
+            return
         dt = time.perf_counter() - ts
-        if s != 'report':
-            demo.timings[s] = dt
-        print(f'    done in {dt:.0f}s', flush=True)
-        if not args.dry_run and s != 'report':
-            from lowlight_mm.fileio import atomic_dump_json
-            atomic_dump_json(dict(timings=demo.timings, commands=demo.commands,
-                                  load_average=os.getloadavg(), load_start=demo.load_start,
-                                  threads=args.threads),
-                             timings_path, indent=2)
+        with lock:
+            if s != 'report':
+                demo.timings[s] = dt
+                if not args.dry_run:
+                    save()
+            print(f'    {s} done in {dt:.0f}s', flush=True)
+
+    def start(s):
+        started.append(s)
+        print(f'[{len(started)}/{len(stages)}] {s}: {STAGE_DOC[s]}', flush=True)
+        demo.commands[s] = []
+        if s == 'report':
+            wall = time.perf_counter() - t0
+            demo.timings['_total_this_run'] = wall
+            if stages == list(STAGES):  # a whole run: its wall time is the demo's
+                demo.timings['_wall'] = wall
+            demo.load = (demo.load_start, os.getloadavg())
+            if not args.dry_run:
+                with lock:
+                    save()
+        t = threading.Thread(target=work, args=(s,), name=s, daemon=True)
+        running[s] = t
+        t.start()
+
+    while len(done) < len(stages) and not failed:
+        ready = [s for s in PRIORITY if s in stages and s not in started
+                 and all(n in done or n not in stages for n in NEEDS[s])]
+        for s in ready[:jobs - len(running)]:
+            start(s)
+        # Wait for the first running stage to end.
+        while running and not any(not t.is_alive() for t in running.values()):
+            time.sleep(0.05)
+        for s in [s for s, t in running.items() if not t.is_alive()]:
+            running.pop(s).join()
+            done.add(s)
+    for t in running.values():  # after a failure: let the others end
+        t.join()
+    if failed:
+        for s, e in failed:
+            print(f'demo: error: {e}', file=sys.stderr)
+        return 1
     print(f'demo: {len(stages)} stage(s) in {time.perf_counter() - t0:.0f}s')
     return 0
 
