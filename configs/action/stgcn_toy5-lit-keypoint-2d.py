@@ -39,6 +39,14 @@ train_dataloader = dict(
 val_dataloader = dict(dataset=dict(ann_file=test_ann, split='lit_val', pipeline=test_pipeline))
 test_dataloader = val_dataloader
 
+# mmaction2's STGCN at a quarter width (base 16 channels, not 64) and 6 of
+# its 10 stages, widening and striding at stages 3 and 5 as the full one does
+# at 5 and 8: the toy world's five actions on 24 frames need no more, and it
+# trains in about 30 s on one core (the full one took 224 s for 8 epochs).
+model = dict(
+    backbone=dict(base_channels=16, num_stages=6, inflate_stages=[3, 5], down_stages=[3, 5]),
+    cls_head=dict(in_channels=64))
+
 train_cfg = dict(max_epochs=8, val_begin=8, val_interval=8)
 param_scheduler = [dict(type='CosineAnnealingLR', eta_min=0, T_max=8, by_epoch=True,
                         convert_to_iter_based=True)]

@@ -5,18 +5,28 @@
 #   python tools/dataset_converters/make_toy_coco.py --out data/toy_coco
 # Its counterpart M_a (sikr_fastpose-r18w16_toy-online-night-64x48.py) has
 # the same model and iterations and adds the night twin.
+#
+# The recipe is ours, sized for one CPU core in about five minutes; each
+# change below was measured against the one before on the toy val split
+# (docs/demo.md, "The pose recipe"): fp32, Adam at 1e-2, no rotation
+# augmentation, the backbone's last two stages at stride 1 (output stride 8)
+# and the SIKR logits' bias initialised at -8.
 _base_ = ['./sikr_fastpose-r18_toy-128x96.py']
 
 input_size = (48, 64)
 codec = dict(type='RegressionLabel', input_size=input_size)
 
 # Iterations, not epochs: the online set has no natural epoch.
-max_iters = 500
-batch_size = 64
+max_iters = 1400
+batch_size = 32
 train_cfg = dict(_delete_=True, type='IterBasedTrainLoop', max_iters=max_iters,
                  val_interval=max_iters)
+# fp32: bf16 is emulated, and far slower, on CPUs without AVX512-BF16 or AMX,
+# and the iterations are sized for fp32 on this project's 2-core EPYC.
+optim_wrapper = dict(_delete_=True, type='OptimWrapper',
+                     optimizer=dict(type='Adam', lr=1e-2))
 param_scheduler = [
-    dict(type='LinearLR', begin=0, end=40, start_factor=0.01, by_epoch=False),
+    dict(type='LinearLR', begin=0, end=50, start_factor=0.01, by_epoch=False),
     dict(type='CosineAnnealingLR', begin=0, end=max_iters, T_max=max_iters,
          eta_min=1e-5, by_epoch=False),
 ]
@@ -28,18 +38,29 @@ log_processor = dict(by_epoch=False)
 
 width = 16
 model = dict(
-    backbone=dict(base_channels=width),
-    # Stage 4 has 8 * width channels; two DUCs keep FastPose's 4:1 shuffle.
-    neck=dict(in_channels=8 * width, duc_channels=(8 * width, 8 * width)),
-    head=dict(in_channels=2 * width, decoder=codec))
+    # Output stride 8: a 64x48 input leaves 8x6 cells in stage 4, where
+    # stride 32 leaves a padded 2x2 (1.8x the AP in the same time).
+    backbone=dict(base_channels=width, strides=(1, 2, 1, 1)),
+    # Stage 4 has 8 * width channels; the leading PixelShuffle(2) alone brings
+    # stride 8 to the head's stride 4 (16x12 logits), so no DUC follows it.
+    neck=dict(in_channels=8 * width, duc_channels=()),
+    # A bias of -8 starts every pixel's sigmoid near 0 (3e-4), where the
+    # normalised map behaves like a softmax: the background holds almost no
+    # mass from the first step, instead of 96 of the 192 pixels' 0.5 each
+    # pulling the integral to the centre (AlphaPose starts at 0, from an
+    # ImageNet backbone). 2.1x the AP in the same time.
+    head=dict(in_channels=2 * width, decoder=codec,
+              init_cfg=[dict(type='Normal', layer=['Conv2d'], std=0.001, bias=-8.0)]))
 
 train_pipeline = [
     dict(type='LoadImage'),
     dict(type='GetBBoxCenterScale'),
     dict(type='RandomFlip', direction='horizontal'),
     # AlphaPose's box augmentation (numpy draws; mmpose's truncated normals
-    # go through scipy and cost as much as rendering the image).
-    dict(type='AlphaPoseBBoxTransform', scale_factor=0.25, rotate_factor=30),
+    # go through scipy and cost as much as rendering the image), mild: every
+    # sample is new, so it only needs to cover the val boxes' 5 % jitter.
+    # Rotation (AlphaPose: 30 degrees) cost 2.7x the AP in the same time.
+    dict(type='AlphaPoseBBoxTransform', scale_factor=0.1, rotate_factor=0),
     dict(type='TopdownAffine', input_size=input_size),
     dict(type='GenerateTarget', encoder=codec),
     dict(type='PackPoseInputs'),

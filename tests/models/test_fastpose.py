@@ -134,10 +134,13 @@ def test_base_channels_scales_every_stage_and_the_demo_config_fits():
     cfg = Config.fromfile(osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py'))
     model = MODELS.build(cfg.model)
     feats = model.extract_feat(torch.randn(1, 3, 64, 48))
-    # 48 is not a multiple of the backbone's stride 32: layer4 is 2x2 (ceil),
-    # so the 8x neck gives 16x16 logits, not the 16x12 of an exact stride 4
-    # (a width of 64 would align them; see docs/demo.md).
-    assert tuple(model.head(feats).shape) == (1, 17, 16, 16)
+    # Output stride 8 (strides (1, 2, 1, 1)): stage 4 is 8x6, and the neck's
+    # PixelShuffle(2) gives the head's exact stride 4, 16x12 logits for the
+    # 16x12 grid that RegressionLabel's [0, 1] labels are scaled to.
+    assert tuple(feats[-1].shape) == (1, 32, 16, 12)
+    assert tuple(model.head(feats).shape) == (1, 17, 16, 12)
+    assert model.neck.num_ducs == 0
+
 
 
 def test_strides_set_each_stage_and_keep_the_weights():

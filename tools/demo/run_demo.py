@@ -114,6 +114,16 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
+_SAY = threading.Lock()
+
+
+def say(text):
+    """Print one whole line: stages running at once must not interleave."""
+    with _SAY:
+        sys.stdout.write(text + '\n')
+        sys.stdout.flush()
+
+
 class Demo:
     """The stage runner: paths, commands, timings."""
 
@@ -140,7 +150,7 @@ class Demo:
         cmd = [str(c) for c in cmd]
         self.commands.setdefault(stage, []).append(' '.join(
             ['python' if c == self.py else c for c in cmd]))
-        print(f'  {stage} +', ' '.join(cmd[1:]), flush=True)
+        say(f'  {stage} + ' + ' '.join(cmd[1:]))
         if self.args.dry_run:
             return
         log = self.p('logs', f'{stage}.log')
@@ -197,7 +207,7 @@ class Demo:
             n = self.sizes['pose_iters']
             opts = ['--cfg-options', f'train_cfg.max_iters={n}', f'train_cfg.val_interval={n}',
                     f'default_hooks.checkpoint.interval={n}',
-                    f'train_dataloader.dataset.num_samples={n * 64}']
+                    f'train_dataloader.dataset.num_samples={n * 32}']
         self.tool('train_mb' if model == 'M_b' else 'train_ma', 'tools/train.py', POSE_CONFIGS[model],
                   '--work-dir', self.p('pose', model), '--no-validate', *opts)
 
@@ -443,11 +453,11 @@ def main(argv=None):
                 demo.timings[s] = dt
                 if not args.dry_run:
                     save()
-            print(f'    {s} done in {dt:.0f}s', flush=True)
+            say(f'    {s} done in {dt:.0f}s')
 
     def start(s):
         started.append(s)
-        print(f'[{len(started)}/{len(stages)}] {s}: {STAGE_DOC[s]}', flush=True)
+        say(f'[{len(started)}/{len(stages)}] {s}: {STAGE_DOC[s]}')
         demo.commands[s] = []
         if s == 'report':
             wall = time.perf_counter() - t0
