@@ -123,10 +123,14 @@ def claims(doc):
                     if t[m][k]['val_top1'] is not None), default=None)
         if none is not None and best is not None:
             ok3.append(best > none)
+    def top1(m, k):  # a method whose fit gave no threshold has no row
+        v = t[m][k]['val_top1']
+        return 'no threshold' if v is None and k != 'none' else v
+
     out.append(('3. A keypoint-score threshold fitted on the score distribution helps',
                 None if not ok3 else all(ok3),
-                '; '.join(f"{m}: none {t[m]['none']['val_top1']}, otsu {t[m]['otsu']['val_top1']},"
-                          f" gmm {t[m]['gmm']['val_top1']}, wmm {t[m]['wmm']['val_top1']}"
+                '; '.join(f"{m}: none {top1(m, 'none')}, otsu {top1(m, 'otsu')},"
+                          f" gmm {top1(m, 'gmm')}, wmm {top1(m, 'wmm')}"
                           for m in MODELS) + ' (dark val top-1)'))
     ok4 = []
     for m in MODELS:
@@ -148,14 +152,17 @@ def caveats(doc):
     p, a, s = doc['pose'], doc['action'], doc['significance']
     out = []
     ap = p['M_b']['day']['AP']
-    if ap is not None and ap < 0.5:
+    if ap is not None and ap < 0.1:
         out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} (goal >= 0.5). '
                    'The pose models have barely learned, so the action-side numbers below '
                    'exercise the pipeline; they are not evidence for or against the method.')
+    elif ap is not None and ap < 0.5:
+        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} (goal >= 0.5).')
     g = p['night_gain']
     if g['AP'] is not None and not (g['AP'] >= 0.05 and g['ci95'] and g['ci95'][0] > 0):
+        ci = '-' if not g['ci95'] else f"[{g['ci95'][0]:.4f}, {g['ci95'][1]:.4f}]"
         out.append(f"The night-gain goal is not met: M_a - M_b night AP = {g['AP']:.4f} "
-                   f"(goal >= 0.05 with a 95% CI excluding 0; CI {g['ci95']}).")
+                   f"(goal >= 0.05 with a 95% CI excluding 0; CI {ci}).")
     w = a['well_lit_top1']
     if w is not None and w < 0.9:
         out.append(f'The action goal is not met: well-lit ST-GCN top-1 {100 * w:.1f}% '
@@ -240,11 +247,19 @@ def markdown(doc, wd, meta):
           '', '### Table 1 (dark val, best method applied to dark test)', '',
           '| model | method | threshold | dark val top-1 (%) | dark test top-1 (%) |',
           '|---|---|---|---|---|']
+    notes = {}  # why a fit gave no threshold, from the sweep's own rows
+    for m, mt in ((_load(osp.join(wd, 'table1', 'table1.json')) or {}).get('models') or {}).items():
+        for r in mt.get('rows', []):
+            if r.get('threshold') is None and r.get('method') != 'none' and r.get('note'):
+                notes[m, r['method']] = r['note']
     for m in MODELS:
         for meth in METHODS:
             r = t[m][meth]
             chosen = a[m]['method'] == meth
-            L.append(f"| {m} | {meth}{' (chosen)' if chosen else ''} | {_num(r['threshold'])} | "
+            thr = _num(r['threshold'])
+            if (m, meth) in notes:
+                thr = f'none: {notes[m, meth]}'
+            L.append(f"| {m} | {meth}{' (chosen)' if chosen else ''} | {thr} | "
                      f"{_pct(r['val_top1'])} | {_pct(a[m]['test_top1']) if chosen else ''} |")
     L += ['', f"**paper** (ARID-5 test, Otsu {PAPER['otsu_threshold']}): M_b "
           f"{100 * PAPER['M_b_top1']:.2f}%, M_a {100 * PAPER['M_a_top1']:.2f}%.", '']

@@ -178,3 +178,34 @@ def test_a_failing_stage_stops_new_starts_and_exits_1(tmp_path, monkeypatch, cap
 
 def test_jobs_must_be_positive(tmp_path):
     assert demo.main(['--work-dir', str(tmp_path), '--jobs', '0']) == 2
+
+
+def _doc(ap_day, gain=0.1, ci=(0.05, 0.15)):
+    none = dict(threshold=0.0, val_top1=0.8)
+    thr = {m: dict(none=none, otsu=dict(threshold=0.3, val_top1=0.2),
+                   gmm=dict(threshold=0.2, val_top1=0.3), wmm=dict(threshold=None, val_top1=None))
+           for m in ('M_b', 'M_a')}
+    act = dict(method='none', threshold=0.0, test_top1=0.7, confusion=None, predictions='p')
+    return dict(pose=dict(M_b=dict(day=dict(AP=ap_day), night=dict(AP=0.1)),
+                          M_a=dict(day=dict(AP=ap_day), night=dict(AP=0.2)),
+                          night_gain=dict(AP=gain, ci95=list(ci))),
+                thresholds=thr, action=dict(well_lit_top1=0.95, classes=[], M_b=act, M_a=act),
+                significance=dict(n=10, b=0, c=1, mcnemar_p=1.0, diff=0.0, ci95=[0.0, 0.0]),
+                wall_s=100.0)
+
+
+def test_caveats_say_barely_learned_only_for_a_model_that_barely_learned():
+    low = ' '.join(demo_report.caveats(_doc(0.05)))
+    mid = ' '.join(demo_report.caveats(_doc(0.3)))
+    assert 'barely learned' in low and 'AP 0.050 (goal >= 0.5)' in low
+    assert 'barely learned' not in mid and 'AP 0.300 (goal >= 0.5)' in mid
+    met = demo_report.caveats(_doc(0.6))
+    assert not any('pose goal' in c for c in met)
+    # The night-gain caveat prints its interval to 4 places.
+    gain = ' '.join(demo_report.caveats(_doc(0.6, gain=0.02, ci=(0.0065271, 0.0406439))))
+    assert 'CI [0.0065, 0.0406]' in gain
+
+
+def test_a_method_without_a_threshold_is_named_not_none():
+    claim3 = next(e for c, _, e in demo_report.claims(_doc(0.3)) if c.startswith('3.'))
+    assert 'wmm no threshold' in claim3 and 'None' not in claim3
