@@ -24,6 +24,7 @@ from mmengine.structures import InstanceData, PixelData
 
 import lowlight_mm  # noqa: F401
 from lowlight_mm.engine import BF16OptimWrapper
+from lowlight_mm.engine.optim_wrappers import cpu_has_bf16
 from mmpose.registry import KEYPOINT_CODECS, MODELS
 from mmpose.structures import PoseDataSample
 
@@ -61,14 +62,17 @@ def bench(config, batch_size, steps):
     rng = np.random.default_rng(0)
     data = _batch(cfg, batch_size, rng)
     runs = {}
-    for name in ('ours', 'peer'):
+    # ours: the default policy (fp32 where the CPU has no native bf16);
+    # emulated: bf16 autocast forced, which is what such a CPU would run.
+    for name in ('ours', 'emulated', 'peer'):
         torch.manual_seed(0)
         model = MODELS.build(cfg.model)
         model.train()
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-        if name == 'ours':
+        if name != 'peer':
             wrapper = BF16OptimWrapper(optimizer=opt,
-                                       fp32_modules=cfg.optim_wrapper.get('fp32_modules', ()))
+                                       fp32_modules=cfg.optim_wrapper.get('fp32_modules', ()),
+                                       unsupported='fp32' if name == 'ours' else 'emulate')
         else:
             wrapper = OptimWrapper(optimizer=opt)
         runs[name] = (model, wrapper, [])
@@ -97,9 +101,10 @@ def main(argv=None):
     for config in configs:
         r = bench(config, batch, steps)
         name = config.split('/')[-1].removesuffix('.py')
-        print(f'bf16_train_step[{name}, batch {batch}]: ours {r["ours"]:.1f} ms, peer '
-              f'{r["peer"]:.1f} ms (fp32 OptimWrapper), speed-up {r["peer"] / r["ours"]:.2f}x'
-              f'  (cpu: {", ".join(flags) or "no bf16 units"})')
+        print(f'bf16_train_step[{name}, batch {batch}]: ours {r["ours"]:.1f} ms, bf16 forced '
+              f'{r["emulated"]:.1f} ms, peer {r["peer"]:.1f} ms (fp32 OptimWrapper), speed-up '
+              f'{r["peer"] / r["ours"]:.2f}x (forced: {r["peer"] / r["emulated"]:.2f}x)'
+              f'  (cpu: {", ".join(flags) or "no bf16 units"}, native bf16: {cpu_has_bf16()})')
     return 0
 
 
