@@ -6,7 +6,7 @@ exponent range, so gradients do not underflow and need no loss scaling, and
 torch autocasts to it on the CPU, where oneDNN runs bf16 convolutions on
 AMX / AVX512-BF16 units. On this project's 2-core Xeon (AMX) a toy training
 step runs about 1.7x faster (docs/benchmarks.md). On a CPU without those
-units oneDNN emulates bf16 and the same step is about 17x slower (an AVX2
+units oneDNN emulates bf16 and the same step is 17-21x slower (an AVX2
 EPYC, docs/benchmarks.md), so by default the wrapper then trains in fp32 and
 says so once.
 """
