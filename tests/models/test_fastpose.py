@@ -131,14 +131,14 @@ def test_base_channels_scales_every_stage_and_the_demo_config_fits():
     with pytest.raises(ValueError, match='base_channels'):
         MODELS.build(dict(type='FastPoseResNet', depth=18, base_channels=0))
     init_default_scope('mmpose')
-    cfg = Config.fromfile(osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py'))
+    cfg = Config.fromfile(osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py'))
     model = MODELS.build(cfg.model)
-    feats = model.extract_feat(torch.randn(1, 3, 64, 48))
-    # Output stride 8 (strides (1, 2, 1, 1)): stage 4 is 8x6, and the neck's
-    # PixelShuffle(2) gives the head's exact stride 4, 16x12 logits for the
-    # 16x12 grid that RegressionLabel's [0, 1] labels are scaled to.
-    assert tuple(feats[-1].shape) == (1, 32, 16, 12)
-    assert tuple(model.head(feats).shape) == (1, 17, 16, 12)
+    feats = model.extract_feat(torch.randn(1, 3, 128, 96))
+    # Output stride 8 (strides (1, 2, 1, 1)): stage 4 is 16x12 at width 12
+    # (96 channels), and the neck's PixelShuffle(2) gives the head's exact
+    # stride 4: 32x24 logits of 24 channels' features.
+    assert tuple(feats[-1].shape) == (1, 24, 32, 24)
+    assert tuple(model.head(feats).shape) == (1, 17, 32, 24)
     assert model.neck.num_ducs == 0
 
 

@@ -7,7 +7,7 @@ from mmengine.config import Config
 
 from helpers import ROOT
 
-TOY = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py')
+TOY = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py')
 COCO = osp.join(ROOT, 'configs/pose/sikr_fastpose-r50_coco-day-night-test-256x192.py')
 
 

@@ -68,9 +68,9 @@ PRIORITY = ('train_mb', 'world', 'night', 'videos', 'train_ma', 'extract_lit',
             'publish', 'report')
 TRAIN_STAGES = ('train_mb', 'train_ma', 'train_action')
 MODELS = ('M_b', 'M_a')
-POSE_CONFIGS = dict(M_b='configs/pose/sikr_fastpose-r18w16_toy-online-64x48.py',
-                    M_a='configs/pose/sikr_fastpose-r18w16_toy-online-night-64x48.py')
-POSE_TEST_CONFIG = 'configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py'
+POSE_CONFIGS = dict(M_b='configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py',
+                    M_a='configs/pose/sikr_fastpose-r18w12_toy-online-night-128x96.py')
+POSE_TEST_CONFIG = 'configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py'
 ACTION_CONFIG = 'configs/action/stgcn_toy5-lit-keypoint-2d.py'
 TOY_TRAINING_DATA = dict(M_b='Toy world, rendered on the fly, day (toy-world)',
                          M_a='Toy world, rendered on the fly, day and night (toy-world)')

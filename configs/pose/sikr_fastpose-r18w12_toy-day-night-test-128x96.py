@@ -7,8 +7,8 @@
 #       --ann data/toy_coco/annotations/toy_val.json --img-dir data/toy_coco/images/val \
 #       --out-img-dir data/toy_coco/images/val_night \
 #       --out-ann data/toy_coco/annotations/toy_val_night.json --seed 0
-#   python tools/test.py configs/pose/sikr_fastpose-r18w16_toy-day-night-test-64x48.py CKPT
-_base_ = ['./sikr_fastpose-r18w16_toy-online-64x48.py']
+#   python tools/test.py configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py CKPT
+_base_ = ['./sikr_fastpose-r18w12_toy-online-128x96.py']
 
 pack_keys = ('id', 'img_id', 'img_path', 'category_id', 'crowd_index', 'ori_shape',
              'img_shape', 'input_size', 'input_center', 'input_scale', 'flip',
