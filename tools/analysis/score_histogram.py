@@ -103,7 +103,8 @@ def draw_histogram(scores, results, n_videos=None, bins=100, log=False):
     ax.set_xlabel('keypoint confidence')
     ax.set_ylabel('count')
     ax.set_title(title_text(scores.size, n_videos))
-    ax.legend(fontsize=8, loc='upper left')
+    # Outside the axes: inside, it covered the threshold labels at the top.
+    ax.legend(fontsize=8, loc='upper left', bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     fig.tight_layout()
     return fig
 
