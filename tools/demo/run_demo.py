@@ -205,9 +205,10 @@ class Demo:
         opts = []
         if self.sizes['pose_iters']:
             n = self.sizes['pose_iters']
+            # The online set keeps its full length: the loop stops at n
+            # iterations, and a sample depends on its index alone.
             opts = ['--cfg-options', f'train_cfg.max_iters={n}', f'train_cfg.val_interval={n}',
-                    f'default_hooks.checkpoint.interval={n}',
-                    f'train_dataloader.dataset.num_samples={n * 32}']
+                    f'default_hooks.checkpoint.interval={n}']
         self.tool('train_mb' if model == 'M_b' else 'train_ma', 'tools/train.py', POSE_CONFIGS[model],
                   '--work-dir', self.p('pose', model), '--no-validate', *opts)
 

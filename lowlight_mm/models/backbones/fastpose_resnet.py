@@ -111,8 +111,8 @@ class FastPoseResNet(BaseModule):
             which fills every weight except the SE blocks'.
 
     Inputs / outputs: ``x`` (B, 3, H, W) -> tuple of (B, C_i, H/2^(i+2),
-    W/2^(i+2)) at the default strides; C_3 = 32 * base_channels for depth >= 50, 8 * base_channels
-    otherwise (2048 and 512 at the default width).
+    W/2^(i+2)) at the default strides; C_3 = 32 * base_channels for depth
+    >= 50, 8 * base_channels otherwise (2048 and 512 at the default width).
     """
 
     arch_settings = {
