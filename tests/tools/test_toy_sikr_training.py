@@ -14,7 +14,8 @@ image would learn. That runs every piece a user relies on (codec, symmetric
 backward, decoding, the affine back to the image) on unseen images and fails
 if any is broken.
 
-The budget is 180 steps at batch 8 from scratch, without augmentation. They
+The budget is 180 steps at batch 8 from scratch, without augmentation, at
+half the config's width (a quarter of its compute; it learns as well here). They
 are spread over many images (180 training images, 4 epochs): on 24 images for
 30 epochs the model fits them but stays at the mean pose's level on new
 ones. The flip test is covered by tests/models/test_sikr_head.py.
@@ -52,7 +53,10 @@ train_pipeline = [t for t in _base_.train_pipeline
 train_dataloader = dict(
     batch_size=8, num_workers=0, persistent_workers=False,
     dataset=dict(data_root=data_root, pipeline=train_pipeline))
-model = dict(test_cfg=dict(flip_test=False))
+# half the config's width (32 base channels): a quarter of the compute
+model = dict(backbone=dict(base_channels=32),
+             neck=dict(in_channels=256, duc_channels=(256, 256)),
+             head=dict(in_channels=64), test_cfg=dict(flip_test=False))
 # scored on the held-out images, from their ground-truth boxes
 val_dataloader = dict(
     batch_size=32, num_workers=0, persistent_workers=False,
@@ -151,7 +155,8 @@ def test_toy_sikr_training_beats_untrained_model(tmp_path):
     held_out = dict(trained=pck(trained_preds, val_json),
                     untrained=pck(untrained_preds, val_json),
                     mean_pose=pck(trained_preds, val_json, mean_pose=mean_pose))
-    # Seen on CPU (90 held-out people): 0.43 trained, 0.37 mean pose, 0.07 untrained.
+    # Seen on CPU (90 held-out people), at half width: 0.46 trained, 0.37 mean
+    # pose, 0.07 untrained (0.43 / 0.37 / 0.07 at the config's full width).
     assert held_out['untrained'] < 0.15, held_out
     assert held_out['trained'] > held_out['untrained'] + 0.2, held_out
     assert held_out['trained'] > held_out['mean_pose'], held_out

@@ -16,11 +16,20 @@ from lowlight_mm.utils.cli import EXIT_BAD_INPUT, CLIError
 CONFIG = osp.join(ROOT, 'configs/pose/td-hm_res18_toy-128x96.py')
 
 
-def _untrained_checkpoint(path):
+# CONFIG at half its width (ResNet-18 with 32 base channels, 64-channel
+# deconvolutions): the same tools, head, codec, data and schedule at about a
+# quarter of the compute, for the 300-iteration run below.
+NARROW = {'model.backbone.stem_channels': 32, 'model.backbone.base_channels': 32,
+          'model.head.in_channels': 256, 'model.head.deconv_out_channels': (64, 64, 64)}
+
+
+def _untrained_checkpoint(path, options=None):
     from mmengine.config import Config
     from mmpose.apis import init_model
+    cfg = Config.fromfile(CONFIG)
+    cfg.merge_from_dict(options or {})
     torch.manual_seed(0)
-    model = init_model(Config.fromfile(CONFIG), checkpoint=None, device='cpu')
+    model = init_model(cfg, checkpoint=None, device='cpu')
     torch.save({'state_dict': model.state_dict(), 'meta': {}}, path)
 
 
@@ -75,7 +84,9 @@ def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch
 @pytest.mark.slow
 def test_train_then_test_beats_untrained(toy_world, tmp_path):
     train, test = load_tool('train.py'), load_tool('test.py')
-    opts = toy_cfg_options(toy_world)
+    opts = toy_cfg_options(toy_world) + [
+        f"{k}={'(' + ','.join(map(str, v)) + ')' if isinstance(v, tuple) else v}"
+        for k, v in NARROW.items()]
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work), '--no-validate',
                        '--cfg-options'] + opts) == 0
@@ -86,11 +97,12 @@ def test_train_then_test_beats_untrained(toy_world, tmp_path):
     dump = tmp_path / 'preds.pkl'
     assert test.main([CONFIG, str(ckpt), '--work-dir', str(work), '--out', str(trained),
                       '--dump', str(dump), '--cfg-options'] + opts) == 0
-    _untrained_checkpoint(tmp_path / 'init.pth')
+    _untrained_checkpoint(tmp_path / 'init.pth', NARROW)
     assert test.main([CONFIG, str(tmp_path / 'init.pth'), '--work-dir', str(work),
                       '--out', str(untrained), '--cfg-options'] + opts) == 0
     m, m0 = json.load(open(trained)), json.load(open(untrained))
-    # 300 CPU iterations from scratch: AP ~0.08, AP@.5 ~0.3; untrained ~0.
+    # 300 CPU iterations from scratch at half width: AP 0.064, AP@.5 0.29
+    # (full width: ~0.08, ~0.3); untrained 0.
     assert m['coco/AP'] > m0['coco/AP'] + 0.04, (m, m0)
     assert m['coco/AP .5'] > m0['coco/AP .5'] + 0.15, (m, m0)
     import pickle
