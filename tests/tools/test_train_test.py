@@ -84,9 +84,7 @@ def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch
 @pytest.mark.slow
 def test_train_then_test_beats_untrained(toy_world, tmp_path):
     train, test = load_tool('train.py'), load_tool('test.py')
-    opts = toy_cfg_options(toy_world) + [
-        f"{k}={'(' + ','.join(map(str, v)) + ')' if isinstance(v, tuple) else v}"
-        for k, v in NARROW.items()]
+    opts = toy_cfg_options(toy_world) + [f'{k}={v}'.replace(' ', '') for k, v in NARROW.items()]
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work), '--no-validate',
                        '--cfg-options'] + opts) == 0
