@@ -34,3 +34,16 @@ def toy_cfg_options(root):
             'train_dataloader.num_workers=0', 'train_dataloader.persistent_workers=False',
             'val_dataloader.num_workers=0', 'val_dataloader.persistent_workers=False',
             'test_dataloader.num_workers=0', 'test_dataloader.persistent_workers=False']
+
+
+# configs/pose/td-hm_res18_toy-128x96.py at half its width (ResNet-18 with 32
+# base channels, 64-channel deconvolutions): the same tools, head, codec, data
+# and schedule at about a quarter of the compute, for tests whose subject is
+# the tools' path (training, testing, publishing), not the width.
+HALF_WIDTH = {'model.backbone.stem_channels': 32, 'model.backbone.base_channels': 32,
+              'model.head.in_channels': 256, 'model.head.deconv_out_channels': (64, 64, 64)}
+
+
+def half_width_options():
+    """HALF_WIDTH as --cfg-options strings."""
+    return [f'{k}={v}'.replace(' ', '') for k, v in HALF_WIDTH.items()]

@@ -66,13 +66,21 @@ def test_stgcn_toy_config_trains_and_tests(tmp_path):
             f'train_cfg.val_interval={epochs}', f'param_scheduler.0.T_max={epochs}',
             f'default_hooks.checkpoint.interval={epochs}',
             'train_dataloader.batch_size=8', 'train_dataloader.dataset.times=1']
+    # The demo's quarter-width ST-GCN (stgcn_toy5-lit-keypoint-2d.py): the subject
+    # is the config's data, pipeline and head through the tools, not the width.
+    small = {'model.backbone.base_channels': 16, 'model.backbone.num_stages': 6,
+             'model.backbone.inflate_stages': [3, 5], 'model.backbone.down_stages': [3, 5],
+             'model.cls_head.in_channels': 64}
+    opts += [f'{k}={v}'.replace(' ', '') for k, v in small.items()]
     train, test = load_tool('train.py'), load_tool('test.py')
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work)] + opts) == 0
 
     # The untrained reference: the same model with its initial weights (seeded as training).
     torch.manual_seed(0)
-    model = MODELS.build(Config.fromfile(CONFIG).model)
+    cfg = Config.fromfile(CONFIG)
+    cfg.merge_from_dict(small)
+    model = MODELS.build(cfg.model)
     model.init_weights()
     untrained_ckpt = tmp_path / 'untrained.pth'
     torch.save({'state_dict': model.state_dict(), 'meta': {}}, untrained_ckpt)
@@ -88,6 +96,7 @@ def test_stgcn_toy_config_trains_and_tests(tmp_path):
         # The tool's metric is the same top-1 as the one computed here from the dump.
         assert json.load(open(out))['acc/top1'] == pytest.approx(top1[name])
     chance = 1 / len(ACTIONS)
-    # Seen on CPU: 0.73 trained, 0.20 untrained (one class for every clip).
+    # Seen on CPU: 0.97 trained (0.73 at full width), 0.20 untrained (one class
+    # for every clip).
     assert top1['trained'] >= chance + 0.3, top1
     assert top1['trained'] >= top1['untrained'] + 0.25, top1

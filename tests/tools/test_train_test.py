@@ -10,17 +10,10 @@ import sys
 import pytest
 import torch
 
-from helpers import ROOT, load_tool, toy_cfg_options
+from helpers import HALF_WIDTH, ROOT, half_width_options, load_tool, toy_cfg_options
 from lowlight_mm.utils.cli import EXIT_BAD_INPUT, CLIError
 
 CONFIG = osp.join(ROOT, 'configs/pose/td-hm_res18_toy-128x96.py')
-
-
-# CONFIG at half its width (ResNet-18 with 32 base channels, 64-channel
-# deconvolutions): the same tools, head, codec, data and schedule at about a
-# quarter of the compute, for the 300-iteration run below.
-NARROW = {'model.backbone.stem_channels': 32, 'model.backbone.base_channels': 32,
-          'model.head.in_channels': 256, 'model.head.deconv_out_channels': (64, 64, 64)}
 
 
 def _untrained_checkpoint(path, options=None):
@@ -84,7 +77,7 @@ def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch
 @pytest.mark.slow
 def test_train_then_test_beats_untrained(toy_world, tmp_path):
     train, test = load_tool('train.py'), load_tool('test.py')
-    opts = toy_cfg_options(toy_world) + [f'{k}={v}'.replace(' ', '') for k, v in NARROW.items()]
+    opts = toy_cfg_options(toy_world) + half_width_options()
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work), '--no-validate',
                        '--cfg-options'] + opts) == 0
@@ -95,7 +88,7 @@ def test_train_then_test_beats_untrained(toy_world, tmp_path):
     dump = tmp_path / 'preds.pkl'
     assert test.main([CONFIG, str(ckpt), '--work-dir', str(work), '--out', str(trained),
                       '--dump', str(dump), '--cfg-options'] + opts) == 0
-    _untrained_checkpoint(tmp_path / 'init.pth', NARROW)
+    _untrained_checkpoint(tmp_path / 'init.pth', HALF_WIDTH)
     assert test.main([CONFIG, str(tmp_path / 'init.pth'), '--work-dir', str(work),
                       '--out', str(untrained), '--cfg-options'] + opts) == 0
     m, m0 = json.load(open(trained)), json.load(open(untrained))
@@ -209,8 +202,9 @@ def test_resume_continues_iterations_optimizer_and_schedule(toy_world, tmp_path,
 def test_dist_train_two_processes_on_cpu(toy_world, tmp_path):
     work = tmp_path / 'dist'
     env = dict(os.environ, PYTHON=sys.executable, PORT='29517', OMP_NUM_THREADS='1')
-    opts = toy_cfg_options(toy_world) + ['train_cfg.max_epochs=1',
-                                        'train_dataloader.batch_size=16']
+    # Half width: the subject is how two ranks split the data, not the model.
+    opts = toy_cfg_options(toy_world) + half_width_options() + [
+        'train_cfg.max_epochs=1', 'train_dataloader.batch_size=16']
     res = subprocess.run(
         ['bash', osp.join(ROOT, 'tools/dist_train.sh'), CONFIG, '2', '--work-dir',
          str(work), '--no-validate', '--cfg-options'] + opts,

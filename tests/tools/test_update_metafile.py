@@ -7,7 +7,7 @@ import shutil
 import pytest
 import yaml
 
-from helpers import ROOT, load_tool, toy_cfg_options
+from helpers import ROOT, half_width_options, load_tool, toy_cfg_options
 
 TOY_CFG = 'configs/pose/td-hm_res18_toy-128x96.py'
 
@@ -71,7 +71,8 @@ def test_train_test_publish_update_render(toy_world, tmp_path, capsys):
     update = load_tool('misc/update_metafile.py')
     root = _repo(tmp_path)
     cfg, work = str(root / TOY_CFG), tmp_path / 'work'
-    opts = toy_cfg_options(toy_world)
+    # Half width: the subject is the path from training to the table, not the model.
+    opts = toy_cfg_options(toy_world) + half_width_options()
     assert train.main([cfg, '--work-dir', str(work), '--no-validate', '--cfg-options',
                        'train_cfg.max_epochs=1', *opts]) == 0
     raw = work / 'epoch_1.pth'
