@@ -60,10 +60,11 @@ NEEDS = dict(world=(), night=('world',), train_mb=(), train_ma=(),
              table1=('extract_dark', 'train_action'), fig4=('table1',),
              publish=('pose_test', 'train_action'),
              report=tuple(s for s in STAGES if s != 'report'))
-# Start order when several stages are ready: the long pose trainings first,
-# and M_a after the short data stages, so that the well-lit extraction and
-# the action training overlap M_a's last minutes.
-PRIORITY = ('train_mb', 'world', 'night', 'videos', 'train_ma', 'extract_lit',
+# Start order when several stages are ready: the two pose trainings first,
+# side by side from the start (they are two thirds of the demo's CPU time),
+# then the videos, so that M_b's chain (videos, well-lit poses, ST-GCN) and
+# M_a's (world, pose test, dark poses) end close together.
+PRIORITY = ('train_mb', 'train_ma', 'videos', 'world', 'night', 'extract_lit',
             'train_action', 'pose_test', 'extract_dark', 'fig3', 'table1', 'fig4',
             'publish', 'report')
 TRAIN_STAGES = ('train_mb', 'train_ma', 'train_action')
