@@ -12,8 +12,12 @@ PYTEST_ARGS ?=
 setup:
 	@bash tools/setup_env.sh
 
+# Two xdist workers of one thread each (PYTEST_WORKERS=0 runs in one process), fed one
+# test at a time so that the slow ones, which tests/conftest.py puts first, start on
+# both: 430 s against 590 s in one process (docs/benchmarks.md).
+PYTEST_WORKERS ?= 2
 test: setup
-	cd tests && $(PY) -m pytest -q --durations=10 $(PYTEST_ARGS)
+	cd tests && OMP_NUM_THREADS=1 $(PY) -m pytest -q --durations=10 -n $(PYTEST_WORKERS) --maxschedchunk 1 $(PYTEST_ARGS)
 
 test-fast: setup
 	cd tests && $(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)

@@ -32,3 +32,15 @@ def _restore_default_scope_after_module():
     yield
     DefaultScope._instance_dict = saved
 
+
+
+def pytest_collection_modifyitems(items):
+    """Run the ``slow`` tests first (a stable sort: the rest keep their order).
+
+    ``make test`` runs the suite on two xdist workers, whose load scheduler hands
+    the first tests out round robin. The few slow tests (training through tools/,
+    minutes each) then start at once on both workers instead of piling up behind
+    each other at the end of the collection, where tools/ sorts. Every worker
+    collects and sorts the same way, as xdist requires.
+    """
+    items.sort(key=lambda item: item.get_closest_marker('slow') is None)
