@@ -28,9 +28,10 @@ from . import compat  # noqa: F401,E402
 
 # (registry module, registry, plugin module to import on that registry's first
 # lookup). Pose-side modules register into mmpose's registries, action-side ones
-# into mmaction's. BF16OptimWrapper registers into mmengine's root
-# OPTIM_WRAPPERS, the parent of both, so lowlight_mm.engine imports neither
-# stack; the child registries only name it, so that their first lookup imports it.
+# into mmaction's. BF16OptimWrapper and ChannelsLastHook register into mmengine's
+# root OPTIM_WRAPPERS and HOOKS, the parents of both, so lowlight_mm.engine imports
+# neither stack; the child registries only name it, so that their first lookup
+# imports it.
 REGISTRATIONS = (
     ('mmpose.registry', 'MODELS', 'lowlight_mm.models'),
     ('mmpose.registry', 'DATASETS', 'lowlight_mm.datasets.coco_night'),
@@ -43,6 +44,9 @@ REGISTRATIONS = (
     ('mmengine.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmpose.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
     ('mmaction.registry', 'OPTIM_WRAPPERS', 'lowlight_mm.engine'),
+    ('mmengine.registry', 'HOOKS', 'lowlight_mm.engine'),
+    ('mmpose.registry', 'HOOKS', 'lowlight_mm.engine'),
+    ('mmaction.registry', 'HOOKS', 'lowlight_mm.engine'),
     ('mmpose.registry', 'METRICS', 'lowlight_mm.evaluation.pose_metrics'),
 )
 

@@ -132,9 +132,9 @@ def test_pure_subpackages_import_neither_torch_nor_the_mm_stack():
 
 def test_registration_leaves_other_registries_locations_alone():
     from mmengine.registry import MODELS as ROOT_MODELS
-    from mmpose.registry import HOOKS, MODELS
+    from mmpose.registry import LOOPS, MODELS
     assert 'lowlight_mm.models' in MODELS._locations or 'SIKRHead' in MODELS.module_dict
-    for registry in (ROOT_MODELS, HOOKS):
+    for registry in (ROOT_MODELS, LOOPS):
         assert not any(loc.startswith('lowlight_mm') for loc in registry._locations)
 
 
