@@ -209,3 +209,28 @@ def test_caveats_say_barely_learned_only_for_a_model_that_barely_learned():
 def test_a_method_without_a_threshold_is_named_not_none():
     claim3 = next(e for c, _, e in demo_report.claims(_doc(0.3)) if c.startswith('3.'))
     assert 'wmm no threshold' in claim3 and 'None' not in claim3
+
+
+@pytest.mark.parametrize('quick', [False, True])
+def test_seed_reaches_every_training_run_and_only_those(tmp_path, quick):
+    (tmp_path / 'action').mkdir(exist_ok=True)
+    (tmp_path / 'action' / 'epoch_1.pth').write_bytes(b'x')  # what train_action then tests
+
+    def commands(*extra):
+        args = _args('--work-dir', str(tmp_path), '--dry-run', *(['--quick'] if quick else []),
+                     *extra)
+        d = demo.Demo(args)
+        d.train_mb(), d.train_ma(), d.train_action(), d.videos()
+        return d.commands
+
+    seeded = commands('--seed', '3')
+    for stage in ('train_mb', 'train_ma', 'train_action'):
+        train, = [c.split() for c in seeded[stage] if 'tools/train.py' in c]
+        # one --cfg-options, holding the seed (and, for --quick, the iterations too)
+        assert train.count('--cfg-options') == 1, train
+        assert 'randomness.seed=3' in train[train.index('--cfg-options') + 1:], train
+    assert 'randomness.seed' not in ' '.join(seeded['videos'])
+    assert 'randomness.seed' not in ' '.join(sum(commands().values(), []))
+    if quick:
+        train, = seeded['train_mb']
+        assert 'train_cfg.max_iters=' in train.split('--cfg-options')[1], train

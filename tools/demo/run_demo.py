@@ -110,6 +110,10 @@ def parse_args(argv=None):
                         '2-core machine two threads per process are many times slower)')
     p.add_argument('--jobs', type=int, default=2,
                    help='stages run at once (default 2; 1 runs them one after another)')
+    p.add_argument('--seed', type=int, default=None,
+                   help="the training seed of M_b, M_a and the ST-GCN (randomness.seed); "
+                        "default: their configs' own (0). The data do not change: the "
+                        'spread over seeds is the spread over training runs')
     p.add_argument('--quick', action='store_true', help='a tiny smoke run (minutes)')
     p.add_argument('--dry-run', action='store_true', help='print the commands only')
     return p.parse_args(argv)
@@ -202,14 +206,19 @@ class Demo:
                   '--night-img-dir', f'{self.data}/images/val_night', '--num', 6, '--cols', 3,
                   '--out', self.p('figures', 'night_pairs.png'))
 
+    def seed_options(self):
+        """``randomness.seed=N`` for a training run under ``--seed``, else nothing."""
+        return [] if self.args.seed is None else [f'randomness.seed={self.args.seed}']
+
     def _train_pose(self, model):
-        opts = []
+        opts = self.seed_options()
         if self.sizes['pose_iters']:
             n = self.sizes['pose_iters']
             # The online set keeps its full length: the loop stops at n
             # iterations, and a sample depends on its index alone.
-            opts = ['--cfg-options', f'train_cfg.max_iters={n}', f'train_cfg.val_interval={n}',
-                    f'default_hooks.checkpoint.interval={n}']
+            opts += [f'train_cfg.max_iters={n}', f'train_cfg.val_interval={n}',
+                     f'default_hooks.checkpoint.interval={n}']
+        opts = ['--cfg-options', *opts] if opts else []
         self.tool('train_mb' if model == 'M_b' else 'train_ma', 'tools/train.py', POSE_CONFIGS[model],
                   '--work-dir', self.p('pose', model), '--no-validate', *opts)
 
@@ -264,7 +273,8 @@ class Demo:
         opts = ['--cfg-options',
                 f'train_dataloader.dataset.dataset.ann_file={self.poses("lit_train", "M_b")}',
                 f'val_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}',
-                f'test_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}']
+                f'test_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}',
+                *self.seed_options()]
         self.tool('train_action', 'tools/train.py', ACTION_CONFIG,
                   '--work-dir', self.p('action'), '--no-validate', *opts)
         self.test_action_lit()
