@@ -178,6 +178,15 @@ def caveats(doc):
     return out
 
 
+def one_run_line(seed):
+    """The reminder that a report is one training run's (``seed``: ``--seed``, or None)."""
+    which = "the configs' own seeds" if seed is None else f'seed {seed}'
+    return (f'These numbers come from one training run of M_b, M_a and the ST-GCN ({which}). '
+            'The action-level ones (claims 2 and 5, Table 1, Fig. 4) change with the run: '
+            'rerun with `--seed N` for others, and see docs/demo.md, "The spread over '
+            'training runs", for four runs side by side.')
+
+
 def _pct(v):
     return '-' if v is None else f'{100 * v:.2f}'
 
@@ -213,7 +222,8 @@ def markdown(doc, wd, meta):
         doc (dict): from :func:`collect`.
         wd (str): the work directory (figure paths are relative to it).
         meta (dict): ``timings``, ``commands``, ``load``, ``threads``, ``sizes``,
-            ``figures`` (name -> path relative to ``wd``), ``well_lit_pose``.
+            ``figures`` (name -> path relative to ``wd``), ``well_lit_pose``,
+            ``seed`` (run_demo's ``--seed``; None for the configs' own).
     """
     p, t, a, s = doc['pose'], doc['thresholds'], doc['action'], doc['significance']
     L = ['# lowlight_mm: the paper in miniature', '',
@@ -228,6 +238,7 @@ def markdown(doc, wd, meta):
     L += ['', '## What this run shows', '']
     for line in caveats(doc):
         L.append(f'- {line}')
+    L.append(f'- {one_run_line(meta.get("seed"))}')
     L += ['', '## Pose: M_b (day) vs M_a (day u synthetic night)', '',
           'Toy val split (held out; training images are rendered on the fly from other '
           'indices) and its night twin (coco_to_night.py, the ISP), scored in one '

@@ -90,6 +90,9 @@ def test_report_json_has_exactly_the_issue_schema(tmp_path):
     assert got['wall_s'] == 1.0
     md = (wd / 'REPORT.md').read_text()
     assert '42.63%' in md and '**paper**' in md
+    assert "one training run of M_b, M_a and the ST-GCN (the configs' own seeds)" in md
+    demo_report.write_report(str(wd), dict(timings=dict(world=1.0, report=0.0), seed=3))
+    assert 'one training run of M_b, M_a and the ST-GCN (seed 3)' in (wd / 'REPORT.md').read_text()
     verdicts = {c.split('.')[0]: ok for c, ok, _ in demo_report.claims(got)}
     assert verdicts['1'] is True and verdicts['5'] is False  # p = 0.625: not significant
 

@@ -370,7 +370,7 @@ class Demo:
                     fig3_M_a='figures/fig3_M_a.png', fig4='compare/confusion.png')
         figs = {k: v for k, v in figs.items() if osp.isfile(osp.join(ROOT, self.wd, v))}
         meta = dict(timings=self.timings, commands=self.commands, threads=self.args.threads,
-                    jobs=self.args.jobs,
+                    jobs=self.args.jobs, seed=self.args.seed,
                     load=getattr(self, 'load', None), figures=figs, sizes=self.sizes)
         if self.args.dry_run:
             return
