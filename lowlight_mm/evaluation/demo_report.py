@@ -276,7 +276,8 @@ def markdown(doc, wd, meta):
           f"{100 * PAPER['M_b_top1']:.2f}%, M_a {100 * PAPER['M_a_top1']:.2f}%.", '']
     figs = meta.get('figures', {})
     if figs.get('fig3_M_b') or figs.get('fig3_M_a'):
-        L += ['### Fig. 3 analogue: keypoint scores on dark val, with the three thresholds', '']
+        L += ['### Fig. 3 analogue: keypoint scores on dark val, with the three thresholds', '',
+              'Counts on a log axis: most dark scores lie near 0.', '']
         for m in MODELS:
             if figs.get(f'fig3_{m}'):
                 L += [f'{m}:', '', f"![fig3 {m}]({figs[f'fig3_{m}']})", '']

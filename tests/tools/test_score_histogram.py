@@ -51,6 +51,25 @@ def test_figure_has_counts_title_lines_and_densities(tool, scores):
     assert tool.title_text(1, 1) == '1 point from 1 video'
 
 
+def test_log_axis_spans_the_bars_not_the_density_tails(tool):
+    # A model that sees little: most scores near 0 (like the demo's M_b in the dark).
+    rng = np.random.default_rng(1)
+    scores = np.concatenate([rng.beta(1, 80, 9000), rng.beta(4, 30, 1000)])
+    results = {m: fit_threshold(scores, m) for m in ('otsu', 'gmm', 'wmm')}
+    assert all(r.found for r in results.values())
+    fig = tool.draw_histogram(scores, results, bins=50, log=True)
+    ax = fig.axes[0]
+    top = np.histogram(scores, 50, (0, 1))[0].max()
+    # The GMM's Gaussian tails fall to ~1e-300 near 0 and 1; the axis stops at half a count.
+    assert min(np.min(line.get_ydata()) for line in ax.lines if line.get_label() == 'GMM fit') < 1e-3
+    assert ax.get_yscale() == 'log' and ax.get_ylim() == pytest.approx((0.5, 3 * top))
+    # The threshold labels sit in separate rows inside the axis (log-spaced).
+    ys = sorted((t.get_position()[1] for t in ax.texts), reverse=True)
+    assert len(ys) == 3 and 0.5 < ys[-1] and ys[0] < 3 * top
+    gaps = np.diff(np.log10(ys))
+    assert np.all(gaps < 0) and np.allclose(gaps, gaps[0])
+
+
 def test_main_writes_a_png(tool, scores, tmp_path, capsys):
     src = tmp_path / 's.npy'
     np.save(src, scores)

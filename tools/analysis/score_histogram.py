@@ -93,11 +93,16 @@ def draw_histogram(scores, results, n_videos=None, bins=100, log=False):
         if r.found:
             ax.axvline(r.threshold, color=color, ls='--', lw=1.2,
                        label=f'{name} T = {r.threshold:.3f}')
-            ax.text(r.threshold, top * (0.95 - 0.08 * i), f' {name} {r.threshold:.3f}',
+            # One label a row, from the top down: 8 % of the axis height a row.
+            y = top * 2.5 * (top * 6) ** (-0.08 * i) if log else top * (0.95 - 0.08 * i)
+            ax.text(r.threshold, y, f' {name} {r.threshold:.3f}',
                     color=color, fontsize=9, va='top')
     ax.set_xlim(0, 1)
     if log:
         ax.set_yscale('log')
+        # From below one count to above the tallest bar: the fitted densities'
+        # tails reach 1e-300, and an axis down there flattens every bar.
+        ax.set_ylim(0.5, top * 3)
     else:
         ax.set_ylim(0, top * 1.08)
     ax.set_xlabel('keypoint confidence')

@@ -293,8 +293,10 @@ class Demo:
 
     def fig3(self):
         for m in MODELS:
+            # A log count axis: most dark scores sit near 0, and on a linear one the
+            # rest of the distribution, where the thresholds act, is invisible.
             self.tool('fig3', 'tools/analysis/score_histogram.py', self.poses('dark_val', m),
-                      '--out', self.p('figures', f'fig3_{m}.png'))
+                      '--log', '--out', self.p('figures', f'fig3_{m}.png'))
 
     def table1(self):
         args = []
