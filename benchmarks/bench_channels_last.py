@@ -13,6 +13,7 @@ median over all rounds with the min-max spread.
 """
 import argparse
 import sys
+from functools import partial
 from types import SimpleNamespace
 
 import numpy as np
@@ -51,7 +52,7 @@ def main(argv=None):
         if name == 'ours':
             ChannelsLastHook().before_run(SimpleNamespace(model=model))
         wrapper = OptimWrapper(optimizer=torch.optim.Adam(model.parameters(), lr=1e-4))
-        steps[name] = (lambda m, w: lambda: m.train_step(data, w))(model, wrapper)
+        steps[name] = partial(model.train_step, data, wrapper)
     t = interleaved(steps, rounds, warmup=2)  # oneDNN builds its kernels on first use
     ci = bootstrap_ratio_ci(t['ours'].times, t['peer'].times)
     name = CONFIG.split('/')[-1].removesuffix('.py')

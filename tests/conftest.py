@@ -33,7 +33,6 @@ def _restore_default_scope_after_module():
     DefaultScope._instance_dict = saved
 
 
-
 def pytest_collection_modifyitems(items):
     """Run the ``slow`` tests first (a stable sort: the rest keep their order).
 

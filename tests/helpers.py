@@ -44,6 +44,11 @@ HALF_WIDTH = {'model.backbone.stem_channels': 32, 'model.backbone.base_channels'
               'model.head.in_channels': 256, 'model.head.deconv_out_channels': (64, 64, 64)}
 
 
+def cfg_options(mapping):
+    """``{key: value}`` as ``--cfg-options`` strings (no spaces: ``(64,64,64)``, ``[3,5]``)."""
+    return [f'{k}={v}'.replace(' ', '') for k, v in mapping.items()]
+
+
 def half_width_options():
     """HALF_WIDTH as --cfg-options strings."""
-    return [f'{k}={v}'.replace(' ', '') for k, v in HALF_WIDTH.items()]
+    return cfg_options(HALF_WIDTH)

@@ -2,9 +2,9 @@
 
 oneDNN's CPU convolutions run faster on NHWC tensors than on PyTorch's default
 NCHW: one training step of the demo's width-12 FastPose + SIKR at 128x96,
-batch 32, one thread, took 0.31 s against 0.43 s (docs/benchmarks.md). Only
-the weights *and* the input being channels-last gives that; converted weights
-with an NCHW input gained a third as much. The hook does both. It changes the
+batch 32, one thread, took 394 ms against 469 ms (benchmarks/bench_channels_last.py,
+docs/benchmarks.md). Most of it needs the input in channels-last as well as
+the weights: converted weights with an NCHW input gained about half as much. The hook does both. It changes the
 float summation order of the convolutions, not what is computed: results
 agree to rounding, not bit for bit.
 """

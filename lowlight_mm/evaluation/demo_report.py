@@ -184,7 +184,7 @@ def one_run_line(seed):
     return (f'These numbers come from one training run of M_b, M_a and the ST-GCN ({which}). '
             'The action-level ones (claims 2 and 5, Table 1, Fig. 4) change with the run: '
             'rerun with `--seed N` for others, and see docs/demo.md, "The spread over '
-            'training runs", for four runs side by side.')
+            'training runs", for several runs side by side.')
 
 
 def _pct(v):

@@ -27,8 +27,8 @@ class _Net(BaseModel):
 
     def __init__(self):
         super().__init__(data_preprocessor=BaseDataPreprocessor())
-        self.body = nn.Sequential(nn.Conv2d(3, 8, 3, padding=1, bias=False), nn.BatchNorm2d(8), nn.ReLU(),
-                                  nn.Conv2d(8, 4, 3, padding=1))
+        self.body = nn.Sequential(nn.Conv2d(3, 8, 3, padding=1, bias=False), nn.BatchNorm2d(8),
+                                  nn.ReLU(), nn.Conv2d(8, 4, 3, padding=1))
         self.seen = []
         self.body[0].register_forward_pre_hook(
             lambda m, args: self.seen.append(args[0].is_contiguous(memory_format=CL)))
@@ -107,6 +107,7 @@ def test_pose_model_sees_channels_last_and_gives_the_nchw_features():
     cl = copy.deepcopy(ref)
     ChannelsLastHook().before_run(SimpleNamespace(model=cl))
     imgs = [torch.randint(0, 256, (3, 128, 96), dtype=torch.uint8) for _ in range(2)]
+
     def preprocess(model):
         samples = [PoseDataSample() for _ in imgs]
         return model.data_preprocessor(dict(inputs=imgs, data_samples=samples), False)['inputs']

@@ -6,7 +6,7 @@ import pickle
 import numpy as np
 import pytest
 
-from helpers import ROOT, load_tool
+from helpers import ROOT, cfg_options, load_tool
 from lowlight_mm.datasets.toy_actions import ACTIONS, make_annotations, make_clip
 
 CONFIG = osp.join(ROOT, 'configs/action/stgcn_toy5-keypoint-2d.py')
@@ -71,7 +71,7 @@ def test_stgcn_toy_config_trains_and_tests(tmp_path):
     small = {'model.backbone.base_channels': 16, 'model.backbone.num_stages': 6,
              'model.backbone.inflate_stages': [3, 5], 'model.backbone.down_stages': [3, 5],
              'model.cls_head.in_channels': 64}
-    opts += [f'{k}={v}'.replace(' ', '') for k, v in small.items()]
+    opts += cfg_options(small)
     train, test = load_tool('train.py'), load_tool('test.py')
     work = tmp_path / 'work'
     assert train.main([CONFIG, '--work-dir', str(work)] + opts) == 0
