@@ -82,3 +82,18 @@ def test_bad_input(world, tmp_path, capsys):
     assert snp.main(['--ann', str(empty), '--img-dir', '.', '--out', out]) == 2
     assert 'no image has keypoint annotations' in capsys.readouterr().err
     assert not osp.exists(out)
+
+
+def test_grid_packs_pairs_of_different_widths_without_padding_cells():
+    h, pad = 5, 4
+    img = lambda w, v: np.full((h, w, 3), v, np.uint8)  # noqa: E731
+    pairs = [(img(10, 1), img(20, 2)), (img(30, 3), img(30, 4)), (img(6, 5), img(6, 6))]
+    grid = snp.make_grid(pairs, cols=2, thumb_height=h, pad=pad)
+    # Row 1 by hand: 10 + 4 + 20, a 12-wide gap, 30 + 4 + 30, a 12-wide gap.
+    assert grid.shape == (2 * (h + pad), 34 + 12 + 64 + 12, 3)
+    assert (grid[:h, 46:76] == 3).all() and (grid[:h, 80:110] == 4).all()
+    assert (grid[:h, 34:46] == 255).all()
+    # Row 2 starts at the left edge and its end is padded white.
+    assert (grid[h + pad:2 * h + pad, :6] == 5).all()
+    assert (grid[h + pad:2 * h + pad, 10:16] == 6).all()
+    assert (grid[h + pad:, 28:] == 255).all()

@@ -70,19 +70,16 @@ def make_grid(pairs, cols, thumb_height, pad=4):
     """
     cells = [np.concatenate([d, np.full((thumb_height, pad, 3), 255, np.uint8),
                              n], axis=1) for d, n in pairs]
-    cell_w = max(c.shape[1] for c in cells)
-    rows = []
-    for r in range(0, len(cells), cols):
-        row = []
-        for c in cells[r:r + cols]:
-            c = np.pad(c, ((0, 0), (0, cell_w - c.shape[1]), (0, 0)),
-                       constant_values=255)
-            row += [c, np.full((thumb_height, 3 * pad, 3), 255, np.uint8)]
-        width = cols * (cell_w + 3 * pad)
-        row = np.concatenate(row, axis=1)
-        row = np.pad(row, ((0, pad), (0, width - row.shape[1]), (0, 0)),
-                     constant_values=255)
-        rows.append(row)
+    gap = np.full((thumb_height, 3 * pad, 3), 255, np.uint8)
+    # Each row packs its pairs left to right, 3 * pad apart, and only the
+    # rows' ends are padded to the widest row: the toy world's portrait and
+    # landscape images differ up to 1.8x in width, and padding every cell to
+    # the widest one left most of the figure white.
+    rows = [np.concatenate([x for c in cells[r:r + cols] for x in (c, gap)], axis=1)
+            for r in range(0, len(cells), cols)]
+    width = max(row.shape[1] for row in rows)
+    rows = [np.pad(row, ((0, pad), (0, width - row.shape[1]), (0, 0)),
+                   constant_values=255) for row in rows]
     return np.concatenate(rows, axis=0)
 
 
