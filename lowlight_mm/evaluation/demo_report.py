@@ -9,7 +9,7 @@ import json
 import os.path as osp
 import re
 
-__all__ = ['collect', 'claims', 'write_report', 'summary_lines']
+__all__ = ['collect', 'claims', 'goals', 'write_report', 'summary_lines']
 
 CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
 METHODS = ('none', 'otsu', 'gmm', 'wmm')
@@ -147,30 +147,60 @@ def claims(doc):
     return out
 
 
+# Issue #13's goals for one run.
+GOAL_WALL_S, GOAL_DAY_AP, GOAL_NIGHT_GAIN, GOAL_WELL_LIT = 600, 0.5, 0.05, 0.9
+
+
+def goals(doc):
+    """Issue #13's measurable goals for one run.
+
+    Args:
+        doc (dict): from :func:`collect`.
+
+    Returns:
+        list[tuple[str, bool | None, float | None]]: (goal, met, measured
+        value); None where the run did not measure it.
+    """
+    p, a = doc['pose'], doc['action']
+    ap, w, wall = p['M_b']['day']['AP'], a['well_lit_top1'], doc['wall_s']
+    g = p['night_gain']
+    gain_ok = None if g['AP'] is None else bool(
+        g['AP'] >= GOAL_NIGHT_GAIN and g['ci95'] and g['ci95'][0] > 0)
+    return [
+        (f'whole demo <= {GOAL_WALL_S} s', None if wall is None else wall <= GOAL_WALL_S, wall),
+        (f'M_b toy-day AP >= {GOAL_DAY_AP}', None if ap is None else ap >= GOAL_DAY_AP, ap),
+        (f'M_a - M_b toy-night AP >= {GOAL_NIGHT_GAIN}, 95 % CI excluding 0', gain_ok, g['AP']),
+        (f'well-lit ST-GCN top-1 >= {GOAL_WELL_LIT:.0%}', None if w is None else w >= GOAL_WELL_LIT,
+         w),
+    ]
+
+
 def caveats(doc):
     """Plain statements of the goals this run missed (issue #13's targets)."""
     p, a, s = doc['pose'], doc['action'], doc['significance']
     out = []
     ap = p['M_b']['day']['AP']
     if ap is not None and ap < 0.1:
-        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} (goal >= 0.5). '
-                   'The pose models have barely learned, so the action-side numbers below '
+        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} '
+                   f'(goal >= {GOAL_DAY_AP}). The pose models have barely learned, so the action-side numbers below '
                    'exercise the pipeline; they are not evidence for or against the method.')
-    elif ap is not None and ap < 0.5:
-        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} (goal >= 0.5).')
+    elif ap is not None and ap < GOAL_DAY_AP:
+        out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} '
+                   f'(goal >= {GOAL_DAY_AP}).')
     g = p['night_gain']
-    if g['AP'] is not None and not (g['AP'] >= 0.05 and g['ci95'] and g['ci95'][0] > 0):
+    if g['AP'] is not None and not (g['AP'] >= GOAL_NIGHT_GAIN and g['ci95']
+                                    and g['ci95'][0] > 0):
         ci = '-' if not g['ci95'] else f"[{g['ci95'][0]:.4f}, {g['ci95'][1]:.4f}]"
         out.append(f"The night-gain goal is not met: M_a - M_b night AP = {g['AP']:.4f} "
-                   f"(goal >= 0.05 with a 95% CI excluding 0; CI {ci}).")
+                   f"(goal >= {GOAL_NIGHT_GAIN} with a 95% CI excluding 0; CI {ci}).")
     w = a['well_lit_top1']
-    if w is not None and w < 0.9:
+    if w is not None and w < GOAL_WELL_LIT:
         out.append(f'The action goal is not met: well-lit ST-GCN top-1 {100 * w:.1f}% '
-                   '(goal >= 90%), trained on the weak M_b\'s poses.')
+                   f'(goal >= {GOAL_WELL_LIT:.0%}), trained on the weak M_b\'s poses.')
     if s['mcnemar_p'] is not None and s['mcnemar_p'] >= 0.05:
         out.append(f"M_a vs M_b on dark test is not significant (McNemar exact p "
                    f"{s['mcnemar_p']:.3f}, n = {s['n']}).")
-    if doc['wall_s'] > 600:
+    if doc['wall_s'] > GOAL_WALL_S:
         out.append(f"The run took {doc['wall_s']:.0f} s, over the 10-minute goal (see Run for "
                    'the machine load).')
     if not out:
@@ -207,7 +237,9 @@ def summary_lines(doc):
         f"ST-GCN well-lit top-1 {_pct(a['well_lit_top1'])}%",
         f"dark test top-1 M_b {_pct(a['M_b']['test_top1'])}% ({a['M_b']['method']}), "
         f"M_a {_pct(a['M_a']['test_top1'])}% ({a['M_a']['method']}); paper 42.63% / 44.05%",
-        f"M_a - M_b {_pct(s['diff'])} points, McNemar p {_num(s['mcnemar_p'], 3)}",
+        # Two significant digits: a p of 6.9e-8 is not "0.000".
+        f"M_a - M_b {_pct(s['diff'])} points, McNemar p "
+        f"{'-' if s['mcnemar_p'] is None else format(s['mcnemar_p'], '.2g')}",
     ]
     for c, ok, _ in claims(doc):
         lines.append(f"{'yes' if ok else ('n/a' if ok is None else 'NO ')}  {c}")

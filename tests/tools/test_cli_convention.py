@@ -42,6 +42,7 @@ def _cases(tmp):
         'model_converters/publish_model.py': [miss, out],
         'analysis/leaderboard.py': [miss, '--out', out + '.md'],
         'analysis/pose_ap_bootstrap.py': [miss, miss, '--ann', miss, '--out', out + '.json'],
+        'analysis/demo_spread.py': [miss, '--out', out + '.md'],
         'dataset_converters/extract_poses.py': [miss, '--boxes', miss, '--pose-config', miss,
                                                 '--pose-checkpoint', miss, '--out',
                                                 out + '.pkl'],

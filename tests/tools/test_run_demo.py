@@ -237,3 +237,10 @@ def test_seed_reaches_every_training_run_and_only_those(tmp_path, quick):
     if quick:
         train, = seeded['train_mb']
         assert 'train_cfg.max_iters=' in train.split('--cfg-options')[1], train
+
+
+def test_summary_prints_a_tiny_p_value_in_significant_digits():
+    doc = _doc(0.3)
+    doc['significance']['mcnemar_p'] = 6.9e-8
+    line = next(x for x in demo_report.summary_lines(doc) if 'McNemar' in x)
+    assert line.endswith('McNemar p 6.9e-08'), line
