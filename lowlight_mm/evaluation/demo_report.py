@@ -151,6 +151,11 @@ def claims(doc):
 GOAL_WALL_S, GOAL_DAY_AP, GOAL_NIGHT_GAIN, GOAL_WELL_LIT = 600, 0.5, 0.05, 0.9
 
 
+def _night_gain_met(g):
+    """The night-gain goal: the gain reaches the goal and its 95 % CI excludes 0."""
+    return bool(g['AP'] >= GOAL_NIGHT_GAIN and g['ci95'] and g['ci95'][0] > 0)
+
+
 def goals(doc):
     """Issue #13's measurable goals for one run.
 
@@ -164,8 +169,7 @@ def goals(doc):
     p, a = doc['pose'], doc['action']
     ap, w, wall = p['M_b']['day']['AP'], a['well_lit_top1'], doc['wall_s']
     g = p['night_gain']
-    gain_ok = None if g['AP'] is None else bool(
-        g['AP'] >= GOAL_NIGHT_GAIN and g['ci95'] and g['ci95'][0] > 0)
+    gain_ok = None if g['AP'] is None else _night_gain_met(g)
     return [
         (f'whole demo <= {GOAL_WALL_S} s', None if wall is None else wall <= GOAL_WALL_S, wall),
         (f'M_b toy-day AP >= {GOAL_DAY_AP}', None if ap is None else ap >= GOAL_DAY_AP, ap),
@@ -182,14 +186,14 @@ def caveats(doc):
     ap = p['M_b']['day']['AP']
     if ap is not None and ap < 0.1:
         out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} '
-                   f'(goal >= {GOAL_DAY_AP}). The pose models have barely learned, so the action-side numbers below '
-                   'exercise the pipeline; they are not evidence for or against the method.')
+                   f'(goal >= {GOAL_DAY_AP}). The pose models have barely learned, so the '
+                   'action-side numbers below exercise the pipeline; they are not evidence '
+                   'for or against the method.')
     elif ap is not None and ap < GOAL_DAY_AP:
         out.append(f'The pose goal is not met: M_b reaches toy-day AP {ap:.3f} '
                    f'(goal >= {GOAL_DAY_AP}).')
     g = p['night_gain']
-    if g['AP'] is not None and not (g['AP'] >= GOAL_NIGHT_GAIN and g['ci95']
-                                    and g['ci95'][0] > 0):
+    if g['AP'] is not None and not _night_gain_met(g):
         ci = '-' if not g['ci95'] else f"[{g['ci95'][0]:.4f}, {g['ci95'][1]:.4f}]"
         out.append(f"The night-gain goal is not met: M_a - M_b night AP = {g['AP']:.4f} "
                    f"(goal >= {GOAL_NIGHT_GAIN} with a 95% CI excluding 0; CI {ci}).")
@@ -225,6 +229,11 @@ def _num(v, nd=3):
     return '-' if v is None else f'{v:.{nd}f}'
 
 
+def _p(v):
+    """A p-value in two significant digits: 6.9e-08 is not "0.000"."""
+    return '-' if v is None else f'{v:.2g}'
+
+
 def summary_lines(doc):
     """A few lines for the console."""
     p, a, s = doc['pose'], doc['action'], doc['significance']
@@ -237,9 +246,7 @@ def summary_lines(doc):
         f"ST-GCN well-lit top-1 {_pct(a['well_lit_top1'])}%",
         f"dark test top-1 M_b {_pct(a['M_b']['test_top1'])}% ({a['M_b']['method']}), "
         f"M_a {_pct(a['M_a']['test_top1'])}% ({a['M_a']['method']}); paper 42.63% / 44.05%",
-        # Two significant digits: a p of 6.9e-8 is not "0.000".
-        f"M_a - M_b {_pct(s['diff'])} points, McNemar p "
-        f"{'-' if s['mcnemar_p'] is None else format(s['mcnemar_p'], '.2g')}",
+        f"M_a - M_b {_pct(s['diff'])} points, McNemar p {_p(s['mcnemar_p'])}",
     ]
     for c, ok, _ in claims(doc):
         lines.append(f"{'yes' if ok else ('n/a' if ok is None else 'NO ')}  {c}")

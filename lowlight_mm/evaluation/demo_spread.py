@@ -16,7 +16,7 @@ import re
 
 from lowlight_mm.utils.cli import InputError
 
-from .demo_report import claims, goals
+from .demo_report import _num, _p, claims, goals
 
 __all__ = ['load_run', 'spread', 'spread_markdown']
 
@@ -25,8 +25,7 @@ _KEYS = (('pose', 'M_b', 'day', 'AP'), ('pose', 'M_a', 'day', 'AP'),
          ('pose', 'night_gain', 'AP'), ('pose', 'night_gain', 'ci95'),
          ('thresholds', 'M_b'), ('thresholds', 'M_a'),
          ('action', 'well_lit_top1'), ('action', 'M_b', 'test_top1'),
-         ('action', 'M_a', 'test_top1'), ('action', 'M_b', 'method'),
-         ('action', 'M_a', 'method'), ('significance', 'mcnemar_p'),
+         ('action', 'M_a', 'test_top1'), ('significance', 'mcnemar_p'),
          ('significance', 'diff'), ('significance', 'b'), ('significance', 'c'),
          ('significance', 'n'), ('significance', 'ci95'), ('wall_s', ))
 
@@ -105,17 +104,15 @@ def spread(runs):
             night=(p['M_b']['night']['AP'], p['M_a']['night']['AP']),
             gain=p['night_gain']['AP'], gain_ci=p['night_gain']['ci95'],
             well_lit=a['well_lit_top1'], test=(a['M_b']['test_top1'], a['M_a']['test_top1']),
-            methods=(a['M_b']['method'], a['M_a']['method']),
             diff=s['diff'], p=s['mcnemar_p'], bc=(s['b'], s['c']), wall=d['wall_s']))
         for name, ok, _ in claims(d):
             per_claim.setdefault(name, []).append((r['name'], ok))
         for name, ok, value in goals(d):
             per_goal.setdefault(name, []).append((r['name'], ok, value))
 
-    def count(items):
-        oks = [it[1] for it in items]
-        return dict(holds=[n for n, ok, *_ in items if ok], tested=sum(ok is not None for ok in oks),
-                    n=len(oks))
+    def count(items):  # items: (run name, verdict, ...)
+        return dict(holds=[it[0] for it in items if it[1]],
+                    tested=sum(it[1] is not None for it in items), n=len(items))
 
     return dict(
         runs=rows,
@@ -124,16 +121,8 @@ def spread(runs):
                for k, v in per_goal.items()])
 
 
-def _n(v, nd=3):
-    return '-' if v is None else f'{v:.{nd}f}'
-
-
 def _pct(v):
     return '-' if v is None else f'{100 * v:.2f} %'
-
-
-def _p(v):
-    return '-' if v is None else f'{v:.2g}'
 
 
 def spread_markdown(sp):
@@ -148,10 +137,10 @@ def spread_markdown(sp):
         gain = '-' if r['gain'] is None else f"{r['gain']:+.3f}"
         seed = "configs' own" if r['seed'] is None else str(r['seed'])
         out.append(
-            f"| {r['name']} | {seed} | {_n(r['day'][0])} / {_n(r['day'][1])} "
-            f"| {_n(r['night'][0])} / {_n(r['night'][1])} "
+            f"| {r['name']} | {seed} | {_num(r['day'][0])} / {_num(r['day'][1])} "
+            f"| {_num(r['night'][0])} / {_num(r['night'][1])} "
             f"| {gain} "
-            f"[{_n(ci[0])}, {_n(ci[1])}] | {_pct(r['well_lit'])} "
+            f"[{_num(ci[0])}, {_num(ci[1])}] | {_pct(r['well_lit'])} "
             f"| {_pct(r['test'][0])} / {_pct(r['test'][1])} "
             f"| {diff}, {_p(r['p'])} ({r['bc'][0]}, {r['bc'][1]}) | {r['wall']:.0f} |")
     n = len(sp['runs'])
