@@ -39,7 +39,7 @@ inputs_hash() {
 HASH=$(inputs_hash)
 # The peers the tests compare against (requirements/tests.txt): without them those
 # tests would skip, and tests/conftest.py fails a run with a skip that is not the GPU one.
-TEST_PEERS='import skimage.filters, sklearn.mixture, statsmodels.stats.contingency_tables'
+TEST_PEERS='import skimage.filters, sklearn.mixture, statsmodels.stats.contingency_tables, rosbags, onnxruntime, cyclonedds.domain, mcap_ros2, orjson'
 if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$HASH" ] && "$PY" tools/check_env.py --quiet \
     && "$PY" -c "$TEST_PEERS" >/dev/null 2>&1; then
   log "already set up ($PY); nothing to do"
@@ -64,8 +64,8 @@ else
   "${PIP[@]}" install -q -r requirements/torch.txt
 fi
 
-log "runtime and test requirements (tests.txt has the peers the tests compare against)"
-"${PIP[@]}" install -q "$RUNTIME_SETUPTOOLS" -r requirements/runtime.txt -r requirements/tests.txt
+log "runtime, optional back-end and test requirements (tests.txt has the peers the tests compare against)"
+"${PIP[@]}" install -q "$RUNTIME_SETUPTOOLS" -r requirements/runtime.txt -r requirements/optional.txt -r requirements/tests.txt
 
 log "mmengine (no deps: it would pull opencv-python)"
 "${PIP[@]}" install -q --no-deps "$(grep -E '^mmengine==' requirements/mminstall.txt)"
