@@ -6,7 +6,9 @@ silent skip. The only skip allowed is a test marked ``@pytest.mark.gpu`` on a
 machine without CUDA: the plugin itself skips such a test with the reason
 :data:`GPU_REASON`. Any other skip (``pytest.skip``, ``skipif``,
 ``importorskip``, at test or at module level) is listed in the terminal summary
-and turns a passing run's exit status into 1 (``TESTS_FAILED``).
+and turns a passing run's exit status into 1 (``TESTS_FAILED``). So does an
+xfail, expected to fail or passing unexpectedly (``@pytest.mark.xfail``,
+``pytest.xfail``): its outcome is not counted either, a skip by another name.
 
 Loaded by ``tests/conftest.py`` through ``pytest_plugins``.
 """
@@ -40,7 +42,11 @@ class _SkipPolicy:
         self.bad = []  # (node id, skip reason)
 
     def _record(self, report):
-        if not report.skipped or hasattr(report, 'wasxfail'):
+        xfail = getattr(report, 'wasxfail', None)
+        if xfail is not None:  # xfailed (reported as skipped) or xpassed (as passed)
+            self.bad.append((report.nodeid, f'xfail{": " + xfail if xfail else ""}'))
+            return
+        if not report.skipped:
             return
         reason = _skip_reason(report)
         # Collection reports carry no keywords: a module-level skip is never allowed.
@@ -66,7 +72,7 @@ class _SkipPolicy:
         for nodeid, reason in self.bad:
             terminalreporter.line(f'{nodeid}: {reason}')
         terminalreporter.line(
-            f'{len(self.bad)} skip(s) other than a @pytest.mark.gpu test without CUDA '
+            f'{len(self.bad)} skip(s) or xfail(s) other than a @pytest.mark.gpu test without CUDA '
             f'("{GPU_REASON}"): install what the test needs (requirements/tests.txt) '
             'or make it run.')
 

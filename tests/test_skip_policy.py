@@ -88,3 +88,15 @@ def test_failing_run_keeps_its_status(pytester, no_cuda):
         '    pytest.skip("x")\n'))
     assert result.ret == pytest.ExitCode.TESTS_FAILED
     result.assert_outcomes(failed=1, skipped=1)
+
+
+@pytest.mark.parametrize('source', [
+    '@pytest.mark.xfail(reason="known bug")\ndef test_x():\n    assert False\n',
+    'def test_x():\n    pytest.xfail("known bug")\n',
+    '@pytest.mark.xfail(reason="known bug")\ndef test_x():\n    assert True\n',
+], ids=['xfailed', 'imperative', 'xpassed'])
+def test_an_xfail_fails_the_run_like_a_skip(pytester, no_cuda, source):
+    # An xfail (or an xpass) is a test whose failure is not counted: a skip by another name.
+    result = run(pytester, PASSING + 'import pytest\n' + source)
+    assert result.ret == pytest.ExitCode.TESTS_FAILED
+    result.stdout.fnmatch_lines(['*skips that fail the run*', '*test_inner.py::test_x: *'])
