@@ -3,8 +3,10 @@
 Two halves, one naming rule. A published checkpoint is called
 ``<prefix>_<YYYYMMDD>-<sha8>.pth`` (mmaction2's order: the hash comes last,
 where torch.hub's ``HASH_REGEX`` looks for it), and every checkpoint whose
-file name or URL ends in ``-<8 or more hex>.pth`` has the start of its sha256
-checked against that suffix *before* it is unpickled.
+file name or URL has that form, ``_<YYYYMMDD>-<8 or more hex>.pth``, has the
+start of its sha256 checked against the suffix *before* it is unpickled.
+Other names load unchecked: digits are hex, so ``stgcn-20240501.pth`` or
+``epoch-12345678.pth`` carry no promise.
 
 * :func:`publish_checkpoint` keeps ``meta`` and ``state_dict``, drops the
   optimizer, message hub, schedulers and the rest, refuses NaN/inf weights and
@@ -36,8 +38,9 @@ __all__ = ['CheckpointHashError', 'HASH_SUFFIX', 'expected_hash_prefix', 'file_s
            'load_checkpoint_file', 'published_name', 'publish_checkpoint', 'DEFAULT_SAVE_KEYS',
            'PublishResult']
 
-#: The hash suffix of a published file name: ``-<8 or more lowercase hex>.pth``.
-HASH_SUFFIX = re.compile(r'-([0-9a-f]{8,64})\.pth$')
+#: The end of a published file name: ``_<YYYYMMDD>-<8 or more lowercase hex>.pth``
+#: (publish_model.py's and OpenMMLab's). Group 1 is the date, group 2 the hash.
+HASH_SUFFIX = re.compile(r'_(\d{8})-([0-9a-f]{8,64})\.pth$')
 #: What a published checkpoint keeps unless ``save_keys`` says otherwise.
 DEFAULT_SAVE_KEYS = ('meta', 'state_dict')
 _CHUNK = 1 << 20
@@ -57,12 +60,18 @@ def expected_hash_prefix(name):
         name (str): a path or URL; a URL's query and fragment are ignored.
 
     Returns:
-        str | None: the lowercase hex after the last ``-`` of a name ending in
-        ``-<8 or more hex>.pth``, else None.
+        str | None: the lowercase hex of a name ending in
+        ``_<YYYYMMDD>-<8 or more hex>.pth`` with a real calendar date, else None.
     """
     base = osp.basename(urlparse(name).path if '://' in name else name)
     m = HASH_SUFFIX.search(base)
-    return m.group(1) if m else None
+    if m is None:
+        return None
+    try:  # eight digits that are no date are a user's own numbering, not a publish stamp
+        datetime.datetime.strptime(m.group(1), '%Y%m%d')
+    except ValueError:
+        return None
+    return m.group(2)
 
 
 def file_sha256(path):

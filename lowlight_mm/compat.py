@@ -34,7 +34,7 @@ upstream behaviour:
    cached file); ``mim download`` has ``# TODO: check checkpoint hash``.
    :func:`lowlight_mm.checkpoint.install_checkpoint_verification` wraps
    mmengine's local and http(s) checkpoint loaders so that every file or URL
-   named ``...-<8+ hex>.pth`` has its sha256 prefix checked before unpickling.
+   named ``..._<YYYYMMDD>-<8+ hex>.pth`` has its sha256 prefix checked before unpickling.
 """
 import importlib.util
 import os.path as osp

@@ -42,9 +42,24 @@ def _toy_ckpt(**extra):
     ('m-0123ABCD.pth', None),  # sha256 hex digests are lowercase
     ('mmpose_style-0123abcd_20230101.pth', None),  # mmpose's order: date last
     ('m-0123abcd.pth.bak', None),
+    # users' own names whose digits happen to be hex: no publish date before them
+    ('stgcn-20240501.pth', None),
+    ('epoch-12345678.pth', None),
+    ('pose_r50-00000120.pth', None),
+    ('m_20241301-0123abcd.pth', None),  # month 13: not a date, so not the publish pattern
 ])
 def test_expected_hash_prefix(name, expected):
     assert ck.expected_hash_prefix(name) == expected
+
+
+@pytest.mark.parametrize('name', ['stgcn-20240501.pth', 'epoch-12345678.pth',
+                                  'pose_r50-00000120.pth'])
+def test_users_own_checkpoint_names_load_unchecked(tmp_path, name):
+    # Through mmengine's loader, as every config's load_from does once lowlight_mm is imported.
+    from mmengine.runner.checkpoint import _load_checkpoint
+    path = _save(tmp_path / name, _toy_ckpt())
+    assert not _sha(path).startswith(name[-12:-4])  # the digits are no hash of the file
+    assert torch.equal(_load_checkpoint(path)['state_dict']['w'], torch.arange(6.).reshape(2, 3))
 
 
 def test_file_sha256_streams_and_caches(tmp_path, monkeypatch):
