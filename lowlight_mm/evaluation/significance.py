@@ -53,7 +53,8 @@ def load_predictions(path: str) -> Dict[str, np.ndarray]:
 
     Raises:
         PredictionInputError: unreadable, a record without a clip id or
-            label, a clip listed twice, scores of different lengths.
+            label, a clip listed twice, scores of different lengths, a NaN or
+            inf score (its argmax would be meaningless).
     """
     try:
         with open(path, 'rb') as f:
@@ -85,6 +86,11 @@ def load_predictions(path: str) -> Dict[str, np.ndarray]:
         if scores and s.shape != scores[0].shape:
             raise PredictionInputError(f'{path}: record {i} ({fd}): {s.size} scores, the '
                                        f'first record has {scores[0].size}')
+        bad = np.flatnonzero(~np.isfinite(s))
+        if bad.size:  # argmax would take a NaN for the best class
+            raise PredictionInputError(
+                f'{path}: record {i} ({fd!r}): pred_score is {s[bad[0]]} for class '
+                f'{bad[0]}; expected finite scores (was the model run diverged?)')
         dirs.append(fd)
         labels.append(_scalar(rec['gt_label']))
         scores.append(s)

@@ -86,6 +86,19 @@ def test_clip_mismatch_names_the_first_differing_clip(tmp_path):
         sig.align_predictions(sig.load_predictions(a), sig.load_predictions(d))
 
 
+@pytest.mark.parametrize('bad', [float('nan'), float('inf')])
+def test_a_non_finite_score_names_the_clip(tmp_path, bad):
+    # np.argmax takes a NaN as the largest score: a broken record would count as predicted.
+    path = _dump(tmp_path / 'a.pkl', ['c0', 'c1', 'c2'], [0, 1, 2], [0, 1, 2])
+    recs = pickle.load(open(path, 'rb'))
+    recs[1]['pred_score'][3] = bad
+    pickle.dump(recs, open(path, 'wb'))
+    with pytest.raises(sig.PredictionInputError) as e:
+        sig.load_predictions(path)
+    msg = str(e.value)
+    assert '\n' not in msg and path in msg and "record 1 ('c1')" in msg and 'class 3' in msg
+
+
 def test_compare_tool(tmp_path, capsys):
     from helpers import load_tool
     tool = load_tool('analysis/compare_pipelines.py')
