@@ -117,8 +117,9 @@ class CostmapWriter:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        # A stream that failed leaves no half-written video behind.
+        self.close(discard=exc_type is not None)
         return False
 
     # -- per event -----------------------------------------------------------
@@ -216,10 +217,19 @@ class CostmapWriter:
             side = cv2.resize(side, self._vsize, interpolation=cv2.INTER_AREA)
         self._vw.write(side)
 
-    def close(self):
-        """Finish the video (rename it into place). Safe to call twice."""
+    def close(self, discard: bool = False):
+        """Finish the video: rename it into place, or delete it. Safe to call twice.
+
+        Args:
+            discard (bool): delete the partial video instead (what ``with``
+                does when its block raised); a file already at ``video``
+                is then left as it was.
+        """
         if self._vw is not None:
             self._vw.release()
             self._vw = None
-            os.replace(self._vtmp, self.video)
+            if discard:
+                os.remove(self._vtmp)
+            else:
+                os.replace(self._vtmp, self.video)
             self._vtmp = None

@@ -86,6 +86,22 @@ def test_writer_maps_video_and_velocity(tmp_path):
     cap.release()
 
 
+def test_writer_discards_the_video_when_the_stream_fails(tmp_path):
+    # An exception inside the block: no half-written video is renamed into place,
+    # the previous file at that path is left as it was, and no temporary remains.
+    video = tmp_path / 'side.avi'
+    video.write_bytes(b'the previous run')
+    frame = np.full((48, 64, 3), 60, np.uint8)
+    with pytest.raises(RuntimeError, match='camera lost'):
+        with CostmapWriter(str(tmp_path / 'maps'), CAM, GRID, every=5, video=str(video),
+                           fps=FPS, fourcc='MJPG', write_png=False) as w:
+            for ev in _events(3):
+                w.update(ev, frame)
+            raise RuntimeError('camera lost')
+    assert video.read_bytes() == b'the previous run'
+    assert [n for n in os.listdir(tmp_path) if n.startswith('.tmp')] == []
+
+
 def test_writer_bad_event(tmp_path):
     w = CostmapWriter(str(tmp_path), CAM, GRID, every=1, write_png=False)
     with pytest.raises(InputError, match='event needs frame'):
