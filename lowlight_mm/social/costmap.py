@@ -67,8 +67,9 @@ LETHAL_OBSTACLE = 254
 NO_INFORMATION = 255
 
 #: Grids above this many cells (256 Mi, 256 MiB of uint8 per layer) are refused
-#: with a one-line error; so are grids whose layers would not fit in the
-#: memory available now (``MemAvailable`` of /proc/meminfo).
+#: with a one-line error; so are layers that would not fit in the memory
+#: available when they are allocated (``MemAvailable`` of /proc/meminfo;
+#: :meth:`GridSpec.check_memory`).
 MAX_GRID_CELLS = 1 << 28
 _LAYER_COPIES = 3  # person layer, static copy, result
 
@@ -106,12 +107,25 @@ class GridSpec:
             raise InputError(
                 f'costmap grid of {self.width} x {self.height} cells ({cells} cells) is over '
                 f'the cap of {MAX_GRID_CELLS} cells; use a coarser resolution or a smaller area')
+
+    def check_memory(self):
+        """Refuse, with a one-line error, layers that would not fit in free memory.
+
+        Asked when the layers are allocated, not at construction: the memory
+        free at one moment says nothing about a grid as a value (a map that
+        is already read, a spec passed around).
+
+        Raises:
+            InputError: ``(height, width)`` uint8 layers, times the copies a
+                costmap needs, exceed ``MemAvailable``.
+        """
+        need = int(self.width) * int(self.height) * _LAYER_COPIES
         avail = _available_bytes()
-        if avail is not None and cells * _LAYER_COPIES > avail:
+        if avail is not None and need > avail:
             raise InputError(
                 f'costmap grid of {self.width} x {self.height} cells needs about '
-                f'{cells * _LAYER_COPIES / 2**20:.0f} MiB, more than the '
-                f'{avail / 2**20:.0f} MiB available; use a coarser resolution or a smaller area')
+                f'{need / 2**20:.0f} MiB, more than the {avail / 2**20:.0f} MiB available; '
+                'use a coarser resolution or a smaller area')
 
     @classmethod
     def from_extent(cls, x_min, y_min, size_x_m, size_y_m, resolution):
@@ -295,6 +309,7 @@ class SocialCostmap:
         """
         people = as_people(people)
         kin = [_kinematics(p, k) for k, p in enumerate(people)]  # validate all first
+        grid.check_memory()  # a one-line error, not a MemoryError half-way
         layer = np.zeros(grid.shape, dtype=np.uint8)
         for p, (x, y, heading, speed) in zip(people, kin):
             prof = self.profile_of(p, speed)

@@ -227,11 +227,28 @@ def test_too_big_grid_is_one_line_error_not_memory_error(monkeypatch):
     assert '\n' not in str(e.value)
     with pytest.raises(InputError, match='over the cap'):
         GridSpec(0.05, 0, 0, 1 << 15, 1 << 14)
-    # under the cap but over what the machine has free
+    # under the cap but over what the machine has free: refused when the layers are made
     monkeypatch.setattr(cm, '_available_bytes', lambda: 10 * 2**20)
+    big = GridSpec(0.05, 0, 0, 4000, 4000)  # 3 layers of 16 M cells: 46 MiB > 10 MiB
+    with pytest.raises(InputError, match='MiB available') as e:
+        SocialCostmap()([], big)
+    assert '\n' not in str(e.value)
+    assert SocialCostmap()([], GridSpec(0.05, 0, 0, 400, 400)).shape == (400, 400)
+
+
+def test_a_valid_map_loads_on_a_busy_machine(tmp_path, monkeypatch):
+    # The memory free at the moment says nothing about a map that is already read:
+    # a grid is a value, and only allocating layers on it asks for memory.
+    from lowlight_mm.social.nav2 import load_map, save_map
+    grid = GridSpec(0.1, -1.0, 2.0, 30, 20)
+    cost = np.zeros(grid.shape, np.uint8)
+    cost[5:8, 10:20] = 254
+    save_map(str(tmp_path / 'm.yaml'), cost, grid)
+    monkeypatch.setattr(cm, '_available_bytes', lambda: 1)
+    m = load_map(str(tmp_path / 'm.yaml'))
+    assert m.grid == grid and int((m.occupancy == 100).sum()) == 30
     with pytest.raises(InputError, match='MiB available'):
-        GridSpec(0.05, 0, 0, 4000, 4000)
-    assert GridSpec(0.05, 0, 0, 400, 400).shape == (400, 400)
+        SocialCostmap()([], m.grid)
 
 
 def _area_ge(cost, grid, level=128):
