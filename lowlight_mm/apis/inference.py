@@ -220,6 +220,19 @@ def chunked(items: Iterable, size: int) -> Iterator[list]:
 # ---------------------------------------------------------------------------
 # detection
 # ---------------------------------------------------------------------------
+def _choose_lean(lean: Optional[bool], backend: str, why_not: Optional[str], what: str) -> bool:
+    from .backends import check_backend
+    check_backend(backend)
+    if lean is None:
+        lean = why_not is None or backend == 'onnxruntime'
+    if lean and why_not is not None:
+        raise InputError(why_not if why_not.startswith('the lean') else
+                         f'the lean {what} path cannot run this model: {why_not}')
+    if backend == 'onnxruntime' and not lean:
+        raise ValueError("backend 'onnxruntime' runs the lean path; lean=False takes torch")
+    return bool(lean)
+
+
 def _xyxy_valid(boxes: np.ndarray, min_size: float) -> np.ndarray:
     w = boxes[:, 2] - boxes[:, 0]
     h = boxes[:, 3] - boxes[:, 1]
@@ -246,11 +259,21 @@ class PersonDetector:
         min_size (float): Boxes narrower or lower than this (pixels) are dropped;
             a degenerate box gives a pose model nothing to look at.
         cfg_options (dict, optional): Overrides merged into the config.
+        backend (str): ``'torch'`` or ``'onnxruntime'`` (needs the lean path).
+        lean (bool, optional): Pre-processing in numpy and the head's own
+            post-processing (:class:`~.lean.LeanDetector`) instead of mmdet's
+            per-sample pipeline; default: lean when the config allows it.
+            :attr:`path` says which runs.
+        onnx_file (str, optional): The exported network for ``'onnxruntime'``
+            (``tools/deployment/export_onnx.py``); default: exported now.
+        threads (int, optional): ONNX Runtime intra-op threads.
     """
 
     def __init__(self, config, checkpoint: Optional[str] = None, device: str = 'cpu',
                  score_thr: float = 0.5, category: int = 0, batch_size: int = 1,
-                 min_size: float = 1.0, cfg_options: Optional[dict] = None):
+                 min_size: float = 1.0, cfg_options: Optional[dict] = None,
+                 backend: str = 'torch', lean: Optional[bool] = None,
+                 onnx_file: Optional[str] = None, threads: Optional[int] = None):
         import torch.nn as nn
         from mmengine.dataset import Compose
         from mmengine.registry import DefaultScope
@@ -281,6 +304,16 @@ class PersonDetector:
         self.min_size = float(min_size)
         if self.batch_size < 1:
             raise ValueError(f'batch_size must be >= 1, got {batch_size}')
+        from .lean import LeanDetector, lean_detector_support
+        self.lean = _choose_lean(lean, backend, lean_detector_support(self.model), 'detector')
+        self.backend = backend
+        self._lean = LeanDetector(self.model, backend, onnx_file, threads, device) \
+            if self.lean else None
+
+    @property
+    def path(self) -> str:
+        """Which path runs, for the knob line of a tool: e.g. ``'lean numpy, onnxruntime'``."""
+        return f'lean numpy, {self.backend}' if self.lean else 'mmdet pipeline, torch'
 
     def raw(self, images: Sequence[np.ndarray]) -> list:
         """mmdet's ``DetDataSample`` of each image, unfiltered, ``batch_size`` at a time."""
@@ -304,11 +337,17 @@ class PersonDetector:
             list[np.ndarray]: per image, ``(n, 5)`` float32 ``x1, y1, x2, y2,
             score``, highest score first.
         """
+        if self.lean:
+            dets = [d for batch in chunked(images, self.batch_size) for d in self._lean(batch)]
+        else:
+            dets = []
+            for sample in self.raw(images):
+                inst = sample.pred_instances.cpu().numpy()
+                dets.append((inst.bboxes, inst.scores, inst.labels))
         res = []
-        for sample in self.raw(images):
-            inst = sample.pred_instances.cpu().numpy()
-            keep = (inst.labels == self.category) & (inst.scores >= self.score_thr)
-            boxes = np.concatenate([inst.bboxes[keep], inst.scores[keep, None]], 1)
+        for bboxes, scores, labels in dets:
+            keep = (labels == self.category) & (scores >= self.score_thr)
+            boxes = np.concatenate([bboxes[keep], scores[keep, None]], 1)
             boxes = boxes[_xyxy_valid(boxes, self.min_size)].astype(np.float32)
             res.append(boxes[np.argsort(-boxes[:, 4], kind='stable')])
         return res
@@ -359,10 +398,23 @@ class BatchTopdownPose:
         device (str): Torch device.
         batch_size (int): Persons per forward pass.
         cfg_options (dict, optional): Overrides merged into the config.
+        backend (str): ``'torch'`` or ``'onnxruntime'`` (needs the lean path).
+        lean (bool, optional): Crops, normalisation and decoding in numpy for
+            all persons at once (:class:`~.lean.LeanTopdownPose`) instead of
+            mmpose's per-sample pipeline; default: lean when the model allows
+            it (SIKR heads). :attr:`path` says which runs.
+        flip_test (bool, optional): Override the config's ``test_cfg.flip_test``
+            (online tools turn it off: half the pose cost).
+        onnx_file (str, optional): The exported network for ``'onnxruntime'``;
+            default: exported now.
+        threads (int, optional): ONNX Runtime intra-op threads.
     """
 
     def __init__(self, config, checkpoint: Optional[str] = None, device: str = 'cpu',
-                 batch_size: int = 64, cfg_options: Optional[dict] = None):
+                 batch_size: int = 64, cfg_options: Optional[dict] = None,
+                 backend: str = 'torch', lean: Optional[bool] = None,
+                 flip_test: Optional[bool] = None, onnx_file: Optional[str] = None,
+                 threads: Optional[int] = None):
         import torch.nn as nn
         from mmengine.dataset import Compose
         from mmengine.registry import DefaultScope
@@ -373,6 +425,9 @@ class BatchTopdownPose:
             self.model = init_model(resolve_config(config), checkpoint, device=device,
                                     cfg_options=cfg_options)
         self.model.eval()
+        if flip_test is not None:
+            self.model.test_cfg = dict(self.model.test_cfg or {}, flip_test=bool(flip_test))
+        self.flip_test = bool((self.model.test_cfg or {}).get('flip_test', False))
         with DefaultScope.overwrite_default_scope(self.model.cfg.get('default_scope', 'mmpose')):
             self.pipeline = Compose(self.model.cfg.test_dataloader.dataset.pipeline)
         self.meta = dict(self.model.dataset_meta or {})
@@ -380,6 +435,18 @@ class BatchTopdownPose:
         self.batch_size = int(batch_size)
         if self.batch_size < 1:
             raise ValueError(f'batch_size must be >= 1, got {batch_size}')
+        from .lean import LeanTopdownPose, lean_pose_support
+        self.lean = _choose_lean(lean, backend, lean_pose_support(self.model), 'pose')
+        self.backend = backend
+        self._lean = LeanTopdownPose(self.model, backend, onnx_file, threads, self.flip_test,
+                                     device) if self.lean else None
+
+    @property
+    def path(self) -> str:
+        """Which path runs, e.g. ``'lean numpy, onnxruntime, flip off'``."""
+        flip = 'flip on' if self.flip_test else 'flip off'
+        return (f'lean numpy, {self.backend}, {flip}' if self.lean
+                else f'mmpose pipeline, torch, {flip}')
 
     def _forward(self, items: list) -> list:
         import torch
@@ -401,6 +468,8 @@ class BatchTopdownPose:
         """
         if len(images) != len(boxes):
             raise ValueError(f'{len(images)} images but {len(boxes)} box arrays')
+        if self.lean:
+            return self._lean_call(images, boxes)
         k = self.num_keypoints
         owners, outs, pending = [], [], []
         kp_parts = [[] for _ in images]
@@ -413,9 +482,7 @@ class BatchTopdownPose:
 
         norm_boxes = []
         for f, (img, b) in enumerate(zip(images, boxes)):
-            b = np.asarray(b, np.float32).reshape(-1, np.shape(b)[-1] if np.size(b) else 5)
-            if b.shape[1] == 4:
-                b = np.concatenate([b, np.ones((len(b), 1), np.float32)], 1)
+            b = _norm_boxes(b)
             norm_boxes.append(b)
             for row in b:
                 info = dict(img=img, bbox=row[None, :4].copy(),
@@ -439,3 +506,33 @@ class BatchTopdownPose:
             res.append(PosePrediction(kp, sc, np.ascontiguousarray(b[:, :4]),
                                       np.ascontiguousarray(b[:, 4])))
         return res
+
+    def _lean_call(self, images, boxes) -> List[PosePrediction]:
+        norm = [_norm_boxes(b) for b in boxes]
+        kps, scs = [], []
+        flat = [(f, row) for f, b in enumerate(norm) for row in b]
+        for part in chunked(range(len(flat)), self.batch_size):
+            frames = sorted({flat[i][0] for i in part})
+            kp, sc = self._lean([images[f] for f in frames],
+                                [np.stack([flat[i][1] for i in part if flat[i][0] == f])
+                                 for f in frames])
+            kps.append(kp)
+            scs.append(sc)
+        k = self.num_keypoints
+        kp = np.concatenate(kps) if kps else np.zeros((0, k, 2), np.float32)
+        sc = np.concatenate(scs) if scs else np.zeros((0, k), np.float32)
+        res, i = [], 0
+        for b in norm:
+            n = len(b)
+            res.append(PosePrediction(kp[i:i + n], sc[i:i + n], np.ascontiguousarray(b[:, :4]),
+                                      np.ascontiguousarray(b[:, 4])))
+            i += n
+        return res
+
+
+def _norm_boxes(b) -> np.ndarray:
+    """``(n, 5)`` float32 xyxy + score from ``(n, 4)`` or ``(n, 5)`` (a missing score is 1)."""
+    b = np.asarray(b, np.float32).reshape(-1, np.shape(b)[-1] if np.size(b) else 5)
+    if b.shape[1] == 4:
+        b = np.concatenate([b, np.ones((len(b), 1), np.float32)], 1)
+    return b

@@ -1,0 +1,139 @@
+"""Inference back-ends: a network as ``numpy in -> numpy out``, run by torch or ONNX Runtime.
+
+The lean detector and pose paths (:mod:`.lean`) do their pre- and
+post-processing in numpy and hand only the network to a back-end, so the
+two back-ends run the same arithmetic around the same graph:
+
+* :class:`TorchNet`: an ``nn.Module`` under ``torch.no_grad()``.
+* :class:`OnnxNet`: an ONNX file (``tools/deployment/export_onnx.py``) in an
+  ``onnxruntime.InferenceSession`` on the CPU.
+
+onnxruntime is optional (``requirements/optional.txt``); without it,
+``backend='onnxruntime'`` fails with one line naming the package.
+"""
+import os.path as osp
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ..utils.cli import InputError
+
+__all__ = ['BACKENDS', 'TorchNet', 'OnnxNet', 'export_onnx', 'check_backend']
+
+BACKENDS = ('torch', 'onnxruntime')
+
+
+def check_backend(backend: str) -> str:
+    """``backend`` if it is one of :data:`BACKENDS`, else a ``ValueError`` naming them."""
+    if backend not in BACKENDS:
+        raise ValueError(f'backend must be one of {BACKENDS}, got {backend!r}')
+    return backend
+
+
+class TorchNet:
+    """A module whose forward takes one ``(N, 3, H, W)`` tensor and returns tensors.
+
+    Args:
+        module (nn.Module): In eval mode; its outputs are a tensor or a
+            (nested) tuple/list of tensors, flattened in order.
+        device (str): Where the input goes.
+    """
+
+    def __init__(self, module, device: str = 'cpu'):
+        self.module = module.eval()
+        self.device = device
+
+    def __call__(self, x: np.ndarray) -> List[np.ndarray]:
+        """Args:
+            x (np.ndarray): ``(N, 3, H, W)`` float32.
+
+        Returns:
+            list[np.ndarray]: The outputs, flattened.
+        """
+        import torch
+        with torch.no_grad():
+            out = self.module(torch.from_numpy(np.ascontiguousarray(x)).to(self.device))
+        return [t.detach().float().cpu().numpy() for t in _flatten(out)]
+
+
+def _flatten(out):
+    if isinstance(out, (list, tuple)):
+        return [t for o in out for t in _flatten(o)]
+    return [out]
+
+
+class OnnxNet:
+    """An ONNX graph run by ONNX Runtime on the CPU.
+
+    Args:
+        path (str): The ``.onnx`` file; its one input takes ``(N, 3, H, W)`` float32.
+        threads (int, optional): Intra-op threads (default: ONNX Runtime's own).
+    """
+
+    def __init__(self, path: str, threads: Optional[int] = None):
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise InputError("backend 'onnxruntime' needs the onnxruntime package "
+                             "(pip install onnxruntime; requirements/optional.txt)") from None
+        if not osp.isfile(path):
+            raise InputError(f'{path}: no such ONNX file (tools/deployment/export_onnx.py '
+                             'writes it)')
+        opts = ort.SessionOptions()
+        if threads:
+            opts.intra_op_num_threads = int(threads)
+            opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(path, opts, providers=['CPUExecutionProvider'])
+        except Exception as e:  # onnxruntime raises its own Fail/InvalidGraph types
+            raise InputError(f'{path}: ONNX Runtime cannot load it: {e}') from None
+        self.input_name = self.session.get_inputs()[0].name
+        self.path = path
+
+    def __call__(self, x: np.ndarray) -> List[np.ndarray]:
+        return self.session.run(None, {self.input_name: np.ascontiguousarray(x, np.float32)})
+
+
+def export_onnx(module, example: np.ndarray, path: str, output_names: Sequence[str],
+                dynamic_hw: bool = False, opset: int = 17) -> str:
+    """Write ``module`` as ONNX with a dynamic batch axis (and H, W when asked).
+
+    torch's TorchScript-based exporter (``dynamo=False``) is used: the dynamo
+    exporter needs onnxscript, and the graphs here (convolutions, pixel
+    shuffle, pooling) are what the TorchScript exporter has long covered.
+
+    Args:
+        module (nn.Module): In eval mode.
+        example (np.ndarray): ``(N, 3, H, W)`` float32 example input.
+        path (str): Output file; written to a temporary name and renamed.
+        output_names (list[str]): One name per flattened output.
+        dynamic_hw (bool): Also make H and W dynamic (detectors take padded
+            inputs of any size).
+        opset (int): ONNX opset.
+
+    Returns:
+        str: ``path``.
+    """
+    import os
+    import tempfile
+    import warnings
+
+    import torch
+    axes = {0: 'batch', 2: 'height', 3: 'width'} if dynamic_hw else {0: 'batch'}
+    dynamic = {'input': axes}
+    dynamic.update({n: {0: 'batch'} for n in output_names})
+    d = osp.dirname(osp.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix='.onnx', dir=d)
+    os.close(fd)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')  # the exporter's deprecation notes
+            torch.onnx.export(module.eval(), (torch.from_numpy(example),), tmp, dynamo=False,
+                              input_names=['input'], output_names=list(output_names),
+                              dynamic_axes=dynamic, opset_version=opset)
+        os.replace(tmp, path)
+    finally:
+        if osp.exists(tmp):
+            os.remove(tmp)
+    return path
