@@ -218,16 +218,35 @@ def _measure_flops(model, cfg):
     return flops, 'x'.join(str(d) for d in inputs[0].shape), None
 
 
-def _training_cfg(config, checkpoint_meta):
-    """The config training actually ran with: the checkpoint's ``meta.cfg`` if any."""
+def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=False):
+    """The config training actually ran with: the checkpoint's ``meta.cfg``.
+
+    Returns:
+        tuple[Config, str | None]: the config, and a note when the config
+        file stands in for a named checkpoint's (a URL, or ``config_fallback``).
+
+    Raises:
+        InputError: the checkpoint's meta has no usable ``cfg`` and
+            ``config_fallback`` is off; the config file may differ from what
+            training ran (command-line overrides, a later edit).
+    """
     from mmengine.config import Config
-    text = (checkpoint_meta or {}).get('cfg')
-    if text:
+    if checkpoint_meta is None:  # no checkpoint, or a URL that is not read here
+        return config, None if checkpoint is None else (
+            f'training facts read from the config file ({checkpoint} is not read here)')
+    text = checkpoint_meta.get('cfg')
+    if not text:
+        why = "its meta has no 'cfg'"
+    else:
         try:
-            return Config.fromstring(text, file_format='.py')
-        except Exception:  # an old or foreign meta: the config file is the fallback
-            pass
-    return config
+            return Config.fromstring(text, file_format='.py'), None
+        except Exception as e:  # any parse error of a foreign or old meta
+            why = f"its meta.cfg cannot be parsed ({type(e).__name__})"
+    if not config_fallback:
+        raise InputError(f'checkpoint {checkpoint or "(meta given)"}: {why}, so the config '
+                         'training ran with is unknown; pass config_fallback=True '
+                         '(--config-fallback) to describe it by the config file')
+    return config, f'training facts read from the config file: the checkpoint {why}'
 
 
 def _dataset_names(ds):
@@ -243,7 +262,8 @@ def _dataset_names(ds):
     return ' '.join(filter(None, (ds.get('type'), where, mode))) or None
 
 
-def config_metadata(config, checkpoint_meta=None, flops=True):
+def config_metadata(config, checkpoint_meta=None, flops=True, checkpoint=None,
+                    config_fallback=False):
     """Metadata measured from a config: architecture, schedule, parameters, FLOPs.
 
     Args:
@@ -252,15 +272,23 @@ def config_metadata(config, checkpoint_meta=None, flops=True):
             its ``epoch`` and ``cfg`` (the config training ran with, command
             line overrides included) take precedence over the config file.
         flops (bool): count FLOPs with mmengine.analysis.
+        checkpoint (str, optional): the checkpoint's name, for messages.
+        config_fallback (bool): when ``checkpoint_meta`` has no usable
+            ``cfg``, read the training facts from ``config`` (with a note)
+            instead of raising.
 
     Returns:
         tuple[dict, list[str]]: the Metadata fields and notes on what was
         omitted and why.
+
+    Raises:
+        InputError: ``checkpoint_meta`` has no usable ``cfg`` and
+            ``config_fallback`` is off.
     """
     from mmengine.config import Config
     cfg = Config.fromfile(config) if isinstance(config, str) else config
-    train_cfg = _training_cfg(cfg, checkpoint_meta)
-    notes = []
+    train_cfg, note = _training_cfg(cfg, checkpoint_meta, checkpoint, config_fallback)
+    notes = [note] if note else []
     model_cfg = cfg.model
     arch = [model_cfg.get(part, {}).get('type') for part in ('backbone', 'neck', 'head',
                                                               'cls_head')]
@@ -331,7 +359,7 @@ def _relative(path, root):
 def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=None, *,
                        sha256=None, collection=None, datasets=None, training_data=None,
                        training_resources=None, paper_results=None, flops=True,
-                       extra_metadata=None):
+                       extra_metadata=None, config_fallback=False):
     """Write or update one model's entry of a metafile from measurements.
 
     Args:
@@ -356,6 +384,7 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
             Source}``); kept as they are when None.
         flops (bool): count FLOPs.
         extra_metadata (dict, optional): further Metadata fields.
+        config_fallback (bool): see :func:`config_metadata`.
 
     Returns:
         tuple[dict, list[str]]: the entry as written and notes (omissions).
@@ -395,7 +424,8 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
         weights, sha256, ckpt_meta = _checkpoint_facts(checkpoint, sha256)
         weights = _relative(weights, root) if '://' not in weights else weights
 
-    md, notes = config_metadata(cfg, ckpt_meta, flops=flops)
+    md, notes = config_metadata(cfg, ckpt_meta, flops=flops, checkpoint=checkpoint,
+                                config_fallback=config_fallback)
     if training_data:
         md['Training Data'] = training_data
     if training_resources:

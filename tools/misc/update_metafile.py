@@ -53,6 +53,9 @@ def parse_args(argv=None):
     p.add_argument('--paper-results', help='JSON list of {Task, Dataset, Metrics, Source}: '
                    'figures reported by the paper (their own column; never measured here)')
     p.add_argument('--no-flops', action='store_true', help='do not count FLOPs')
+    p.add_argument('--config-fallback', action='store_true',
+                   help="a checkpoint whose meta has no usable 'cfg': read epochs, batch size "
+                        'and training data from --config instead of refusing it')
     p.add_argument('--render', action='store_true',
                    help='render docs/model_zoo.md and the README block from --index')
     p.add_argument('--check', action='store_true',
@@ -118,7 +121,7 @@ def main(argv=None):
             args.metafile, name, args.config, args.metrics, args.checkpoint,
             sha256=args.sha256, collection=args.collection, datasets=dict(args.dataset),
             training_data=args.training_data, training_resources=args.training_resources,
-            paper_results=paper, flops=not args.no_flops)
+            paper_results=paper, flops=not args.no_flops, config_fallback=args.config_fallback)
         print(f'{args.metafile}: {name} updated')
         for n in notes:
             print(f'note: {n}')
