@@ -20,8 +20,9 @@ class Detections:
     Attributes:
         frame (np.ndarray): ``(N,)`` int64 frame index of each instance.
         keypoints (np.ndarray): ``(N, K, 2)`` float32 pixel coordinates.
-        scores (np.ndarray): ``(N, K)`` float32 keypoint confidences in [0, 1];
-            invalid keypoints (see :func:`sanitize`) are already zero.
+        scores (np.ndarray): ``(N, K)`` float32 keypoint confidences as the
+            model gave them (peak values of heatmap/SimCC models exceed 1);
+            invalid (NaN/inf) keypoints (see :func:`sanitize`) are already zero.
         boxes (np.ndarray): ``(N, 4)`` float32 boxes, xywh in pixels.
         box_scores (np.ndarray): ``(N,)`` float32 detector box scores.
         track_ids (np.ndarray): ``(N,)`` int64 track ids, -1 when unknown.
@@ -29,10 +30,10 @@ class Detections:
         source (str): The file these came from.
         total_frames (int | None): The video's frame count, when the source
             says (it rarely does).
-        num_invalid (int): Keypoints that were NaN, had negative coordinates
-            or a score outside [0, 1], and were zero-scored.
+        num_invalid (int): Keypoints with a NaN/inf coordinate or score,
+            zero-scored by :func:`sanitize`.
         source_scores (np.ndarray | None): ``(N, K)`` float32, the scores as
-            the file gave them (NaN and out-of-range values kept), when
+            the file gave them (NaN/inf kept), when
             :func:`sanitize` changed any; None when ``scores`` are those.
             The threshold fit reads these, so that a NaN never counts as a
             confident 0 (see :func:`lowlight_mm.thresholds.load_keypoint_scores`).
@@ -96,11 +97,14 @@ class Detections:
 
 
 def sanitize(keypoints: np.ndarray, scores: np.ndarray, keep_source: bool = False):
-    """Zero-score invalid keypoints, in place, and count them.
+    """Zero non-finite keypoints, in place, and count them.
 
-    A keypoint is invalid when a coordinate is NaN/inf or negative, or its
-    score is NaN or outside [0, 1]. Its score becomes 0 and non-finite
-    coordinates become 0, so nothing invalid reaches the skeleton arrays.
+    A keypoint is invalid only when a coordinate or its score is NaN/inf. Its
+    score becomes 0 and its non-finite coordinates 0, so nothing non-finite
+    reaches the skeleton arrays. Finite values are kept as given: coordinates
+    off the image on any side (a joint of a person at the border), and
+    scores above 1 (heatmap and SimCC models report peak values, not
+    probabilities, and their most confident joints score above 1).
 
     Args:
         keypoints (np.ndarray): ``(N, K, 2)`` coordinates, modified in place.
@@ -113,17 +117,15 @@ def sanitize(keypoints: np.ndarray, scores: np.ndarray, keep_source: bool = Fals
         keypoints; with ``keep_source``, that and the copy (None when
         nothing changed).
     """
-    with np.errstate(invalid='ignore'):
-        # Comparisons with NaN are False, so NaN fails both range tests.
-        ok = (keypoints >= 0) & (keypoints < np.inf)
-        bad = ~(ok[..., 0] & ok[..., 1] & (scores >= 0) & (scores <= 1))
+    finite = np.isfinite(keypoints)
+    bad = ~(finite[..., 0] & finite[..., 1] & np.isfinite(scores))
     n = int(np.count_nonzero(bad))
     source = None
     if n:
         if keep_source:
             source = scores.copy()
         scores[bad] = 0
-        keypoints[~np.isfinite(keypoints)] = 0
+        keypoints[~finite] = 0
     return (n, source) if keep_source else n
 
 

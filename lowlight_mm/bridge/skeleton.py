@@ -42,7 +42,7 @@ class ConversionStats:
         dropped_records: Records of tracks beyond ``num_person``.
         duplicates: Extra records of one (frame, track), dropped.
         out_of_range: Records whose frame is past the known ``total_frames``.
-        invalid_keypoints: NaN / negative / out-of-[0, 1] keypoints, zero-scored.
+        invalid_keypoints: keypoints with a NaN/inf coordinate or score, zero-scored.
         filtered_keypoints: Keypoints dropped by the conversion-time score filter.
         empty_videos: Videos without a single detection.
         dropped_empty: Empty videos left out (``drop_empty``).

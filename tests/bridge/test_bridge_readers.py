@@ -139,20 +139,42 @@ def test_wider_layouts(tmp_path, k, layout):
     np.testing.assert_array_equal(coco.keypoints, det.keypoints[:, :17])
 
 
-def test_invalid_values_are_counted_and_zero_scored(tmp_path, tracks):
+def test_only_non_finite_values_are_invalid_and_each_is_counted(tmp_path, tracks):
+    # Heatmap and SimCC models report peak values, not probabilities: their most
+    # confident joints score above 1. A finite joint off the image is kept on
+    # every side alike (x < 0 as x > width). Only NaN/inf is replaced, and counted.
+    from lowlight_mm.bridge.skeleton import build_annotation
     recs = alphapose_records(*tracks)
-    recs[0]['keypoints'][0] = float('nan')     # x of joint 0
-    recs[0]['keypoints'][4] = -3.0             # y of joint 1
-    recs[1]['keypoints'][2] = 1.5              # score of joint 0
-    recs[2]['keypoints'][5] = -0.1             # score of joint 1
-    recs[3]['keypoints'][8] = float('nan')     # score of joint 2
-    det = read_alphapose(_write(tmp_path, recs))
-    assert det.num_invalid == 5
-    assert det.scores[0, 0] == 0 and det.scores[0, 1] == 0 and det.keypoints[0, 0, 0] == 0
-    assert det.scores[1, 0] == 0 and det.scores[2, 1] == 0 and det.scores[3, 2] == 0
+    recs[0]['keypoints'][0] = float('nan')     # x of joint 0: invalid
+    recs[0]['keypoints'][4] = -3.0             # y of joint 1: kept
+    recs[0]['keypoints'][6] = 1e4              # x of joint 2, far right of the frame: kept
+    recs[1]['keypoints'][2] = 1.5              # score of joint 0 (a heatmap peak): kept
+    recs[2]['keypoints'][5] = -0.1             # score of joint 1: kept as given
+    recs[3]['keypoints'][8] = float('nan')     # score of joint 2: invalid
+    recs[3]['keypoints'][11] = float('inf')    # score of joint 3: invalid
+    path = _write(tmp_path, recs)
+    det = read_alphapose(path)
+    assert det.num_invalid == 3
+    assert det.scores[0, 0] == 0 and det.keypoints[0, 0, 0] == 0
+    assert det.scores[3, 2] == 0 and det.scores[3, 3] == 0
+    assert det.keypoints[0, 1, 1] == -3.0 and det.keypoints[0, 2, 0] == 1e4
+    assert det.scores[0, 1] > 0 and det.scores[0, 2] > 0
+    assert det.scores[1, 0] == np.float32(1.5) and det.scores[2, 1] == np.float32(-0.1)
     assert np.isfinite(det.keypoints).all() and np.isfinite(det.scores).all()
-    assert ((det.scores >= 0) & (det.scores <= 1)).all()
-    assert (det.scores[4:] > 0).all()  # nothing else touched
+    _, stats = build_annotation(det, 'v', img_shape=(240, 320))
+    assert stats.invalid_keypoints == 3
+
+
+def test_mmpose_scores_above_one_are_kept(tmp_path, tracks):
+    kp, sc, pr = tracks
+    sc = sc * 0 + 2.5  # SimCC peak values
+    kp = kp.copy()
+    p, t = np.argwhere(pr)[0]
+    kp[p, t, 0, 0] = -7.0  # a finite joint left of the frame
+    det = read_mmpose(_write(tmp_path, mmpose_video_json(kp, sc, pr)))
+    assert det.num_invalid == 0 and det.source_scores is None
+    np.testing.assert_allclose(det.scores, 2.5)
+    assert (det.keypoints == -7.0).sum() == 1
 
 
 @pytest.mark.parametrize('text', ['', '  \n', '[]'])
