@@ -9,9 +9,15 @@
 * :mod:`.nav2`: map_server YAML + PGM/PNG export, the map_server reader, the
   PNG picture.
 * :mod:`.stream`: ActionStream events -> a costmap every N frames + video.
+* :mod:`.ros2_msgs`: ROS 2 message types and their CDR bytes (no ROS install).
+* :mod:`.ros2`: costmap and people -> OccupancyGrid, OccupancyGridUpdate,
+  MarkerArray; :class:`Ros2Sink` records and/or publishes them.
+* :mod:`.bag`: rosbag2 MCAP writer (needs ``mcap``); :mod:`.dds`: live on
+  Cyclone DDS as rmw_cyclonedds does it (needs ``cyclonedds``).
 
 Pure numpy (OpenCV for pictures and video, PyYAML for reading maps); no ROS,
-no torch, no mm* package.
+no torch, no mm* package. ``mcap`` and ``cyclonedds`` are imported only when
+a bag or a publisher is made.
 """
 from .camera import (GroundCamera, foot_point, foot_points, heading_from_velocity,
                      homography_from_intrinsics, track_velocity)
@@ -21,6 +27,9 @@ from .nav2 import (Nav2Map, cost_to_occupancy, load_map, occupancy_to_cost, rend
                    save_costmap_png, save_map, save_occupancy_map)
 from .profiles import (DEFAULT_PROFILES, ROS_PROXEMIC_DEFAULT, ActionProfiles, ProxemicProfile,
                        blend_profiles)
+from .bag import BagWriter
+from .dds import DdsPublisher, DdsReceiver, loopback_config
+from .ros2 import Ros2Sink, TrackedPerson, grid_update, occupancy_grid, people_markers
 from .stream import CostmapWriter
 
 __all__ = ['GroundCamera', 'foot_point', 'foot_points', 'heading_from_velocity',
@@ -30,4 +39,5 @@ __all__ = ['GroundCamera', 'foot_point', 'foot_points', 'heading_from_velocity',
            'cost_to_occupancy', 'load_map', 'occupancy_to_cost', 'render_costmap',
            'save_costmap_png', 'save_map', 'save_occupancy_map', 'DEFAULT_PROFILES',
            'ROS_PROXEMIC_DEFAULT', 'ActionProfiles', 'ProxemicProfile', 'blend_profiles',
-           'CostmapWriter']
+           'CostmapWriter', 'BagWriter', 'DdsPublisher', 'DdsReceiver', 'loopback_config',
+           'Ros2Sink', 'TrackedPerson', 'grid_update', 'occupancy_grid', 'people_markers']

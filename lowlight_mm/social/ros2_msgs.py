@@ -1,0 +1,322 @@
+"""ROS 2 messages without a ROS install: definitions, CDR bytes, rosbag2 schemas.
+
+Each message type is its ROS 2 ``.msg`` definition (Humble and later; the
+text of the ROS packages, comments left out), and that one text gives
+
+* a Python dataclass per type (:data:`MSG`, e.g. ``MSG['nav_msgs/msg/OccupancyGrid']``,
+  or the names below), its fields named and defaulted as in ROS;
+* :func:`serialize`: ROS 2's CDR bytes (what rmw puts on the wire and rosbag2
+  stores): the 4-byte encapsulation header ``00 01 00 00`` (plain CDR,
+  little-endian), then the fields in order, each primitive aligned to its own
+  size counted from after the header (8-byte types to 8: XCDR1, as ROS 2
+  uses), strings as ``uint32`` length with the NUL + bytes + NUL, sequences as
+  ``uint32`` count + elements;
+* :func:`msgdef`: the ``ros2msg`` schema text rosbag2 writes into MCAP (the
+  type's text, then each dependency under a ``MSG: pkg/Type`` line);
+* :func:`idl_type`: a Cyclone DDS ``IdlStruct`` named as rmw_cyclonedds names
+  it (``nav_msgs::msg::dds_::OccupancyGrid_``), imported only when asked for.
+
+Types: ``builtin_interfaces`` Time, Duration; ``std_msgs`` Header, ColorRGBA;
+``geometry_msgs`` Point, Quaternion, Pose, Vector3; ``nav_msgs`` MapMetaData,
+OccupancyGrid; ``map_msgs`` OccupancyGridUpdate; ``sensor_msgs``
+CompressedImage and ``visualization_msgs`` UVCoordinate, MeshFile (parts of
+Marker since Humble); ``visualization_msgs`` Marker, MarkerArray.
+
+Sequence fields take a list, or for primitive element types any array-like
+(numpy arrays are written with one copy, which keeps a 400x400 grid well
+under a millisecond). Pure stdlib + numpy.
+"""
+import dataclasses
+import struct
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+from ..utils.cli import InputError
+
+__all__ = ['MSG', 'serialize', 'msgdef', 'idl_type', 'dds_type_name', 'stamp_from_seconds',
+           'Time', 'Duration', 'Header', 'ColorRGBA', 'Point', 'Quaternion', 'Pose', 'Vector3',
+           'MapMetaData', 'OccupancyGrid', 'OccupancyGridUpdate', 'CompressedImage',
+           'UVCoordinate', 'MeshFile', 'Marker', 'MarkerArray']
+
+# The .msg texts of the ROS 2 packages (Humble..Jazzy), without comments.
+DEFINITIONS: Dict[str, str] = {
+    'builtin_interfaces/msg/Time': 'int32 sec\nuint32 nanosec\n',
+    'builtin_interfaces/msg/Duration': 'int32 sec\nuint32 nanosec\n',
+    'std_msgs/msg/Header': 'builtin_interfaces/Time stamp\nstring frame_id\n',
+    'std_msgs/msg/ColorRGBA': 'float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n',
+    'geometry_msgs/msg/Point': 'float64 x\nfloat64 y\nfloat64 z\n',
+    'geometry_msgs/msg/Quaternion': 'float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n',
+    'geometry_msgs/msg/Pose': 'Point position\nQuaternion orientation\n',
+    'geometry_msgs/msg/Vector3': 'float64 x\nfloat64 y\nfloat64 z\n',
+    'nav_msgs/msg/MapMetaData': ('builtin_interfaces/Time map_load_time\nfloat32 resolution\n'
+                                 'uint32 width\nuint32 height\ngeometry_msgs/Pose origin\n'),
+    'nav_msgs/msg/OccupancyGrid': 'std_msgs/Header header\nMapMetaData info\nint8[] data\n',
+    'map_msgs/msg/OccupancyGridUpdate': ('std_msgs/Header header\nint32 x\nint32 y\n'
+                                         'uint32 width\nuint32 height\nint8[] data\n'),
+    'sensor_msgs/msg/CompressedImage': 'std_msgs/Header header\nstring format\nuint8[] data\n',
+    'visualization_msgs/msg/UVCoordinate': 'float32 u\nfloat32 v\n',
+    'visualization_msgs/msg/MeshFile': 'string filename\nuint8[] data\n',
+    'visualization_msgs/msg/Marker': (
+        'int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n'
+        'int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n'
+        'int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n'
+        'int32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n'
+        'std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n'
+        'geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n'
+        'builtin_interfaces/Duration lifetime\nbool frame_locked\n'
+        'geometry_msgs/Point[] points\nstd_msgs/ColorRGBA[] colors\n'
+        'string texture_resource\nsensor_msgs/CompressedImage texture\n'
+        'UVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\n'
+        'MeshFile mesh_file\nbool mesh_use_embedded_materials\n'),
+    'visualization_msgs/msg/MarkerArray': 'Marker[] markers\n',
+}
+
+# name: (struct format, size); alignment = size (CDR)
+_PRIMITIVES = {'bool': ('?', 1), 'byte': ('B', 1), 'char': ('B', 1), 'int8': ('b', 1),
+               'uint8': ('B', 1), 'int16': ('h', 2), 'uint16': ('H', 2), 'int32': ('i', 4),
+               'uint32': ('I', 4), 'int64': ('q', 8), 'uint64': ('Q', 8), 'float32': ('f', 4),
+               'float64': ('d', 8)}
+_DTYPES = {'bool': '?', 'byte': 'u1', 'char': 'u1', 'int8': 'i1', 'uint8': 'u1', 'int16': '<i2',
+           'uint16': '<u2', 'int32': '<i4', 'uint32': '<u4', 'int64': '<i8', 'uint64': '<u8',
+           'float32': '<f4', 'float64': '<f8'}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Field:
+    name: str
+    base: str        # primitive name, 'string', or a full type name 'pkg/msg/Type'
+    sequence: bool
+    default: object  # a .msg default value (primitives only), else None
+
+
+def _parse(typename: str, text: str) -> Tuple[List[_Field], Dict[str, object]]:
+    """A .msg text -> (fields, constants); type names resolved to 'pkg/msg/Type'."""
+    pkg = typename.split('/')[0]
+    fields, consts = [], {}
+    for line in text.splitlines():
+        line = line.split('#')[0].strip()
+        if not line:
+            continue
+        ftype, rest = line.split(None, 1)
+        if '=' in rest:
+            name, value = (s.strip() for s in rest.split('=', 1))
+            consts[name] = float(value) if 'float' in ftype else int(value)
+            continue
+        parts = rest.split()
+        seq = ftype.endswith('[]')
+        base = ftype[:-2] if seq else ftype
+        if '[' in base or '<' in base:
+            raise InputError(f'{typename}: field type {ftype!r} is not supported (expected T or '
+                             'T[])')
+        if base not in _PRIMITIVES and base != 'string':
+            p, t = base.split('/') if '/' in base else (pkg, base)
+            base = f'{p}/msg/{t}'
+        default = None
+        if len(parts) > 1:
+            default = float(parts[1]) if 'float' in base else int(parts[1])
+        fields.append(_Field(parts[0], base, seq, default))
+    return fields, consts
+
+
+FIELDS: Dict[str, List[_Field]] = {}
+MSG: Dict[str, type] = {}
+
+
+def _make_class(typename: str):
+    fields, consts = _parse(typename, DEFINITIONS[typename])
+    FIELDS[typename] = fields
+    specs = []
+    for f in fields:
+        if f.sequence:
+            d = dataclasses.field(default_factory=list)
+        elif f.base in _PRIMITIVES:
+            zero = False if f.base == 'bool' else (0.0 if 'float' in f.base else 0)
+            d = dataclasses.field(default=zero if f.default is None else f.default)
+        elif f.base == 'string':
+            d = dataclasses.field(default='')
+        else:
+            d = dataclasses.field(default_factory=MSG[f.base])
+        specs.append((f.name, object, d))
+    cls = dataclasses.make_dataclass(typename.rsplit('/', 1)[1], specs,
+                                     namespace=dict(consts, __msgtype__=typename))
+    cls.__module__ = __name__
+    cls.__doc__ = f'ROS 2 ``{typename}``::\n\n    ' + DEFINITIONS[typename].replace('\n', '\n    ')
+    MSG[typename] = cls
+
+
+for _t in DEFINITIONS:  # dependencies come first in DEFINITIONS
+    _make_class(_t)
+
+Time = MSG['builtin_interfaces/msg/Time']
+Duration = MSG['builtin_interfaces/msg/Duration']
+Header = MSG['std_msgs/msg/Header']
+ColorRGBA = MSG['std_msgs/msg/ColorRGBA']
+Point = MSG['geometry_msgs/msg/Point']
+Quaternion = MSG['geometry_msgs/msg/Quaternion']
+Pose = MSG['geometry_msgs/msg/Pose']
+Vector3 = MSG['geometry_msgs/msg/Vector3']
+MapMetaData = MSG['nav_msgs/msg/MapMetaData']
+OccupancyGrid = MSG['nav_msgs/msg/OccupancyGrid']
+OccupancyGridUpdate = MSG['map_msgs/msg/OccupancyGridUpdate']
+CompressedImage = MSG['sensor_msgs/msg/CompressedImage']
+UVCoordinate = MSG['visualization_msgs/msg/UVCoordinate']
+MeshFile = MSG['visualization_msgs/msg/MeshFile']
+Marker = MSG['visualization_msgs/msg/Marker']
+MarkerArray = MSG['visualization_msgs/msg/MarkerArray']
+
+
+# ----------------------------------------------------------------------------
+# CDR
+# ----------------------------------------------------------------------------
+class _Writer:
+    """Little-endian CDR into one bytearray; offsets count from after the header."""
+
+    __slots__ = ('buf',)
+
+    def __init__(self):
+        self.buf = bytearray(b'\x00\x01\x00\x00')  # CDR_LE, options 0
+
+    def align(self, n):
+        pad = -(len(self.buf) - 4) % n
+        if pad:
+            self.buf += b'\x00' * pad
+
+    def prim(self, kind, v):
+        fmt, size = _PRIMITIVES[kind]
+        self.align(size)
+        try:
+            self.buf += struct.pack('<' + fmt, v)
+        except struct.error as e:
+            raise InputError(f'CDR: {v!r} is not a valid {kind} ({e})') from None
+
+    def string(self, s):
+        b = s.encode('utf-8')
+        self.prim('uint32', len(b) + 1)
+        self.buf += b
+        self.buf += b'\x00'
+
+
+def _write(w: _Writer, typename: str, msg):
+    for f in FIELDS[typename]:
+        v = getattr(msg, f.name)
+        if not f.sequence:
+            if f.base in _PRIMITIVES:
+                w.prim(f.base, v)
+            elif f.base == 'string':
+                w.string(v)
+            else:
+                _write(w, f.base, v)
+        elif f.base in _PRIMITIVES:
+            a = np.ascontiguousarray(v, dtype=_DTYPES[f.base]).reshape(-1)
+            w.prim('uint32', a.size)
+            if a.size:
+                w.align(a.itemsize)
+                w.buf += a.tobytes()
+        else:
+            w.prim('uint32', len(v))
+            for item in v:
+                if f.base == 'string':
+                    w.string(item)
+                else:
+                    _write(w, f.base, item)
+
+
+def serialize(msg, typename: str = None) -> bytes:
+    """ROS 2 CDR bytes of a message (header included), as rmw and rosbag2 hold them.
+
+    Args:
+        msg: an instance of one of this module's message classes.
+        typename (str, optional): its ROS type name; default ``msg.__msgtype__``.
+
+    Returns:
+        bytes: encapsulation header + little-endian CDR body.
+    """
+    typename = typename or getattr(msg, '__msgtype__', None)
+    if typename not in FIELDS:
+        raise InputError(f'CDR: expected a message of one of {sorted(FIELDS)}, got '
+                         f'{type(msg).__name__}')
+    w = _Writer()
+    _write(w, typename, msg)
+    return bytes(w.buf)
+
+
+# ----------------------------------------------------------------------------
+# rosbag2 schema text, DDS type names and IDL types
+# ----------------------------------------------------------------------------
+def _dependencies(typename, seen):
+    for f in FIELDS[typename]:
+        if f.base in FIELDS and f.base not in seen:
+            seen.append(f.base)
+            _dependencies(f.base, seen)
+    return seen
+
+
+def _text(typename):
+    # the .msg lines, each type reference written out as 'pkg/Type' (rosbag2's
+    # schemas, Foxglove and rosbags all resolve that form)
+    pkg = typename.split('/')[0]
+    lines = []
+    for line in DEFINITIONS[typename].splitlines():
+        ftype, rest = line.split(None, 1)
+        base = ftype[:-2] if ftype.endswith('[]') else ftype
+        if base not in _PRIMITIVES and base != 'string' and '/' not in base:
+            ftype = f'{pkg}/{ftype}'
+        lines.append(f'{ftype} {rest}')
+    return '\n'.join(lines) + '\n'
+
+
+def msgdef(typename: str) -> str:
+    """The ``ros2msg`` schema text of a type: its fields, then every dependency's
+    under a line of 80 ``=`` and ``MSG: pkg/Type``, as rosbag2's MCAP storage writes it."""
+    if typename not in FIELDS:
+        raise InputError(f'no message definition for {typename!r}; expected one of '
+                         f'{sorted(FIELDS)}')
+    parts = [_text(typename)]
+    for dep in _dependencies(typename, []):
+        parts.append('=' * 80 + '\nMSG: ' + dep.replace('/msg/', '/') + '\n' + _text(dep))
+    return ''.join(parts)
+
+
+def dds_type_name(typename: str) -> str:
+    """``nav_msgs/msg/OccupancyGrid`` -> ``nav_msgs::msg::dds_::OccupancyGrid_`` (rmw_cyclonedds)."""
+    pkg, sub, name = typename.split('/')
+    return f'{pkg}::{sub}::dds_::{name}_'
+
+
+_IDL: Dict[str, type] = {}
+
+
+def idl_type(typename: str):
+    """The Cyclone DDS ``IdlStruct`` of a type (XCDR1 layout equal to :func:`serialize`).
+
+    Imports ``cyclonedds``; raises a one-line :class:`InputError` naming the
+    package when it is missing.
+    """
+    if typename in _IDL:
+        return _IDL[typename]
+    try:
+        from cyclonedds.idl import make_idl_struct, types
+    except ImportError:
+        raise InputError('live ROS 2 publishing needs the cyclonedds package '
+                         '(pip install cyclonedds; see requirements/optional.txt)') from None
+    prim = {'bool': bool, 'byte': types.uint8, 'char': types.uint8, 'int8': types.int8,
+            'uint8': types.uint8, 'int16': types.int16, 'uint16': types.uint16,
+            'int32': types.int32, 'uint32': types.uint32, 'int64': types.int64,
+            'uint64': types.uint64, 'float32': types.float32, 'float64': types.float64,
+            'string': str}
+    fields = {}
+    for f in FIELDS[typename]:
+        t = prim[f.base] if f.base in prim else idl_type(f.base)
+        fields[f.name] = types.sequence[t] if f.sequence else t
+    name = typename.replace('/', '_')
+    _IDL[typename] = make_idl_struct(name, dds_type_name(typename), fields)
+    return _IDL[typename]
+
+
+def stamp_from_seconds(t: float) -> 'Time':
+    """``builtin_interfaces/Time`` of ``t`` seconds (rounded to whole ns; negative is refused)."""
+    ns = int(round(float(t) * 1e9))
+    if ns < 0:
+        raise InputError(f'ROS time must be >= 0 s, got {t}')
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
