@@ -33,7 +33,7 @@ from urllib.parse import urlparse
 
 from .utils.cli import InputError
 
-__all__ = ['CheckpointHashError', 'HASH_SUFFIX', 'expected_hash_prefix', 'file_sha256',
+__all__ = ['CheckpointHashError', 'CheckpointDownloadError', 'HASH_SUFFIX', 'expected_hash_prefix', 'file_sha256',
            'verify_checkpoint_file', 'install_checkpoint_verification',
            'load_checkpoint_file', 'published_name', 'publish_checkpoint', 'DEFAULT_SAVE_KEYS',
            'PublishResult']
@@ -51,6 +51,10 @@ _SHA_CACHE = {}
 
 class CheckpointHashError(InputError):
     """A checkpoint whose sha256 does not start with its file name's hash suffix."""
+
+
+class CheckpointDownloadError(InputError):
+    """A checkpoint URL that could not be downloaded (on rank 0, for every rank)."""
 
 
 def expected_hash_prefix(name):
@@ -150,6 +154,14 @@ def _fetch_and_verify(url, model_dir, progress):
     mmengine's ``load_url`` finds it, so the original loader then only
     unpickles the already-checked file. A mismatch deletes the cached copy so
     that a retry downloads again.
+
+    In a distributed run rank 0 downloads and verifies, and broadcasts the
+    outcome; a failure there raises the same one-line error on every rank
+    (a plain barrier would leave the other ranks waiting for ever).
+
+    Raises:
+        CheckpointDownloadError: rank 0 could not download the file.
+        CheckpointHashError: the file does not match its name's hash.
     """
     import torch
     from mmengine.dist import get_dist_info
@@ -158,17 +170,30 @@ def _fetch_and_verify(url, model_dir, progress):
         model_dir = osp.join(torch.hub.get_dir(), 'checkpoints')
     cached = osp.join(model_dir, osp.basename(urlparse(url).path))
     rank, world_size = get_dist_info()
-    if rank == 0 and not osp.exists(cached):
-        os.makedirs(model_dir, exist_ok=True)
-        torch.hub.download_url_to_file(url, cached, None, progress=progress)
-    if world_size > 1:  # the other ranks wait for rank 0's download
-        torch.distributed.barrier()
-    try:
+    failure = None  # (kind, message): what every rank raises
+    if rank == 0:
+        try:
+            if not osp.exists(cached):
+                os.makedirs(model_dir, exist_ok=True)
+                torch.hub.download_url_to_file(url, cached, None, progress=progress)
+            verify_checkpoint_file(cached, url)
+        except CheckpointHashError as e:
+            if osp.exists(cached):
+                os.remove(cached)
+            failure = ('hash', str(e))
+        except Exception as e:  # HTTP, network, disk: anything the download raises
+            cause = (str(e).strip().splitlines() or [''])[0] or type(e).__name__
+            failure = ('download', f'checkpoint {url}: download failed on rank 0 '
+                                   f'({type(e).__name__}: {cause})')
+    if world_size > 1:  # the other ranks wait for rank 0's outcome, failure included
+        box = [failure]
+        torch.distributed.broadcast_object_list(box, src=0)
+        failure = box[0]
+    if failure is not None:
+        kind, message = failure
+        raise (CheckpointHashError if kind == 'hash' else CheckpointDownloadError)(message)
+    if rank != 0:
         verify_checkpoint_file(cached, url)
-    except CheckpointHashError:
-        if rank == 0 and osp.exists(cached):
-            os.remove(cached)
-        raise
 
 
 _SCHEMES = (('', 'local'), ('http://', 'http'), ('https://', 'http'))

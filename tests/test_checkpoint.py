@@ -160,6 +160,52 @@ def test_http_load_verifies_download_and_cached_copy(tmp_path, http_dir, monkeyp
     assert not osp.exists(cached)
 
 
+def _rank_loads(rank, init, url, model_dir, out):
+    # One rank of a 2-process gloo group loading a URL whose download fails on rank 0.
+    import torch.distributed as dist
+    from mmengine.runner.checkpoint import CheckpointLoader
+    os.environ['TORCH_HOME'] = model_dir  # the download cache
+    dist.init_process_group('gloo', init_method=init, rank=rank, world_size=2,
+                            timeout=datetime.timedelta(seconds=20))
+    try:
+        CheckpointLoader.load_checkpoint(url, 'cpu', logger='silent')
+        out.put((rank, 'loaded', ''))
+    except Exception as e:
+        out.put((rank, type(e).__name__, str(e)))
+
+
+def test_a_failed_download_on_rank_0_fails_every_rank_with_one_error(tmp_path):
+    import multiprocessing as mp
+    import socket
+
+    import mmengine.runner.checkpoint  # noqa: F401  (imported once, before the fork)
+
+    def free_port():
+        with socket.socket() as s:
+            s.bind(('127.0.0.1', 0))
+            return s.getsockname()[1]
+    # Nothing listens on this port: rank 0's download is refused at once.
+    url = f'http://127.0.0.1:{free_port()}/m_20261215-0123abcd.pth'
+    init = f'tcp://127.0.0.1:{free_port()}'
+    ctx = mp.get_context('fork')  # torch is already imported here: no second start-up
+    out = ctx.Queue()
+    procs = [ctx.Process(target=_rank_loads, args=(r, init, url, str(tmp_path), out))
+             for r in (0, 1)]
+    for p in procs:
+        p.start()
+    try:
+        got = dict((r, (kind, msg)) for r, kind, msg in (out.get(timeout=30) for _ in procs))
+    finally:
+        for p in procs:
+            p.join(timeout=5)
+            if p.is_alive():  # today's rank 1 waits in barrier() for ever
+                p.kill()
+                p.join()
+    assert got[0] == got[1], got
+    kind, msg = got[0]
+    assert kind == 'CheckpointDownloadError' and '\n' not in msg and url in msg
+
+
 def test_publish_keeps_meta_and_state_dict_and_names_the_file_by_its_hash(tmp_path):
     src = _save(tmp_path / 'epoch_3.pth', _toy_ckpt(
         optimizer={'state': {0: {'exp_avg': torch.ones(1000)}}}, message_hub={'x': 1},
