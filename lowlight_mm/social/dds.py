@@ -28,13 +28,12 @@ topics for a bounded count and time and saves the raw samples (the tests'
 and the benchmark's subscriber).
 """
 import argparse
-import os
 import time
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Tuple
 
 from ..fileio import atomic_dump_pickle
 from ..utils.cli import InputError
-from .ros2_msgs import dds_type_name, idl_type
+from .ros2_msgs import idl_type
 
 __all__ = ['DdsPublisher', 'DdsReceiver', 'loopback_config', 'dds_topic_name', 'ros_qos',
            'with_padding']

@@ -88,7 +88,8 @@ def _marker(rng, k):
         colors=[m.ColorRGBA(*rng.uniform(size=4)) for _ in range(k // 2)],
         texture_resource='tex', texture=m.CompressedImage(format='png', data=[1, 2, 3]),
         uv_coordinates=[m.UVCoordinate(0.5, 0.25)] * (k % 3),
-        text=f'stand up {0.87:.2f} — ü', mesh_resource='', mesh_file=m.MeshFile('a.dae', [9] * k),
+        text=f'stand up {0.87:.2f} — ü', mesh_resource='',
+        mesh_file=m.MeshFile('a.dae', [9] * k),
         mesh_use_embedded_materials=True)
 
 
@@ -146,6 +147,8 @@ def test_serialize_errors():
         m.serialize(object())
     with pytest.raises(InputError, match='is not a valid uint32'):
         m.serialize(m.Time(0, -1))
+    with pytest.raises(InputError, match='OccupancyGrid.data holds values that are not int8'):
+        m.serialize(m.OccupancyGrid(data=[0, 100, 128]))
 
 
 GRID = GridSpec(0.1, -2.0, 1.0, 30, 20)
