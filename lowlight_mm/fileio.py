@@ -5,19 +5,76 @@ a temporary file in the destination's directory (same file system), which is
 renamed onto the destination only when writing succeeded. A crash or kill
 leaves the old file (or none), never a truncated one. Pure stdlib, so the
 torch-free parts of the package (the bridge) can use it.
+
+A temporary file's name says who writes it: ``<prefix><pid>@<host>~<random>``.
+:func:`clean_stale_temps` removes only those whose writer is gone (this host,
+a pid no longer running), so that a resumed job cleans up after a killed
+run without deleting the in-flight file of another process working in the
+same folder (concurrent shards on one work dir).
 """
 import contextlib
+import glob
 import json
 import os
 import os.path as osp
 import pickle
+import re
+import socket
 import tempfile
 
 __all__ = ['atomic_path', 'atomic_write_bytes', 'atomic_write_text', 'atomic_dump_json',
-           'atomic_dump_pickle']
+           'atomic_dump_pickle', 'owned_prefix', 'clean_stale_temps']
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+_HOST = socket.gethostname().replace('~', '_')
+
+
+def owned_prefix(prefix='.tmp-'):
+    """``<prefix><pid>@<host>~``: a temporary-name prefix that names this process."""
+    return f'{prefix}{os.getpid()}@{_HOST}~'
+
+
+def _alive(pid):
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: alive
+        return True
+    return True
+
+
+def clean_stale_temps(root, prefix='.tmp-'):
+    """Remove the temporary files under ``root`` that a dead writer left.
+
+    A file ``<prefix><pid>@<host>~...`` is removed when ``host`` is this
+    machine and ``pid`` runs no more. A live writer's file (another shard,
+    another worker) is kept, and so are files from other hosts (whose pids
+    cannot be checked here) and files without an owner in their name.
+
+    Args:
+        root (str): the folder, searched recursively.
+        prefix (str): the writers' temporary prefix.
+
+    Returns:
+        int: the number of files removed.
+    """
+    owner = re.compile(re.escape(prefix) + r'(\d+)@([^~/]*)~')
+    n = 0
+    for path in glob.glob(osp.join(glob.escape(root), '**', glob.escape(prefix) + '*'),
+                          recursive=True):
+        m = owner.match(osp.basename(path))
+        if m is None or m.group(2) != _HOST or _alive(int(m.group(1))):
+            continue
+        try:
+            os.remove(path)
+            n += 1
+        except OSError:  # gone already, or not ours to remove
+            pass
+    return n
 
 
 @contextlib.contextmanager
@@ -27,7 +84,8 @@ def atomic_path(path, prefix='.tmp-'):
     Args:
         path (str): the destination file.
         prefix (str): name prefix of the temporary file (lets a resumable job
-            recognise and clean up leftovers of a killed run).
+            recognise and clean up leftovers of a killed run); the process id
+            and host follow it (:func:`owned_prefix`).
 
     Yields:
         str: the temporary path to write to; it keeps ``path``'s extension, so
@@ -35,7 +93,8 @@ def atomic_path(path, prefix='.tmp-'):
     """
     d = osp.dirname(osp.abspath(path))
     os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=prefix, suffix=osp.splitext(path)[1])
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=owned_prefix(prefix),
+                               suffix=osp.splitext(path)[1])
     os.close(fd)
     try:
         yield tmp

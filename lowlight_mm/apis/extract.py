@@ -8,12 +8,12 @@ Each video's poses are written, atomically, as an AlphaPose results file
 ``<work_dir>/<video id>.json`` (the format the bridge reads), then a small
 ``<video id>.meta.json`` that marks it done. A re-run skips the videos whose
 marker exists and was made with the same models and boxes; a killed run
-leaves at most temporary files, which the next one removes. The MMAction2
+leaves at most temporary files, which the next one removes (only those of
+dead writers: concurrent shards may share one work dir). The MMAction2
 annotation is built from those files by the bridge
 (:func:`lowlight_mm.bridge.skeleton.convert_videos`: tracking, short-side
 scaling, ``img_shape``).
 """
-import glob
 import hashlib
 import json
 import os
@@ -24,7 +24,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..fileio import atomic_dump_json
+from ..fileio import atomic_dump_json, clean_stale_temps
 from ..utils.cli import InputError
 from .boxes import BoxTable
 from .inference import (IMAGE_EXTS, VIDEO_EXTS, FrameSourceError, chunked, iter_frames)
@@ -455,18 +455,6 @@ def _load_meta(path: str) -> Optional[dict]:
         return None
 
 
-def _clean_tmp(work_dir: str) -> int:
-    n = 0
-    for p in glob.glob(osp.join(glob.escape(work_dir), '**', _TMP_PREFIX + '*'),
-                       recursive=True):
-        try:
-            os.remove(p)
-            n += 1
-        except OSError:
-            pass
-    return n
-
-
 def _diff_key(a: dict, b: dict) -> str:
     for k in sorted(set(a) | set(b)):
         if a.get(k) != b.get(k):
@@ -499,7 +487,8 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
             boxes or settings (and ``overwrite`` is off).
     """
     os.makedirs(work_dir, exist_ok=True)
-    _clean_tmp(work_dir)
+    # Only what a dead run left: another shard may be writing into this work dir now.
+    clean_stale_temps(work_dir, _TMP_PREFIX)
     todo, summary = [], ExtractSummary()
     slots: Dict[str, VideoResult] = {}
     for inp in inputs:

@@ -201,13 +201,9 @@ def _jsonable(obj):
 
 
 def _clean_temp_files(out_img_dir):
-    # Left by a killed run; only our own prefix is touched.
-    for path in glob.glob(osp.join(glob.escape(out_img_dir), '**',
-                                   twin.TMP_PREFIX + '*'), recursive=True):
-        try:
-            os.remove(path)
-        except OSError:
-            pass
+    # Left by a killed run: only our own prefix, and only files whose writer is
+    # dead; a concurrent shard's in-flight temporary stays.
+    twin.clean_stale_temps(out_img_dir)
 
 
 # ---------------------------------------------------------------------------

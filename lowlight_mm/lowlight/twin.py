@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import fileio
 
-__all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text',
+__all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text', 'clean_stale_temps',
            'sha256_bytes', 'sha256_file', 'read_image', 'encode_image',
            'init_worker', 'convert_one', 'convert_one_isp', 'write_one']
 
@@ -25,6 +25,15 @@ def atomic_write_bytes(path, data):
 def atomic_write_text(path, text):
     """UTF-8 text version of :func:`atomic_write_bytes`."""
     fileio.atomic_write_bytes(path, text.encode('utf-8'), prefix=TMP_PREFIX)
+
+
+def clean_stale_temps(root):
+    """Remove the converter's temporaries under ``root`` whose writer is dead.
+
+    Returns:
+        int: files removed (see :func:`lowlight_mm.fileio.clean_stale_temps`).
+    """
+    return fileio.clean_stale_temps(root, TMP_PREFIX)
 
 
 def sha256_bytes(data):

@@ -2,6 +2,10 @@
 import json
 import os
 import os.path as osp
+import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -157,15 +161,16 @@ def test_resume_skips_done_videos_and_redoes_an_unfinished_one(clips, tmp_path):
     _run(inputs, boxes, work)
     a_json = work / 'a.json'
     stamp = os.stat(a_json).st_mtime_ns
-    # a run killed while writing c: its marker is missing, a temporary file is left
+    # a run killed while writing c: its marker is missing, its temporary file is left
     os.remove(work / 'c.meta.json')
-    (work / '.tmp-x.json').write_text('[')
+    left = work / f'.tmp-{_dead_pid()}@{socket.gethostname()}~x.json'
+    left.write_text('[')
     summary, pose = _run(inputs, boxes, work)
     assert {r.id: r.status for r in summary.results} == {'a': 'skipped', 'c': 'done',
                                                         'sub/b': 'skipped'}
     assert pose.calls == 2  # c's 4 frames in chunks of 2; nothing else was posed
     assert os.stat(a_json).st_mtime_ns == stamp
-    assert not (work / '.tmp-x.json').exists()
+    assert not left.exists()
     assert summary.results[0].frames == 6  # a skipped video keeps its counts
 
 
@@ -194,3 +199,81 @@ def test_shards_then_a_full_run_extracts_nothing_twice(clips, tmp_path):
     assert sorted(done) == ['a', 'c', 'sub/b']
     s, pose = _run(inputs, boxes, work)
     assert pose.calls == 0 and s.count('skipped') == 3
+
+
+def _dead_pid():
+    p = subprocess.Popen([sys.executable, '-c', 'pass'])
+    p.wait()
+    return p.pid
+
+
+def _wait_for(path, timeout=20.0):
+    t_end = time.monotonic() + timeout
+    while not osp.exists(path):
+        if time.monotonic() > t_end:
+            raise TimeoutError(f'{path} never appeared')
+        time.sleep(0.01)
+
+
+def _shard_run(inputs, boxes, work, index, signals, out):
+    """One shard in its own process; shard 0 pauses inside its first result write."""
+    try:
+        if index == 0:
+            import lowlight_mm.fileio as fio
+            real = fio.json.dump
+
+            def slow_dump(obj, f, **kw):
+                real(obj, f, **kw)
+                if not osp.exists(signals + '/a_in_window'):
+                    f.flush()  # the temporary is on disk, not yet renamed
+                    open(signals + '/a_in_window', 'w').close()
+                    _wait_for(signals + '/b_done')
+            fio.json.dump = slow_dump
+        else:
+            _wait_for(signals + '/a_in_window')
+        s, _ = _run(select_shard(inputs, index, 2), boxes, work,
+                    manifest_name=f'manifest.shard-{index}-of-2.json')
+        out.put((index, {r.id: r.status for r in s.results}, ''))
+    except BaseException as e:
+        out.put((index, None, f'{type(e).__name__}: {e}'))
+    finally:
+        if index == 1:
+            open(signals + '/b_done', 'w').close()
+
+
+def test_concurrent_shards_on_one_work_dir_lose_nothing(clips, tmp_path):
+    # Shard 1 starts (and cleans leftovers) while shard 0 holds a temporary file
+    # in flight: a run may remove only what a dead writer left.
+    import multiprocessing as mp
+    root, boxes = clips
+    inputs = [v for v in find_inputs(str(root)) if v.id != 'bad']
+    work, signals = tmp_path / 'work', tmp_path / 'signals'
+    signals.mkdir()
+    ctx = mp.get_context('fork')
+    out = ctx.Queue()
+    procs = [ctx.Process(target=_shard_run, args=(inputs, boxes, str(work), i, str(signals),
+                                                   out)) for i in (0, 1)]
+    for p in procs:
+        p.start()
+    try:
+        got = {i: (st, err) for i, st, err in (out.get(timeout=60) for _ in procs)}
+    finally:
+        for p in procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.kill()
+                p.join()
+    assert got[0][1] == '' and got[1][1] == '', got
+    assert {**got[0][0], **got[1][0]} == {'a': 'done', 'c': 'done', 'sub/b': 'done'}
+    # the same files as one sequential run, byte for byte where no timing is recorded
+    ref = tmp_path / 'ref'
+    _run(inputs, boxes, ref, manifest_name='manifest.shard-0-of-2.json')
+
+    def files(d):
+        return sorted(osp.relpath(osp.join(r, n), d) for r, _, ns in os.walk(d) for n in ns)
+    assert [f for f in files(work) if '.tmp-' in f] == []
+    results = [f for f in files(ref) if not f.endswith(('.meta.json', 'of-2.json'))]
+    assert results == ['a.json', 'c.json', 'sub/b.json']
+    assert set(results) <= set(files(work))
+    for f in results:
+        assert (work / f).read_bytes() == (ref / f).read_bytes(), f

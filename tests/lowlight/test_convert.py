@@ -85,6 +85,35 @@ class Halve:
         return [(img // 2, dict(key=key)) for img, key in zip(imgs_bgr, keys)]
 
 
+def test_a_rerun_removes_only_the_temporaries_of_dead_writers(split, tmp_path):
+    # Another shard converting into the same folder holds a temporary in flight: it
+    # must survive this run's clean-up; a killed run's leftover must not.
+    import socket
+    import subprocess
+    import sys
+
+    from lowlight_mm.lowlight import twin
+    out_img = tmp_path / 'night'
+    out_img.mkdir()
+    dead = subprocess.Popen([sys.executable, '-c', 'pass'])
+    dead.wait()
+    live = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+    try:
+        host = socket.gethostname()
+        live_tmp = out_img / f'{twin.TMP_PREFIX}{live.pid}@{host}~abc.jpg'
+        dead_tmp = out_img / f'{twin.TMP_PREFIX}{dead.pid}@{host}~abc.jpg'
+        live_tmp.write_bytes(b'in flight')
+        dead_tmp.write_bytes(b'left by a killed run')
+        convert_coco_to_night(split['ann'], split['img_dir'], str(tmp_path / 'n.json'),
+                              str(out_img), backend='isp', seed=5, progress=False,
+                              log=lambda *a: None, limit=1)
+        assert live_tmp.read_bytes() == b'in flight'
+        assert not dead_tmp.exists()
+    finally:
+        live.kill()
+        live.wait()
+
+
 def test_any_backend_instance_and_its_batches(split, tmp_path):
     b = Halve()
     assert isinstance(b, NightBackend)
