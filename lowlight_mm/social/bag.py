@@ -183,9 +183,21 @@ class BagWriter:
                 os.remove(self._tmp)
             raise
 
+    def abort(self):
+        """Drop the bag: nothing is renamed into place. Safe after close()."""
+        if self._w is None:
+            return
+        self._w = None
+        self._f.close()
+        if osp.exists(self._tmp):
+            os.remove(self._tmp)
+
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:  # a failed recording leaves no half-finished bag behind
+            self.abort()
         return False

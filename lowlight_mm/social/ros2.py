@@ -289,6 +289,8 @@ class Ros2Sink:
                 self.publisher = DdsPublisher(self.topics, domain_id=domain_id,
                                               loopback=loopback)
         except BaseException:
+            if self.bag is not None:
+                self.bag.abort()
             self.close()
             raise
 

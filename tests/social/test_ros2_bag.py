@@ -193,4 +193,10 @@ def test_bag_errors(tmp_path):
     w.close()
     with pytest.raises(InputError, match='expected a bag path, publish=True, or both'):
         Ros2Sink(GRID)
-    assert not [n for n in os.listdir(tmp_path) if n.startswith('.tmp-')]
+    with pytest.raises(InputError, match=r'DDS domain id must be 0\.\.232'):   # after the bag
+        Ros2Sink(GRID, bag=str(tmp_path / 'c.mcap'), publish=True, domain_id=999, loopback=True)
+    with pytest.raises(RuntimeError):
+        with BagWriter(str(tmp_path / 'd.mcap')) as w:
+            w.add_topic('/x', 'nav_msgs/msg/OccupancyGrid')
+            raise RuntimeError('the recording loop failed')
+    assert sorted(os.listdir(tmp_path)) == ['b.mcap', 'exists']   # no c, no d, no temporaries

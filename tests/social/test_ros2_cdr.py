@@ -262,4 +262,4 @@ def test_missing_optional_packages_are_named(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, 'cyclonedds', None)
     monkeypatch.setitem(sys.modules, 'cyclonedds.core', None)
     with pytest.raises(InputError, match=r'^live ROS 2 publishing needs the cyclonedds package'):
-        DdsPublisher({'nav_msgs/msg/OccupancyGrid': '/x'})
+        DdsPublisher({'nav_msgs/msg/OccupancyGrid': '/x'}, loopback=True)
