@@ -4,6 +4,9 @@
   person detector and any top-down MMPose model, persons batched.
 * :mod:`.boxes`: precomputed person boxes (the ``--boxes`` JSON).
 * :mod:`.extract`: videos to pose files, resumably (``extract_poses.py``).
+* :mod:`.stream`: online recognition (:class:`ActionStream`), frames to actions.
+* :mod:`.lean` and :mod:`.backends`: the numpy pre/post-processing path and
+  its torch / ONNX Runtime back-ends.
 
 Submodules are imported on first use, so ``import lowlight_mm.apis`` stays cheap;
 torch, mmdet and mmpose are imported only when a model is built.
@@ -17,6 +20,8 @@ _EXPORTS = {
     'BoxTable': 'boxes', 'read_boxes': 'boxes', 'BoxesInputError': 'boxes',
     'VideoInput': 'extract', 'PoseExtractor': 'extract', 'run_extraction': 'extract',
     'find_inputs': 'extract', 'read_video_list': 'extract', 'read_labels': 'extract',
+    'ActionStream': 'stream', 'StreamSession': 'stream', 'ActionModel': 'stream',
+    'LeanDetector': 'lean', 'LeanTopdownPose': 'lean', 'export_onnx': 'backends',
 }
 
 __all__ = sorted(_EXPORTS)

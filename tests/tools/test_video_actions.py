@@ -34,7 +34,8 @@ def _args(s, *extra):
 def test_jsonl_video_and_costmap(setup, tmp_path, capsys):
     jsonl, video, cm = tmp_path / 'ev.jsonl', tmp_path / 'out.avi', tmp_path / 'costmap'
     rc = setup['tool'].main(_args(setup, '--out-jsonl', str(jsonl), '--out-video', str(video),
-                                  '--costmap', str(cm), '--costmap-every', '5'))
+                                  '--costmap', str(cm), '--costmap-every', '5',
+                                  '--camera', '320', '320', '160', '120', '1.2', '0.3'))
     out = capsys.readouterr().out
     assert rc == 0 and 'video_actions: 12 frames' in out and 'first action label at frame 3' in out
     events = [json.loads(ln) for ln in jsonl.read_text().splitlines()]

@@ -5,7 +5,12 @@ goes), optionally an annotated video (skeletons, track ids, action labels, a
 confidence bar) and nav2 costmaps (``--costmap``, through
 ``lowlight_mm.social.stream.CostmapWriter``), and prints live FPS and the
 per-stage latency. Ctrl-C stops it cleanly: every line written is a whole
-event and the files are closed. Example::
+event and the files are closed. The defaults are the fast online ones: the
+detector every 5th frame (boxes follow the poses in between), no flip test,
+2 threads, the lean numpy path on ONNX Runtime when it is installed; the
+first lines printed say which of each is in force, and which keypoint
+threshold. The logic lives in ``lowlight_mm.apis`` (``stream``, ``outputs``).
+Example::
 
     python tools/demo/video_actions.py clip.mp4 \\
         --det-config mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py --det-checkpoint det.pth \\
@@ -17,7 +22,6 @@ event and the files are closed. Example::
 Exit codes: 0 done (or interrupted cleanly), 2 bad input.
 """
 import argparse
-import json
 import os.path as osp
 import sys
 import time
@@ -26,9 +30,6 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 
-COCO_SKELETON = [(15, 13), (13, 11), (16, 14), (14, 12), (11, 12), (5, 11), (6, 12), (5, 6),
-                 (5, 7), (6, 8), (7, 9), (8, 10), (1, 2), (0, 1), (0, 2), (1, 3), (2, 4),
-                 (3, 5), (4, 6)]
 TOY_NAMES = ('drink', 'jump', 'pickup', 'sit down', 'stand up')
 
 
@@ -39,8 +40,8 @@ def parse_args(argv=None):
     p.add_argument('--det-config', help='mmdet config')
     p.add_argument('--det-checkpoint', help='mmdet checkpoint')
     p.add_argument('--det-score-thr', type=float, default=0.5)
-    p.add_argument('--boxes', help='precomputed boxes JSON instead of a detector '
-                   '(docs/extract_poses.md; the video id is --video-id)')
+    p.add_argument('--boxes', help='precomputed boxes JSON instead of a detector, used on '
+                   'every frame (docs/extract_poses.md; the video id is --video-id)')
     p.add_argument('--video-id', help='id of SOURCE in --boxes (default: its file stem)')
     p.add_argument('--pose-config', required=True)
     p.add_argument('--pose-checkpoint', required=True)
@@ -50,7 +51,21 @@ def parse_args(argv=None):
                    'fit_threshold.py JSON')
     p.add_argument('--labels', help="class names: a file (one a line), 'toy', or 'arid5' "
                    '(NTU-60 model restricted to the ARID-5 classes)')
-    p.add_argument('--det-every', type=int, default=1, help='detect every k-th frame')
+    p.add_argument('--det-every', type=int, default=5,
+                   help='detect every k-th frame (and after a track is lost); boxes follow '
+                        'the poses in between (default 5, as mmdeploy\'s PoseTracker)')
+    p.add_argument('--backend', choices=('auto', 'torch', 'onnxruntime'), default='auto',
+                   help='network back-end of the detector and pose model (auto: onnxruntime '
+                        'when installed)')
+    p.add_argument('--det-onnx', help='exported detector network (export_onnx.py); default: '
+                   'exported at start-up')
+    p.add_argument('--pose-onnx', help='exported pose network; default: exported at start-up')
+    p.add_argument('--threads', type=int, default=2, help='torch and ONNX Runtime threads')
+    p.add_argument('--flip-test', action='store_true',
+                   help='average each pose with its mirror image (off online: it doubles the '
+                        'pose cost; docs/video_actions.md has what it changes)')
+    p.add_argument('--fps', type=float, help='frame rate of a folder of frames (default 30) '
+                   'or to override the container\'s')
     p.add_argument('--window', type=int, default=48, help='frames per action window')
     p.add_argument('--stride', type=int, default=8, help='classify every s-th frame')
     p.add_argument('--smoothing', type=float, default=0.5)
@@ -61,7 +76,8 @@ def parse_args(argv=None):
     p.add_argument('--costmap-every', type=int, default=10)
     p.add_argument('--camera', type=float, nargs=6,
                    metavar=('FX', 'FY', 'CX', 'CY', 'HEIGHT', 'PITCH'),
-                   help='camera for --costmap (default fx=fy=width, centre, 1.2 m, 0.3 rad)')
+                   help='camera for --costmap (required with it): intrinsics in pixels, '
+                        'height above the floor (m), downward pitch (rad)')
     p.add_argument('--grid', type=float, nargs=5, default=(0.0, -4.0, 8.0, 8.0, 0.05),
                    metavar=('X0', 'Y0', 'SX', 'SY', 'RES'), help='costmap extent (m)')
     p.add_argument('--print-every', type=int, default=30, help='frames between FPS lines')
@@ -69,14 +85,20 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-def _labels(spec):
+def _labels(spec, num_outputs):
+    """Class names and the class subset for ``--labels``, given the recogniser's outputs."""
     from lowlight_mm.apis.stream import ARID5_NAMES, ARID5_NTU60_SUBSET
     if spec is None:
         return None, None
     if spec == 'toy':
         return list(TOY_NAMES), None
     if spec == 'arid5':
-        return list(ARID5_NAMES), list(ARID5_NTU60_SUBSET)
+        if num_outputs == len(ARID5_NAMES):  # a head cut to ARID-5 (the ARID-5 config)
+            return list(ARID5_NAMES), None
+        if num_outputs == 60:
+            return list(ARID5_NAMES), list(ARID5_NTU60_SUBSET)
+        raise CLIError(f'--labels arid5 needs a 60-way NTU-60 head (the ARID-5 classes are '
+                       f'picked from it) or a 5-way ARID-5 head; this one gives {num_outputs}')
     try:
         with open(spec, encoding='utf-8') as f:
             names = [ln.strip() for ln in f if ln.strip()]
@@ -85,77 +107,11 @@ def _labels(spec):
     return names, None
 
 
-def draw(img, event, labels_on=True):
-    """Skeletons, ids, labels and a confidence bar on a copy of ``img``."""
-    import cv2
-    import numpy as np
-    out = img.copy()
-    for tr in event['tracks']:
-        rng = np.random.default_rng(tr['id'])
-        col = tuple(int(c) for c in rng.integers(64, 256, 3))
-        x1, y1, x2, y2 = (int(round(v)) for v in tr['bbox'])
-        cv2.rectangle(out, (x1, y1), (x2, y2), col, 1)
-        kp, sc = tr['keypoints'], tr['scores']
-        for a, b in COCO_SKELETON:
-            if sc[a] > 0 and sc[b] > 0:
-                cv2.line(out, (int(kp[a][0]), int(kp[a][1])), (int(kp[b][0]), int(kp[b][1])),
-                         col, 1, cv2.LINE_AA)
-        text = f"#{tr['id']}"
-        if labels_on and tr['action'] is not None:
-            text += f" {tr['action']}"
-            bar = int(round(40 * tr['action_prob']))
-            cv2.rectangle(out, (x1, max(0, y1 - 4)), (x1 + 40, max(0, y1 - 1)), (60, 60, 60), -1)
-            cv2.rectangle(out, (x1, max(0, y1 - 4)), (x1 + bar, max(0, y1 - 1)), col, -1)
-        cv2.putText(out, text, (x1, max(10, y1 - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, col, 1,
-                    cv2.LINE_AA)
-    return out
-
-
-class Outputs:
-    """The files of a run; closed on any exit, so an interrupt leaves them valid."""
-
-    def __init__(self, args):
-        self.args = args
-        self.jsonl = open(args.out_jsonl, 'w', encoding='utf-8') if args.out_jsonl else None
-        self.video = None
-        self.costmap = None
-        self.events = 0
-
-    def write(self, event, frame):
-        if self.jsonl is not None:
-            # One write per whole line: an interrupt falls between lines, never in one.
-            self.jsonl.write(json.dumps(event) + '\n')
-            self.jsonl.flush()
-        if self.args.out_video:
-            import cv2
-            if self.video is None:
-                h, w = frame.shape[:2]
-                fourcc = 'MJPG' if self.args.out_video.lower().endswith('.avi') else 'mp4v'
-                self.video = cv2.VideoWriter(self.args.out_video,
-                                             cv2.VideoWriter_fourcc(*fourcc), 30.0, (w, h))
-            self.video.write(draw(frame, event))
-        if self.args.costmap:
-            if self.costmap is None:
-                self.costmap = _costmap_writer(self.args, frame.shape[:2])
-            self.costmap.update(event, frame)
-        self.events += 1
-
-    def close(self):
-        if self.jsonl is not None:
-            self.jsonl.close()
-        if self.video is not None:
-            self.video.release()
-        if self.costmap is not None:
-            self.costmap.close()
-
-
-def _costmap_writer(args, shape):
+def _costmap_writer(args):
     from lowlight_mm.social.camera import GroundCamera
     from lowlight_mm.social.costmap import GridSpec
     from lowlight_mm.social.stream import CostmapWriter
-    h, w = shape
-    fx, fy, cx, cy, height, pitch = args.camera or (w, w, w / 2, h / 2, 1.2, 0.3)
-    camera = GroundCamera.from_intrinsics(fx, fy, cx, cy, height, pitch)
+    camera = GroundCamera.from_intrinsics(*args.camera)
     grid = GridSpec.from_extent(*args.grid)
     return CostmapWriter(args.costmap, camera, grid, every=args.costmap_every)
 
@@ -174,6 +130,16 @@ class _Frames:
             yield fr
 
 
+def _backend(name):
+    if name != 'auto':
+        return name
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return 'torch'
+    return 'onnxruntime'
+
+
 @cli_main
 def main(argv=None):
     args = parse_args(argv)
@@ -185,13 +151,21 @@ def main(argv=None):
         v = getattr(args, name)
         if v and not osp.exists(v):
             raise CLIError(f'--{name.replace("_", "-")} {v}: no such file')
+    if args.costmap and args.camera is None:
+        raise CLIError('--costmap needs --camera FX FY CX CY HEIGHT PITCH: floor positions '
+                       'from an assumed camera would be wrong without saying so')
     source = int(args.source) if args.source.isdigit() else args.source
     if not isinstance(source, int) and not osp.exists(source):
         raise CLIError(f'{source}: no such video, folder or camera index')
-    labels, subset = _labels(args.labels)
+    if args.threads < 1:
+        raise CLIError(f'--threads must be >= 1, got {args.threads}')
 
+    import torch
     from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector
-    from lowlight_mm.apis.stream import STAGES, ActionStream
+    from lowlight_mm.apis.outputs import EventOutputs, source_rate
+    from lowlight_mm.apis.stream import STAGES, ActionModel, ActionStream
+    torch.set_num_threads(args.threads)
+    backend = _backend(args.backend)
     det = hook = None
     if args.boxes:
         from lowlight_mm.apis.boxes import read_boxes
@@ -204,20 +178,38 @@ def main(argv=None):
             return table.boxes(vid, index)
     else:
         det = PersonDetector(args.det_config, args.det_checkpoint, device=args.device,
-                             score_thr=args.det_score_thr)
-    pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device)
-    action = (args.action_config, args.action_checkpoint) if args.action_config else None
+                             score_thr=args.det_score_thr, backend=backend,
+                             onnx_file=args.det_onnx, threads=args.threads)
+    pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device,
+                            backend=backend, flip_test=args.flip_test,
+                            onnx_file=args.pose_onnx, threads=args.threads)
     thr = args.thresholds
     if thr is not None and not osp.isfile(thr):
         try:
             thr = float(thr)
         except ValueError:
             raise CLIError(f'--thresholds {thr}: neither a number nor a file') from None
-    rec = ActionStream(det, pose, action, thr, labels=labels, class_subset=subset,
-                       det_every=args.det_every, window=args.window, stride=args.stride,
-                       smoothing=args.smoothing, boxes_hook=hook, device=args.device)
-    frames = _Frames(source)
-    outs = Outputs(args)
+    action = ActionModel((args.action_config, args.action_checkpoint), thr,
+                         device=args.device) if args.action_config else None
+    if action is None and thr is not None:
+        raise CLIError('--thresholds filters the recogniser\'s keypoints: give '
+                       '--action-config/--action-checkpoint too')
+    labels, subset = _labels(args.labels, action.num_outputs if action else 0)
+    rec = ActionStream(det, pose, action, labels=labels, class_subset=subset,
+                       det_every=1 if args.boxes else args.det_every, window=args.window,
+                       stride=args.stride, smoothing=args.smoothing, boxes_hook=hook,
+                       merge_iou=None if args.boxes else 0.5, device=args.device, fps=args.fps)
+    rate, rate_from = source_rate(source, args.fps)
+    print(f'video_actions: detector {det.path if det is not None else "--boxes"}; pose '
+          f'{pose.path}; threads {args.threads}; det_every '
+          f'{"1 (--boxes: every frame)" if args.boxes else args.det_every}; window '
+          f'{args.window}, stride {args.stride}; output video {rate:g} fps ({rate_from})',
+          flush=True)
+    if action is not None:
+        print(f'video_actions: {action.filter_note}', flush=True)
+    frames = _Frames(source, args.fps)
+    outs = EventOutputs(args.out_jsonl, args.out_video, rate,
+                        sinks=[_costmap_writer(args)] if args.costmap else [])
     t0 = time.perf_counter()
     n, interrupted, first_label = 0, False, None
     try:
@@ -241,8 +233,9 @@ def main(argv=None):
     st = rec.stats
     means = ', '.join(f'{k} {rec.timing_total[k] / max(n, 1):.1f}' for k in STAGES)
     print(f'video_actions: {n} frames in {dt:.1f} s ({n / max(dt, 1e-9):.1f} FPS); mean ms: '
-          f'{means}; {st["missing_frames"]} missing/corrupt frame(s) skipped'
-          + ('; interrupted' if interrupted else ''))
+          f'{means}; {st["detections"]} detector runs; {st["missing_frames"]} '
+          f'missing/corrupt frame(s) skipped; {st["invalid_keypoints"]} invalid keypoint(s) '
+          'zeroed' + ('; interrupted' if interrupted else ''))
     if first_label is not None:
         print(f'first action label at frame {first_label[0]}, {first_label[1]:.2f} s after start')
     if isinstance(source, int) and not interrupted and not args.max_frames:
