@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import os.path as osp
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
@@ -27,12 +28,13 @@ import numpy as np
 from ..fileio import atomic_dump_json, clean_stale_temps
 from ..utils.cli import InputError
 from .boxes import BoxTable
-from .inference import (IMAGE_EXTS, VIDEO_EXTS, FrameSourceError, chunked, iter_frames)
+from .inference import (IMAGE_EXTS, VIDEO_EXTS, FrameSourceError, chunked, iter_frames,
+                        list_frame_files)
 
 __all__ = ['VideoInput', 'ExtractInputError', 'find_inputs', 'read_video_list',
            'read_labels', 'parse_shard', 'select_shard', 'fingerprint',
            'alphapose_records', 'PoseExtractor', 'VideoResult', 'ExtractSummary',
-           'run_extraction', 'result_jobs', 'MANIFEST_VERSION']
+           'run_extraction', 'result_jobs', 'expected_frame_count', 'MANIFEST_VERSION']
 
 MANIFEST_VERSION = 1
 _TMP_PREFIX = '.tmp-'
@@ -320,6 +322,38 @@ def alphapose_records(frame: np.ndarray, keypoints: np.ndarray, scores: np.ndarr
                                   xywh.astype(np.float32).tolist())]
 
 
+def expected_frame_count(path: str) -> Optional[int]:
+    """The frames an input should give: its frame files, or the container's count.
+
+    Args:
+        path (str): A frame folder or a video file.
+
+    Returns:
+        int | None: ``len(list_frame_files(path))`` for a folder; OpenCV's
+        ``CAP_PROP_FRAME_COUNT`` for a video (from the container's header or
+        index, so a file cut short still says how long it was), None when
+        the container does not tell.
+    """
+    if osp.isdir(path):
+        return len(list_frame_files(path))
+    import cv2
+    cap = cv2.VideoCapture(path)
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
+    return n if n > 0 else None
+
+
+def _shortfall(path: str, decoded: int, expected: Optional[int]) -> Optional[str]:
+    """The one-line warning for an input that decoded fewer frames than it has."""
+    if expected is None or decoded >= expected:
+        return None
+    what = 'frame files readable' if osp.isdir(path) else 'frames decoded (the container ' \
+        'says more: cut short or corrupt)'
+    return f'{path}: {decoded} of {expected} frames; {what}'
+
+
 @dataclass
 class VideoResult:
     """What became of one video.
@@ -334,6 +368,9 @@ class VideoResult:
         seconds (float): Time spent on it in this run.
         error (str | None): The one-line cause of a failure.
         result (str | None): Its AlphaPose results file.
+        decoded_frames (int | None): Frames actually decoded.
+        expected_frames (int | None): Frames the input has (frame files, or
+            the container's count); None when unknown.
     """
     id: str
     status: str
@@ -343,6 +380,17 @@ class VideoResult:
     seconds: float = 0.0
     error: Optional[str] = None
     result: Optional[str] = None
+    decoded_frames: Optional[int] = None
+    expected_frames: Optional[int] = None
+
+    @property
+    def incomplete(self) -> Optional[dict]:
+        """``{decoded_frames, expected_frames}`` when fewer frames decoded than
+        the input has (a cut video, unreadable frame files), else None."""
+        if self.expected_frames is None or self.decoded_frames is None \
+                or self.decoded_frames >= self.expected_frames:
+            return None
+        return dict(decoded_frames=self.decoded_frames, expected_frames=self.expected_frames)
 
 
 @dataclass
@@ -363,10 +411,16 @@ class ExtractSummary:
         """Frames extracted in this run (skipped videos not counted)."""
         return sum(r.frames for r in self.results if r.status == 'done')
 
+    @property
+    def incomplete(self) -> List[VideoResult]:
+        """Done or skipped videos that decoded fewer frames than they have."""
+        return [r for r in self.results if r.status != 'failed' and r.incomplete]
+
     def line(self) -> str:
         fps = self.frames_done / self.seconds if self.seconds > 0 else 0.0
-        return (f'{self.count("done")} extracted, {self.count("skipped")} already done, '
-                f'{self.count("failed")} failed; {self.frames_done} frames in '
+        short = f' ({len(self.incomplete)} incomplete)' if self.incomplete else ''
+        return (f'{self.count("done")} extracted, {self.count("skipped")} already done'
+                f'{short}, {self.count("failed")} failed; {self.frames_done} frames in '
                 f'{self.seconds:.1f} s ({fps:.1f} frames/s)')
 
 
@@ -404,15 +458,19 @@ class PoseExtractor:
 
         Returns:
             dict: ``frame (N,), keypoints (N, K, 2), scores (N, K), boxes (N, 4)
-            xyxy, box_scores (N,)`` arrays, and ``total_frames``, ``img_shape``.
+            xyxy, box_scores (N,)`` arrays, and ``total_frames``, ``img_shape``,
+            ``decoded_frames`` and ``expected_frames`` (see
+            :func:`expected_frame_count`; fewer decoded means frames were lost).
 
         Raises:
-            FrameSourceError: the video cannot be decoded.
+            FrameSourceError: the video cannot be decoded at all.
         """
         table = self.boxes.for_video(inp.id) if self.boxes is not None else None
         parts = dict(frame=[], keypoints=[], scores=[], boxes=[], box_scores=[])
-        total, shape = 0, None
-        for frames in chunked(iter_frames(inp.path, on_bad='raise'), self.chunk):
+        total, shape, decoded = 0, None, 0
+        expected = expected_frame_count(inp.path)
+        # An unreadable frame file is skipped and counted, as a cut video is.
+        for frames in chunked(iter_frames(inp.path, on_bad='skip'), self.chunk):
             images = [f.image for f in frames]
             if shape is None:
                 shape = tuple(int(x) for x in images[0].shape[:2])
@@ -431,6 +489,7 @@ class PoseExtractor:
                     parts['boxes'].append(pred.bboxes)
                     parts['box_scores'].append(pred.bbox_scores)
             total = frames[-1].index + 1
+            decoded += len(frames)
             if on_frames is not None:
                 on_frames(len(frames))
         k = getattr(self.pose, 'num_keypoints', 17)
@@ -438,7 +497,8 @@ class PoseExtractor:
                      scores=np.zeros((0, k), np.float32), boxes=np.zeros((0, 4), np.float32),
                      box_scores=np.zeros(0, np.float32))
         out = {name: np.concatenate(v) if v else empty[name] for name, v in parts.items()}
-        out.update(total_frames=total, img_shape=shape)
+        out.update(total_frames=total, img_shape=shape, decoded_frames=decoded,
+                   expected_frames=expected)
         return out
 
 
@@ -464,7 +524,8 @@ def _diff_key(a: dict, b: dict) -> str:
 
 def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_dir: str,
                    fprint: dict, overwrite: bool = False, progress: bool = True,
-                   manifest_name: str = 'manifest.json') -> ExtractSummary:
+                   manifest_name: str = 'manifest.json', strict: bool = False
+                   ) -> ExtractSummary:
     """Extract every input into ``work_dir``, skipping those done before.
 
     Args:
@@ -477,10 +538,16 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
         overwrite (bool): Redo every video.
         progress (bool): Show a progress bar (videos, frames/s).
         manifest_name (str): The manifest's file name under ``work_dir``.
+        strict (bool): An incomplete video (fewer frames decoded than it has:
+            a cut file, unreadable frame files) fails instead of being kept
+            with a warning.
 
     Returns:
         ExtractSummary: per input, done / skipped / failed. A failed video
-        (it cannot be decoded) is reported and the others go on.
+        (it cannot be decoded) is reported and the others go on. An
+        incomplete one is warned about on stderr, by file with both counts,
+        and flagged (``incomplete``) in its marker, the manifest and, through
+        :func:`result_jobs`, its annotation.
 
     Raises:
         ExtractInputError: ``work_dir`` holds results made with other models,
@@ -502,7 +569,8 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
                     '--overwrite to redo it or choose another --work-dir')
             r = VideoResult(inp.id, 'skipped', int(meta['frames']), int(meta['persons']),
                             tuple(meta['img_shape']) if meta.get('img_shape') else None,
-                            result=res_path)
+                            result=res_path, decoded_frames=meta.get('decoded_frames'),
+                            expected_frames=meta.get('expected_frames'))
         else:
             r = VideoResult(inp.id, 'pending', result=res_path)
             todo.append(inp)
@@ -533,11 +601,17 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
             res_path, meta_path = _paths(work_dir, inp.id)
             try:
                 out = extractor.extract(inp, on_frames=tick)
+                short = _shortfall(inp.path, out['decoded_frames'], out['expected_frames'])
+                if short and strict:
+                    raise FrameSourceError(f'{short} (--strict)')
             except FrameSourceError as e:
                 r.status, r.error, r.result = 'failed', str(e), None
                 if bar is not None:
                     bar.write(f'error: {e}')
             else:
+                if short:
+                    _warn(bar, f'warning: {short}; kept, flagged incomplete')
+                r.decoded_frames, r.expected_frames = out['decoded_frames'], out['expected_frames']
                 recs = alphapose_records(out['frame'], out['keypoints'], out['scores'],
                                          out['boxes'], out['box_scores'])
                 atomic_dump_json(recs, res_path, separators=(',', ':'))
@@ -549,6 +623,8 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
                 atomic_dump_json(dict(video=inp.id, source=osp.abspath(inp.path),
                                       frames=r.frames, persons=r.persons,
                                       img_shape=list(r.img_shape), seconds=round(r.seconds, 3),
+                                      decoded_frames=r.decoded_frames,
+                                      expected_frames=r.expected_frames,
                                       fingerprint=fprint), meta_path, indent=1)
             r.seconds = time.perf_counter() - t0
             if bar is not None:
@@ -561,6 +637,14 @@ def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_
     return summary
 
 
+def _warn(bar, line: str) -> None:
+    # Through the bar when there is one, so the warning is not overdrawn.
+    if bar is not None:
+        bar.write(line, file=sys.stderr)
+    else:
+        print(line, file=sys.stderr)
+
+
 def _write_manifest(work_dir: str, name: str, summary: ExtractSummary, fprint: dict) -> None:
     videos = {}
     for r in summary.results:
@@ -570,7 +654,7 @@ def _write_manifest(work_dir: str, name: str, summary: ExtractSummary, fprint: d
                             frames=r.frames, persons=r.persons,
                             img_shape=list(r.img_shape) if r.img_shape else None,
                             result=osp.relpath(r.result, work_dir) if r.result else None,
-                            error=r.error)
+                            error=r.error, incomplete=r.incomplete)
     atomic_dump_json(dict(version=MANIFEST_VERSION, fingerprint=fprint, videos=videos),
                      osp.join(work_dir, name), indent=1)
 
@@ -583,7 +667,9 @@ def result_jobs(summary: ExtractSummary, labels: Dict[str, Optional[int]]):
         labels (dict): ``video id -> label`` (None: -1, unlabelled).
 
     Returns:
-        list[VideoJob]: with ``img_shape`` and ``total_frames`` from the decode.
+        list[VideoJob]: with ``img_shape`` and ``total_frames`` from the decode;
+        an incomplete video's annotation gets ``incomplete: {decoded_frames,
+        expected_frames}``.
     """
     from ..bridge.skeleton import VideoJob
     jobs = []
@@ -591,5 +677,7 @@ def result_jobs(summary: ExtractSummary, labels: Dict[str, Optional[int]]):
         if r.status in ('done', 'skipped'):
             lab = labels.get(r.id)
             jobs.append(VideoJob(r.result, r.id, -1 if lab is None else int(lab),
-                                 tuple(r.img_shape), r.frames))
+                                 tuple(r.img_shape), r.frames,
+                                 extra=dict(incomplete=r.incomplete) if r.incomplete
+                                 else None))
     return jobs

@@ -89,6 +89,8 @@ class VideoJob:
         total_frames (int | None): Frame count, when known.
         frame_map (dict | None): ``image_id -> frame index`` for this video,
             instead of the ids' trailing integers.
+        extra (dict | None): keys added to the annotation as they are, e.g.
+            ``incomplete`` for a video that decoded fewer frames than it has.
     """
     path: str
     frame_dir: str
@@ -96,6 +98,7 @@ class VideoJob:
     img_shape: Optional[Tuple[int, int]] = None
     total_frames: Optional[int] = None
     frame_map: Optional[dict] = None
+    extra: Optional[dict] = None
 
 
 def scale_to_short_side(img_shape: Tuple[int, int],
@@ -270,6 +273,7 @@ def convert_video(job: VideoJob, fmt: str = 'auto', read_kwargs: Optional[dict] 
         det = read_poses(job.path, fmt, **kw)
         ann, stats = build_annotation(det, job.frame_dir, job.label, job.img_shape,
                                       job.total_frames, **build_kwargs)
+        ann.update(job.extra or {})
         return ann, stats, None
     except (BridgeInputError, ValueError, OSError) as e:
         msg = str(e)

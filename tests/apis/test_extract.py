@@ -151,7 +151,7 @@ def test_extract_writes_each_video_and_reports_the_corrupt_one(clips, tmp_path):
     man = json.loads((tmp_path / 'work' / 'manifest.json').read_text())
     assert man['videos']['bad']['status'] == 'failed'
     assert man['videos']['c'] == dict(status='done', frames=4, persons=4, img_shape=[240, 320],
-                                      result='c.json', error=None)
+                                      result='c.json', error=None, incomplete=None)
 
 
 def test_resume_skips_done_videos_and_redoes_an_unfinished_one(clips, tmp_path):
@@ -277,3 +277,69 @@ def test_concurrent_shards_on_one_work_dir_lose_nothing(clips, tmp_path):
     assert set(results) <= set(files(work))
     for f in results:
         assert (work / f).read_bytes() == (ref / f).read_bytes(), f
+
+
+@pytest.fixture
+def damaged(tmp_path):
+    """A 12-frame AVI cut to half its bytes, and an 8-frame folder with frame 3 unreadable."""
+    import cv2
+    root = tmp_path / 'damaged'
+    recs = []
+    vid = render_toy_frames([ToyActor('drink', (0.3, 0.4))], 12, seed=5)
+    full = write_video(str(tmp_path / 'full.avi'), vid.frames)
+    data = open(full, 'rb').read()
+    root.mkdir()
+    (root / 'cut.avi').write_bytes(data[:len(data) // 2])
+    recs += boxes_records('cut', vid.boxes, score=0.9)
+    vid = render_toy_frames([ToyActor('drink', (0.3, 0.4))], 8, seed=6)
+    write_video(str(root / 'holes'), vid.frames)
+    (root / 'holes' / '000003.jpg').write_bytes(b'not a jpeg')
+    recs += boxes_records('holes', vid.boxes, score=0.9)
+    boxes = tmp_path / 'boxes.json'
+    boxes.write_text(json.dumps(recs))
+    # Independently of the job: what OpenCV decodes of the cut file.
+    cap = cv2.VideoCapture(str(root / 'cut.avi'))
+    decoded = 0
+    while cap.read()[0]:
+        decoded += 1
+    cap.release()
+    assert 0 < decoded < 12
+    return root, str(boxes), decoded
+
+
+def test_a_cut_video_and_a_folder_with_a_bad_frame_are_flagged(damaged, tmp_path, capsys):
+    from lowlight_mm.apis.extract import result_jobs
+    from lowlight_mm.bridge.skeleton import convert_videos
+    root, boxes, decoded = damaged
+    inputs = find_inputs(str(root))
+    work = tmp_path / 'work'
+    summary, _ = _run(inputs, boxes, work)
+    assert {r.id: r.status for r in summary.results} == {'cut': 'done', 'holes': 'done'}
+    err = capsys.readouterr().err.splitlines()
+    cut_path, holes_path = str(root / 'cut.avi'), str(root / 'holes')
+    assert any(cut_path in ln and f'{decoded} of 12 frames' in ln for ln in err), err
+    assert any(holes_path in ln and '7 of 8 frames' in ln for ln in err), err
+    assert '2 incomplete' in summary.line()
+    man = json.loads((work / 'manifest.json').read_text())['videos']
+    assert man['cut']['incomplete'] == dict(decoded_frames=decoded, expected_frames=12)
+    assert man['holes']['incomplete'] == dict(decoded_frames=7, expected_frames=8)
+    anns, _, errors = convert_videos(result_jobs(summary, {}), progress=False)
+    assert errors == []
+    assert {a['frame_dir']: a['incomplete'] for a in anns} == {
+        'cut': dict(decoded_frames=decoded, expected_frames=12),
+        'holes': dict(decoded_frames=7, expected_frames=8)}
+    # resumed: the markers keep the flag
+    again, pose = _run(inputs, boxes, work)
+    assert pose.calls == 0 and '2 incomplete' in again.line()
+    assert json.loads((work / 'manifest.json').read_text())['videos']['cut']['incomplete']
+
+
+def test_strict_makes_an_incomplete_clip_an_error(damaged, tmp_path):
+    root, boxes, decoded = damaged
+    inputs = [v for v in find_inputs(str(root)) if v.id == 'cut']
+    work = tmp_path / 'work'
+    summary, _ = _run(inputs, boxes, work, strict=True)
+    r = summary.results[0]
+    assert r.status == 'failed' and '\n' not in r.error
+    assert str(root / 'cut.avi') in r.error and f'{decoded} of 12 frames' in r.error
+    assert not (work / 'cut.json').exists() and not (work / 'cut.meta.json').exists()
