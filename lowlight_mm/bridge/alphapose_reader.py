@@ -6,7 +6,8 @@
 * ``--format cmu`` / ``--format open``: a dict keyed by image holding
   OpenPose-18 ``bodies[].joints`` / ``people[].pose_keypoints_2d``.
 
-Parsing is vectorised: one ``json.loads`` and one ``np.array`` per field. Only
+Parsing is vectorised: one JSON parse (orjson when installed, else ``json``)
+and one ``np.array`` per field. Only
 when that fast path fails does a per-record pass run, to name the record and
 field at fault. Pure numpy and the stdlib.
 """

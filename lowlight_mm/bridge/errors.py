@@ -1,7 +1,8 @@
 """``BridgeInputError`` and the checked parsing that both readers share.
 
 Every helper here names the file, the record and the field at fault when the
-input is not what AlphaPose or MMPose write. Pure numpy and the stdlib.
+input is not what AlphaPose or MMPose write. Pure numpy and the stdlib, with
+orjson as the fast parser when it is installed (requirements/optional.txt).
 """
 import json
 import os.path as osp
@@ -10,6 +11,11 @@ from operator import itemgetter
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
+
+try:  # parsing is most of the bridge's time; orjson parses 2-3x faster than json
+    import orjson
+except ImportError:  # optional: the stdlib parser gives the same values
+    orjson = None
 
 from ..utils.cli import InputError
 from .formats import get_layout, layout_for_count
@@ -141,7 +147,24 @@ def _locate_syntax_error(path, text: str, err: json.JSONDecodeError):
 
 
 def _load_json(path):
-    """The parsed file, or None when it is empty (or only whitespace)."""
+    """The parsed file, or None when it is empty (or only whitespace).
+
+    orjson when installed; the stdlib parser otherwise, and for any file
+    orjson refuses: ``NaN``/``Infinity`` literals (which Python's ``json``
+    writes) and malformed files, whose error names the record and field.
+    """
+    if orjson is not None:
+        try:
+            with open(path, 'rb') as f:
+                data = f.read()
+        except OSError as e:
+            raise BridgeInputError(path, f'cannot read: {e}') from None
+        if not data.strip():
+            return None
+        try:
+            return orjson.loads(data)
+        except orjson.JSONDecodeError:
+            pass  # the stdlib decides, and locates a real syntax error
     text = _read_text(path)
     if not text.strip():
         return None

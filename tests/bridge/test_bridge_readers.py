@@ -319,3 +319,37 @@ def test_take_and_to_coco17(tmp_path):
     assert sub.to_coco17().keypoints.shape == (5, 17, 2)
     assert Detections.empty('halpe26').keypoints.shape == (0, 26, 2)
     assert osp.basename(det.source) == 'r.json'
+
+
+def test_json_is_parsed_by_orjson_and_the_stdlib_is_the_fallback(tmp_path, tracks, monkeypatch):
+    # The parser bounds the bridge's throughput (docs/benchmarks.md): orjson when it is
+    # installed (requirements/optional.txt), the same Detections from json without it.
+    import orjson
+
+    from lowlight_mm.bridge import errors
+    recs = alphapose_records(*tracks)
+    path = _write(tmp_path, recs)
+    calls = []
+    real = orjson.loads
+    monkeypatch.setattr(errors, 'orjson', type('Spy', (), {
+        'loads': staticmethod(lambda b: calls.append(1) or real(b)),
+        'JSONDecodeError': orjson.JSONDecodeError}))
+    fast = read_alphapose(path)
+    assert calls == [1]
+    monkeypatch.setattr(errors, 'orjson', None)  # not installed
+    slow = read_alphapose(path)
+    for name in ('frame', 'keypoints', 'scores', 'boxes', 'box_scores', 'track_ids'):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
+    np.testing.assert_allclose(fast.keypoints[0].ravel()[:2], recs[0]['keypoints'][:2], rtol=1e-7)
+
+
+def test_nan_literals_and_syntax_errors_read_as_before_with_orjson(tmp_path, tracks):
+    # orjson refuses NaN/Infinity, which Python's json writes: the stdlib takes over.
+    recs = alphapose_records(*tracks)
+    recs[0]['keypoints'][2] = float('nan')
+    det = read_alphapose(_write(tmp_path, recs))
+    assert det.num_invalid == 1 and np.isnan(det.raw_scores[0, 0])
+    bad = tmp_path / 'bad.json'
+    bad.write_text(json.dumps(recs[:3])[:-40] + '}}]')
+    with pytest.raises(BridgeInputError, match=r'bad.json: record 2.*malformed JSON'):
+        read_alphapose(str(bad))
