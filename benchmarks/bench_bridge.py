@@ -7,7 +7,8 @@ missed detections, float32 values as AlphaPose writes them), then converts it
 twice, side by side in this process:
 
 * ours: :func:`lowlight_mm.bridge.skeleton.convert_videos` + ``write_annotations``
-  (vectorised parse, tracks, scatter, pickle);
+  (one parse per file, with orjson when it is installed, else ``json``;
+  vectorised fields, tracks, scatter, pickle);
 * peer: a straightforward per-record Python loop (``json.load``, a Python loop
   over records and keypoints, per-frame dicts, lists to arrays, ``pickle``).
 
@@ -48,6 +49,7 @@ sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
 
 from protocol import interleaved, load_average, rate_line  # noqa: E402
 
+from lowlight_mm.bridge import errors as bridge_errors  # noqa: E402
 from lowlight_mm.bridge.skeleton import VideoJob, convert_videos, write_annotations  # noqa
 from lowlight_mm.testing.poses import alphapose_records, synthetic_tracks  # noqa
 
@@ -155,10 +157,21 @@ def ours_convert(jobs, out, workers=1):
 
 
 def json_only(jobs):
-    """The floor under both: stdlib ``json.load`` of every file, nothing else."""
+    """The peer's floor: stdlib ``json.load`` of every file, nothing else."""
     for job in jobs:
         with open(job.path) as f:
             json.load(f)
+
+
+def parse_only(jobs):
+    """Our floor: the bridge's own parse of every file (orjson or json), nothing else."""
+    for job in jobs:
+        bridge_errors._load_json(job.path)
+
+
+def _parser():
+    orjson = bridge_errors.orjson
+    return 'json (orjson not installed)' if orjson is None else f'orjson {orjson.__version__}'
 
 
 def main(argv=None) -> int:
@@ -174,6 +187,12 @@ def main(argv=None) -> int:
     n_videos = args.videos or (263 if args.quick else 2630)
     print(f'# every contender: {args.warmup} warm-up run(s), then {args.rounds} interleaved '
           f'rounds; median throughput (min-max); {load_average()}', flush=True)
+    print(f'# knobs: videos={n_videos} (24-50 frames, 2 people, 10 % missed), '
+          f'workers=1 and {args.workers}, rounds={args.rounds}, warmup={args.warmup}, '
+          f'img_shape={IMG_SHAPE}, ours: parser {_parser()}, num_person=2, '
+          f"tracker hungarian max_gap=10 (convert_videos' defaults); peer: json.load, "
+          f'greedy IoU max_gap=10 min_iou=0.1; OMP_NUM_THREADS='
+          f'{os.environ.get("OMP_NUM_THREADS", "unset")}', flush=True)
     root = tempfile.mkdtemp(prefix='bench_bridge_')
     try:
         for name, tracked in (('tracked', True), ('untracked', False)):
@@ -183,7 +202,8 @@ def main(argv=None) -> int:
                 t = interleaved(dict(
                     ours=lambda: ours_convert(jobs, osp.join(root, 'o.pkl'), workers),
                     peer=lambda: peer_convert(jobs, osp.join(root, 'p.pkl'), workers),
-                    json=lambda: json_only(jobs)), args.rounds, args.warmup)
+                    json=lambda: json_only(jobs), parse=lambda: parse_only(jobs)),
+                    args.rounds, args.warmup)
                 a_ours, a_peer = t['ours'].result, t['peer'].result
                 # Same input, same answer: the comparison is only fair if both agree.
                 same = sum(a['keypoint'].shape == b['keypoint'].shape
@@ -191,8 +211,9 @@ def main(argv=None) -> int:
                            for a, b in zip(a_ours, a_peer))
                 print(f'# {name}, {workers} process(es) each: {n_videos} videos, '
                       f'{n_kp / 1e6:.2f}M keypoint detections, {same}/{len(a_ours)} outputs '
-                      f'identical to the peer\'s; json.load alone (one process) '
-                      f'{n_kp / t["json"].median / 1e6:.2f} M keypoints/s', flush=True)
+                      f'identical to the peer\'s; parsing alone (one process): json.load '
+                      f'{n_kp / t["json"].median / 1e6:.2f}, ours ({_parser()}) '
+                      f'{n_kp / t["parse"].median / 1e6:.2f} M keypoints/s', flush=True)
                 rate_line(f'{name} ({workers} process{"es" if workers > 1 else ""} each)',
                           t['ours'], t['peer'], n_kp / 1e6, 'M keypoints/s')
     finally:
