@@ -378,3 +378,55 @@ class LeanDetector:
                                                        rescale=True)
         return [(r.bboxes.cpu().numpy(), r.scores.cpu().numpy(), r.labels.cpu().numpy())
                 for r in res]
+
+
+def export_network(kind: str, config, checkpoint: Optional[str], out: str,
+                   check: bool = True) -> float:
+    """Export the network of a pose model or detector to ONNX, as the lean path runs it.
+
+    Args:
+        kind (str): ``'pose'`` (a top-down mmpose model) or ``'det'`` (an mmdet
+            one-stage detector).
+        config: Its config path (``pkg::`` names allowed) or Config.
+        checkpoint (str, optional): Its weights.
+        out (str): The ``.onnx`` file, written atomically.
+        check (bool): Run ONNX Runtime on the example input and compare.
+
+    Returns:
+        float: max ``|onnxruntime - torch|`` over the outputs on a random
+        input (nan when ``check`` is off).
+    """
+    import os.path as osp
+
+    from .inference import resolve_config
+    if kind not in ('pose', 'det'):
+        raise InputError(f"kind must be 'pose' or 'det', got {kind!r}")
+    for path in [config if isinstance(config, str) else None, checkpoint]:
+        if path and '::' not in path and not osp.isfile(path):
+            raise InputError(f'{path}: no such file')
+    rng = np.random.default_rng(0)
+    if kind == 'pose':
+        from mmpose.apis import init_model
+        model = init_model(resolve_config(config), checkpoint, device='cpu').eval()
+        why = lean_pose_support(model)
+        if why is not None:
+            raise InputError(f'{config}: the lean pose path cannot run it: {why}')
+        affine = next(t for t in model.cfg.test_dataloader.dataset.pipeline
+                      if _type(t) == 'TopdownAffine')
+        w, h = (int(v) for v in affine['input_size'])
+        example = rng.standard_normal((2, 3, h, w)).astype(np.float32)
+        module, names, dyn = PoseNetwork(model), ['logits'], False
+    else:
+        from mmdet.apis import init_detector
+        model = init_detector(resolve_config(config), checkpoint, device='cpu').eval()
+        lean = LeanDetector(model)  # checks the pipeline, and knows the input size
+        example, _ = lean._prepare([np.zeros((480, 640, 3), np.uint8)])
+        example = example + rng.standard_normal(example.shape).astype(np.float32)
+        module, names, dyn = DetectorNetwork(model), \
+            [f'out{i}' for i in range(sum(lean.groups))], True
+    export_onnx(module, example, out, names, dynamic_hw=dyn)
+    if not check:
+        return float('nan')
+    ref = TorchNet(module)(example)
+    got = OnnxNet(out)(example)
+    return max(float(np.abs(a - b).max()) for a, b in zip(got, ref))
