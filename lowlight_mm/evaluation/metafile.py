@@ -540,7 +540,11 @@ def render_model_zoo(index_path='model-index.yml'):
            'metafiles by `tools/misc/update_metafile.py`, except those in the column '
            '"Reported by the paper", which the paper reports and which were not '
            'reproduced here. Published checkpoints are named `<config>_<date>-<sha8>.pth`; '
-           'every load checks the sha256 against the name (`lowlight_mm/checkpoint.py`). '
+           'every load of a file so named checks its sha256 against the name, other '
+           'names load unchecked (`lowlight_mm/checkpoint.py`). Epochs, batch size and '
+           "training data come from the checkpoint's `meta.cfg`, the config training ran "
+           'with; a checkpoint without one is refused unless `--config-fallback` says to '
+           'read them from the config file. '
            'Toy-world entries are trained and tested on the procedural toy world and say '
            'nothing about real data. Params are counted on the built model; FLOPs are '
            "mmengine.analysis's count (one per multiply-accumulate, as fvcore and upstream "
