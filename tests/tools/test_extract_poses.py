@@ -192,3 +192,16 @@ def test_bad_usage_is_one_line_and_exit_2(tool, world, tmp_path, capsys):
                     '--pose-checkpoint', world['ckpt'], '--out', str(tmp_path / 'x.pkl')])
     err = capsys.readouterr().err
     assert rc == 2 and 'names none of the 3 input videos' in err and len(err.splitlines()) == 1
+
+
+def test_onnxruntime_backend_gives_mmposes_poses(tool, world, tmp_path, capsys):
+    out = tmp_path / 'ann.pkl'
+    src = osp.join(world['clips'], 'a.avi')
+    rc = tool.main(_args(world, out, '--label', '3', '--backend', 'onnxruntime', src=src))
+    assert rc == 0
+    assert 'pose lean numpy, onnxruntime' in capsys.readouterr().out
+    ann = _load(out)['annotations'][0]
+    ref = _reference_poses(world, src, world['truth']['a'].boxes)
+    for t, (kp, sc) in enumerate(ref):
+        assert np.abs(ann['keypoint'][0, t] - kp[0]).max() < 0.05
+        np.testing.assert_allclose(ann['keypoint_score'][0, t], sc[0], atol=1e-4)

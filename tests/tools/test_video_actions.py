@@ -82,3 +82,66 @@ def test_bad_input_is_one_line(setup, tmp_path, capsys):
     assert tool.main(_args(setup, '--video-id', 'other')) == 2
     assert "no boxes of video 'other'" in capsys.readouterr().err
     assert osp.exists(setup['video'])
+
+
+def test_output_video_keeps_the_source_rate_and_says_what_runs(setup, tmp_path, capsys):
+    from lowlight_mm.testing.videos import render_toy_frames, write_video
+    toy = render_toy_frames([ToyActor('drink', (0.3, 0.3))], 6, seed=2)
+    src = write_video(str(tmp_path / 'clip.avi'), toy.frames, fps=12.5)
+    (tmp_path / 'b.json').write_text(json.dumps(boxes_records('clip', toy.boxes)))
+    video = tmp_path / 'out.avi'
+    args = _args(setup, '--out-video', str(video), '--thresholds', '0.4')
+    args[0], args[2] = src, str(tmp_path / 'b.json')
+    assert setup['tool'].main(args) == 0
+    out = capsys.readouterr().out
+    cap = cv2.VideoCapture(str(video))
+    assert cap.get(cv2.CAP_PROP_FPS) == pytest.approx(12.5)
+    cap.release()
+    assert 'output video 12.5 fps (container)' in out
+    assert 'pose lean numpy, onnxruntime, flip off; threads 2' in out
+    # the toy config has no filter: the threshold given is added, and the line says so
+    assert 'keypoint filter: threshold 0.4 (given), added after PreNormalize2D' in out
+
+
+def test_unwritable_video_and_costmap_without_camera_are_errors(setup, tmp_path, capsys):
+    tool = setup['tool']
+    assert tool.main(_args(setup, '--out-video', str(tmp_path / 'no' / 'dir' / 'x.avi'))) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'x.avi: OpenCV cannot write' in err[0]
+    assert tool.main(_args(setup, '--costmap', str(tmp_path / 'cm'))) == 2
+    assert '--costmap needs --camera' in capsys.readouterr().err
+    assert not (tmp_path / 'cm').exists()
+
+
+def test_labels_arid5_with_a_head_already_cut_to_arid5(setup, tmp_path, capsys):
+    """The ARID-5 config's head gives 5 scores: --labels arid5 names them, picks no subset."""
+    tool = setup['tool']
+    assert tool._labels('arid5', 5) == (['drink', 'jump', 'pickup', 'sit down', 'stand up'],
+                                        None)
+    names, subset = tool._labels('arid5', 60)
+    assert subset == [0, 26, 5, 7, 8] and len(names) == 5
+    from lowlight_mm.utils.cli import CLIError
+    with pytest.raises(CLIError, match='this one gives 7'):
+        tool._labels('arid5', 7)
+
+
+def test_drawing_scales_with_the_frame_and_shows_on_dark_and_bright():
+    import numpy as np
+    from lowlight_mm.apis.outputs import draw_event
+    kp = [[960 + 10 * (j % 3), 300 + 40 * j] for j in range(17)]
+    event = dict(tracks=[dict(id=3, bbox=[800, 250, 1120, 1000], keypoints=kp,
+                              scores=[0.9] * 17, action='drink', action_prob=0.8)])
+    for level in (5, 250):  # a dark and a bright frame
+        img = np.full((1080, 1920, 3), level, np.uint8)
+        out = draw_event(img, event)
+        changed = (np.abs(out.astype(int) - level).max(2) > 60)
+        # the label above the box: rows with drawn pixels between the frame top and the box
+        rows = np.flatnonzero(changed[:250, 800:1400].any(1))
+        assert rows.max() - rows.min() >= 30  # text + bar at least 30 px tall at 1080p
+        # the box's left edge is several pixels wide, not a 1-pixel line
+        cols = np.flatnonzero(changed[600, 780:830])
+        assert len(cols) >= 4
+    small = draw_event(np.full((240, 320, 3), 5, np.uint8),
+                       dict(tracks=[dict(event['tracks'][0], bbox=[100, 60, 180, 230],
+                                         keypoints=[[140, 70 + 9 * j] for j in range(17)])]))
+    assert (np.abs(small.astype(int) - 5).max(2) > 60).sum() > 0

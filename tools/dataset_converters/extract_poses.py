@@ -74,6 +74,13 @@ def parse_args(argv=None):
     pose.add_argument('--chunk', type=int, default=32,
                       help='frames decoded and processed together (default 32)')
     pose.add_argument('--device', default='cpu', help='torch device (default cpu)')
+    pose.add_argument('--backend', default='torch', choices=('torch', 'onnxruntime'),
+                      help='network back-end of the pose model and detector (onnxruntime: '
+                           'the lean numpy path on ONNX Runtime, CPU)')
+    pose.add_argument('--pose-onnx', help='exported pose network (export_onnx.py); default: '
+                      'exported at start-up')
+    pose.add_argument('--det-onnx', help='exported detector network; default: exported at '
+                      'start-up')
     out = p.add_argument_group('output')
     out.add_argument('--out', required=True,
                      help='annotation .pkl, or a folder for per-video AlphaPose results')
@@ -239,15 +246,22 @@ def main(argv=None):
     if args.det_config:
         detector = PersonDetector(args.det_config, args.det_checkpoint, device=args.device,
                                   score_thr=args.det_score_thr, category=args.det_cat_id,
-                                  batch_size=args.det_batch_size)
+                                  batch_size=args.det_batch_size, backend=args.backend,
+                                  onnx_file=args.det_onnx)
     pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device,
-                            batch_size=args.pose_batch_size)
+                            batch_size=args.pose_batch_size, backend=args.backend,
+                            onnx_file=args.pose_onnx)
+    print(f'extract_poses: pose {pose.path}' +
+          (f'; detector {detector.path}' if detector is not None else ''), flush=True)
+    # the back-end is part of a result's identity, so a resumed run does not mix them
+    # (torch, the default, stays out: work dirs from before the option keep resuming)
+    backend_kw = {} if args.backend == 'torch' else dict(backend=args.backend)
     extractor = PoseExtractor(pose, detector=detector, boxes=boxes, chunk=args.chunk,
                               max_persons=args.max_persons)
     fprint = fingerprint(args.pose_config, args.pose_checkpoint, args.det_config,
                          args.det_checkpoint, args.boxes, det_score_thr=args.det_score_thr,
                          det_cat_id=args.det_cat_id, frame_base=args.frame_base,
-                         max_persons=args.max_persons)
+                         max_persons=args.max_persons, **backend_kw)
     tag = '' if shard is None else f'.shard-{shard[0]}-of-{shard[1]}'
     summary = run_extraction(inputs, extractor, work_dir, fprint, overwrite=args.overwrite,
                              progress=not args.no_progress,
