@@ -349,9 +349,11 @@ def _shortfall(path: str, decoded: int, expected: Optional[int]) -> Optional[str
     """The one-line warning for an input that decoded fewer frames than it has."""
     if expected is None or decoded >= expected:
         return None
-    what = 'frame files readable' if osp.isdir(path) else 'frames decoded (the container ' \
-        'says more: cut short or corrupt)'
-    return f'{path}: {decoded} of {expected} frames; {what}'
+    if osp.isdir(path):
+        return f'{path}: {decoded} of {expected} frames readable ({expected - decoded} ' \
+               'frame files do not decode)'
+    return f'{path}: decoded {decoded} of {expected} frames, the count its container ' \
+           'lists (cut short or corrupt)'
 
 
 @dataclass
