@@ -205,3 +205,22 @@ def test_onnxruntime_backend_gives_mmposes_poses(tool, world, tmp_path, capsys):
     for t, (kp, sc) in enumerate(ref):
         assert np.abs(ann['keypoint'][0, t] - kp[0]).max() < 0.05
         np.testing.assert_allclose(ann['keypoint_score'][0, t], sc[0], atol=1e-4)
+
+
+def test_strict_fails_a_cut_video(tool, world, tmp_path, capsys):
+    from lowlight_mm.testing.videos import render_toy_frames, write_video
+    vid = render_toy_frames([ToyActor('drink', (0.3, 0.4))], 12, seed=5)
+    data = open(write_video(str(tmp_path / 'full.avi'), vid.frames), 'rb').read()
+    cut = tmp_path / 'clips' / 'cut.avi'
+    cut.parent.mkdir()
+    cut.write_bytes(data[:len(data) // 2])
+    boxes = tmp_path / 'boxes.json'
+    boxes.write_text(json.dumps(boxes_records('cut', vid.boxes)))
+    args = [str(cut), '--boxes', str(boxes), '--pose-config', TOY_POSE_CONFIG,
+            '--pose-checkpoint', world['ckpt'], '--label', '0', '--no-progress']
+    assert tool.main(args + ['--out', str(tmp_path / 'kept.pkl')]) == 0
+    assert 'cut.avi' in capsys.readouterr().err  # kept, with a warning naming it
+    # the only clip fails: nothing written, exit 2 (3 when others were written)
+    assert tool.main(args + ['--out', str(tmp_path / 'strict.pkl'), '--strict']) == 2
+    assert 'of 12 frames' in capsys.readouterr().err
+    assert not (tmp_path / 'strict.pkl').exists()

@@ -98,6 +98,9 @@ def parse_args(argv=None):
     run = p.add_argument_group('running')
     run.add_argument('--shard', help='I/N: only every N-th video from the I-th (0 <= I < N)')
     run.add_argument('--overwrite', action='store_true', help='redo videos done before')
+    run.add_argument('--strict', action='store_true',
+                     help='a clip that decodes fewer frames than it has (a cut video, '
+                          'unreadable frame files) fails instead of being kept with a warning')
     run.add_argument('--no-progress', action='store_true', help='no progress bar')
     br = p.add_argument_group('annotation (the bridge)')
     br.add_argument('--num-person', type=int, default=2,
@@ -265,7 +268,7 @@ def main(argv=None):
     tag = '' if shard is None else f'.shard-{shard[0]}-of-{shard[1]}'
     summary = run_extraction(inputs, extractor, work_dir, fprint, overwrite=args.overwrite,
                              progress=not args.no_progress,
-                             manifest_name=f'manifest{tag}.json')
+                             manifest_name=f'manifest{tag}.json', strict=args.strict)
     errors.extend(r.error for r in summary.failed)
     print(f'extract_poses: {summary.line()}; results in {work_dir}')
 
