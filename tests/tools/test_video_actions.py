@@ -145,3 +145,34 @@ def test_drawing_scales_with_the_frame_and_shows_on_dark_and_bright():
                        dict(tracks=[dict(event['tracks'][0], bbox=[100, 60, 180, 230],
                                          keypoints=[[140, 70 + 9 * j] for j in range(17)])]))
     assert (np.abs(small.astype(int) - 5).max(2) > 60).sum() > 0
+
+
+def test_ros2_bag_holds_the_costmaps_of_the_run(setup, tmp_path, capsys):
+    """--ros2-bag next to --costmap: one map message per costmap file, on rosbag2's topics."""
+    import pathlib
+    from rosbags.highlevel import AnyReader
+    bag, cm = tmp_path / 'run.mcap', tmp_path / 'cm'
+    cam = ['--camera', '320', '320', '160', '120', '1.2', '0.3']
+    assert setup['tool'].main(_args(setup, '--costmap', str(cm), '--costmap-every', '5',
+                                    '--ros2-bag', str(bag), '--ros2-frame-id', 'odom',
+                                    *cam)) == 0
+    with AnyReader([pathlib.Path(bag)]) as r:
+        topics = {c.topic: c.msgtype for c in r.connections}
+        maps, people = [], 0
+        for conn, _, raw in r.messages():
+            msg = r.deserialize(raw, conn.msgtype)
+            if conn.msgtype == 'nav_msgs/msg/OccupancyGrid':
+                maps.append((msg.header.frame_id, msg.info.width, msg.info.height))
+            elif conn.msgtype == 'map_msgs/msg/OccupancyGridUpdate':
+                maps.append((msg.header.frame_id, None, None))
+            else:
+                people += 1
+    assert topics == {'/social_costmap': 'nav_msgs/msg/OccupancyGrid',
+                      '/social_costmap_updates': 'map_msgs/msg/OccupancyGridUpdate',
+                      '/social_costmap_people': 'visualization_msgs/msg/MarkerArray'}
+    # the default --grid 8 x 8 m at 0.05 m: 160 x 160 cells; one map per costmap file
+    assert len(maps) == len(list(cm.glob('*.yaml'))) == 3
+    assert maps[0] == ('odom', 160, 160) and all(m[0] == 'odom' for m in maps)
+    assert people >= 1
+    assert setup['tool'].main(_args(setup, '--ros2-bag', str(tmp_path / 'b.mcap'))) == 2
+    assert '--ros2-bag/--ros2-publish needs --camera' in capsys.readouterr().err

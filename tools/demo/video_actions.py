@@ -2,8 +2,10 @@
 
 Writes the ActionStream events as JSONL (one event a line, flushed as it
 goes), optionally an annotated video (skeletons, track ids, action labels, a
-confidence bar) and nav2 costmaps (``--costmap``, through
-``lowlight_mm.social.stream.CostmapWriter``), and prints live FPS and the
+confidence bar), nav2 costmaps (``--costmap``, through
+``lowlight_mm.social.stream.CostmapWriter``) and ROS 2 messages, recorded
+(``--ros2-bag``) or live (``--ros2-publish``, through
+``lowlight_mm.social.Ros2Sink``), and prints live FPS and the
 per-stage latency. Ctrl-C stops it cleanly: every line written is a whole
 event and the files are closed. The defaults are the fast online ones: the
 detector every 5th frame (boxes follow the poses in between), no flip test,
@@ -80,6 +82,17 @@ def parse_args(argv=None):
                         'height above the floor (m), downward pitch (rad)')
     p.add_argument('--grid', type=float, nargs=5, default=(0.0, -4.0, 8.0, 8.0, 0.05),
                    metavar=('X0', 'Y0', 'SX', 'SY', 'RES'), help='costmap extent (m)')
+    ros = p.add_argument_group('ROS 2 (docs/social.md; needs --camera, like --costmap)')
+    ros.add_argument('--ros2-bag', help='record the costmap, its updates and the people '
+                     'markers as a rosbag2 (x.mcap: one MCAP file; else a bag folder)')
+    ros.add_argument('--ros2-publish', action='store_true',
+                     help='publish them live on ROS 2\'s DDS wire (Cyclone DDS)')
+    ros.add_argument('--ros2-topic', default='/social_costmap',
+                     help='grid topic; <topic>_updates and <topic>_people beside it')
+    ros.add_argument('--ros2-domain', type=int, default=0, help='DDS domain (ROS_DOMAIN_ID)')
+    ros.add_argument('--ros2-loopback', action='store_true',
+                     help='keep DDS traffic on this machine (127.0.0.1, no multicast)')
+    ros.add_argument('--ros2-frame-id', default='map', help='frame_id of the messages')
     p.add_argument('--print-every', type=int, default=30, help='frames between FPS lines')
     p.add_argument('--device', default='cpu')
     return p.parse_args(argv)
@@ -105,6 +118,26 @@ def _labels(spec, num_outputs):
     except OSError as e:
         raise CLIError(f'--labels {spec}: cannot read: {e}') from None
     return names, None
+
+
+class _Ros2(object):
+    """The Ros2Sink as an EventOutputs sink (it needs no frame)."""
+
+    def __init__(self, args):
+        from lowlight_mm.social import Ros2Sink
+        from lowlight_mm.social.camera import GroundCamera
+        from lowlight_mm.social.costmap import GridSpec
+        self.sink = Ros2Sink(GridSpec.from_extent(*args.grid),
+                             GroundCamera.from_intrinsics(*args.camera), bag=args.ros2_bag,
+                             publish=args.ros2_publish, topic=args.ros2_topic,
+                             domain_id=args.ros2_domain, loopback=args.ros2_loopback,
+                             frame_id=args.ros2_frame_id, every=args.costmap_every)
+
+    def update(self, event, frame):
+        self.sink.update(event)
+
+    def close(self):
+        self.sink.close()
 
 
 def _costmap_writer(args):
@@ -151,9 +184,11 @@ def main(argv=None):
         v = getattr(args, name)
         if v and not osp.exists(v):
             raise CLIError(f'--{name.replace("_", "-")} {v}: no such file')
-    if args.costmap and args.camera is None:
-        raise CLIError('--costmap needs --camera FX FY CX CY HEIGHT PITCH: floor positions '
-                       'from an assumed camera would be wrong without saying so')
+    ros2 = bool(args.ros2_bag or args.ros2_publish)
+    if (args.costmap or ros2) and args.camera is None:
+        raise CLIError(f'{"--costmap" if args.costmap else "--ros2-bag/--ros2-publish"} needs '
+                       '--camera FX FY CX CY HEIGHT PITCH: floor positions from an assumed '
+                       'camera would be wrong without saying so')
     source = int(args.source) if args.source.isdigit() else args.source
     if not isinstance(source, int) and not osp.exists(source):
         raise CLIError(f'{source}: no such video, folder or camera index')
@@ -209,7 +244,8 @@ def main(argv=None):
         print(f'video_actions: {action.filter_note}', flush=True)
     frames = _Frames(source, args.fps)
     outs = EventOutputs(args.out_jsonl, args.out_video, rate,
-                        sinks=[_costmap_writer(args)] if args.costmap else [])
+                        sinks=([_costmap_writer(args)] if args.costmap else []) +
+                        ([_Ros2(args)] if ros2 else []))
     t0 = time.perf_counter()
     n, interrupted, first_label = 0, False, None
     try:
