@@ -40,6 +40,29 @@ truncated to ``mean +- 3 std`` (so ``1 / N(0.8, 0.1)`` cannot blow up), the
 white balance re-applies the brightness gain as well as the red/blue gains
 (so that the darkening factor ``k`` alone sets how dark the result is), and
 quantisation rounds to ``2**bits - 1`` levels after clipping to [0, 1].
+
+Three optional keys, absent from :data:`DEFAULT_RANGES` and set by the
+``arid*`` presets and by calibration (:mod:`.calibrate`), make a camera that
+films at night rather than one that photographs dusk; without them the chain
+is exactly the one above (and so are the outputs of the other presets):
+
+* ``tint`` ``(r, g, b)``: a white-balance error of the camera, linear gains
+  applied after the camera->sRGB matrix (ARID is a few percent warm);
+* ``black`` ``b``: the camera's black point, linear: the output curve maps
+  ``(x - b) / (1 - b)``, crushing the darkest tones to black as video
+  cameras do at night. Real dark footage has a std above its mean (ARID:
+  1.25x); a global darkening ``k`` keeps about the day image's std/mean
+  ratio (0.4-0.5 on COCO-like images, 0.7-0.8 with the noise), a black
+  point raises it;
+* ``chroma_nr`` ``n``: the raw keeps the noise below black (a black-level
+  pedestal: quantisation clips at -1, not 0), white balance and the colour
+  matrix work on signed values, and the chroma ``rgb - luma`` is box-filtered
+  over ``n x n`` pixels before the final clip, as camera ISPs and video
+  codecs suppress colour noise. Without it, noise that is equal in every raw
+  channel is amplified about twice as much in red and blue by the white
+  balance, and the clip at 0 plus the concave gamma turn that into a
+  magenta cast in the dark (the ``extreme`` preset's G sits 20 % below R
+  and B; the same preset without noise is neutral).
 """
 import hashlib
 import math
@@ -49,7 +72,8 @@ import cv2
 import numpy as np
 
 __all__ = [
-    'DEFAULT_RANGES', 'PRESETS', 'resolve_ranges', 'derive_rng',
+    'DEFAULT_RANGES', 'OPTIONAL_RANGES', 'ARID_STATS', 'LUMA709', 'PRESETS',
+    'resolve_ranges', 'derive_rng',
     'sample_params', 'apply', 'apply_reference', 'synthesize',
     'inverse_tonemap', 'rgb2cam_matrix', 'normal_noise', 'XYZ2CAMS',
     'RGB2XYZ'
@@ -79,13 +103,31 @@ DEFAULT_RANGES = dict(
     rgb_gain_mean_std=(0.8, 0.1),  # inverse brightness gain ~ N(0.8, 0.1)
     red_range=(1.9, 2.4),
     blue_range=(1.5, 1.9),
-    darkness='uniform',  # or 'truncnorm'
+    darkness='uniform',  # or 'loguniform', 'truncnorm'
     darkness_range=(0.01, 0.4),
     darkness_mean_std=(0.1, 0.08),  # used by 'truncnorm', cut to darkness_range
     shot_range=(1e-4, 0.012),  # log-uniform
     read_line=(2.18, 1.20, 0.26),  # log read = a * log shot + b + N(0, c)
     bits=(12, 14, 16),
 )
+
+# Keys a preset or override may set but DEFAULT_RANGES leaves out, so that
+# the resolved ranges, parameters and outputs of the presets without them do
+# not change (see the module doc). Values: what "off" means.
+OPTIONAL_RANGES = dict(tint=(1.0, 1.0, 1.0), chroma_nr=0, black=0.0)
+
+# Published dataset statistics, per RGB channel over full scale: the
+# normalisation constants of ARID v1.0 in its authors' code
+# (xuyu0010/ARID_v1, network/config.py) and ARID v1.5's published mean.
+# ARID v1.5 publishes no std: its ``std`` is v1.0's std/mean ratio times its
+# mean, an assumption (the 'arid15' preset's docs say so).
+ARID_STATS = {
+    'arid': dict(mean=(0.0796, 0.0739, 0.0725), std=(0.100, 0.097, 0.090)),
+    'arid15': dict(mean=(0.051, 0.045, 0.044),
+                   std=tuple(round(m * s / m1, 4) for m, s, m1 in zip(
+                       (0.051, 0.045, 0.044), (0.100, 0.097, 0.090),
+                       (0.0796, 0.0739, 0.0725)))),
+}
 
 # Milder or more extreme darkness; each overrides some DEFAULT_RANGES keys.
 PRESETS = {
@@ -94,6 +136,18 @@ PRESETS = {
     'dark': dict(darkness_range=(0.01, 0.1), shot_range=(1e-3, 0.012)),
     'extreme': dict(darkness_range=(0.003, 0.03), shot_range=(4e-3, 0.02),
                     bits=(12, )),
+    # ARID_STATS's mean and std, fitted by lowlight_mm.lowlight.calibrate
+    # (seed 0, spread 3) on the first 100 images of the toy train split; the
+    # command is in docs/data_preparation.md. No noise curve is published:
+    # the shot noise is fixed at (3e-4, 3e-3), the middle of Brooks et al.'s
+    # log range (visible in the shadows, not dominating them), read noise on
+    # their line.
+    'arid': dict(darkness='loguniform', darkness_range=(0.013305, 0.11974),
+                 black=0.0061394, tint=(1.0725, 0.98005, 0.95142), chroma_nr=9,
+                 shot_range=(3e-4, 3e-3)),
+    'arid15': dict(darkness='loguniform', darkness_range=(0.0027084, 0.024375),
+                   black=0.0015448, tint=(1.1825, 0.95927, 0.88154), chroma_nr=9,
+                   shot_range=(3e-4, 3e-3)),
 }
 
 _PAIR_KEYS = ('gamma_range', 'red_range', 'blue_range', 'darkness_range',
@@ -108,7 +162,9 @@ def resolve_ranges(preset='default', **overrides):
         **overrides: keys of :data:`DEFAULT_RANGES`.
 
     Returns:
-        dict: every key of :data:`DEFAULT_RANGES`, tuples as tuples.
+        dict: every key of :data:`DEFAULT_RANGES`, and the keys of
+        :data:`OPTIONAL_RANGES` that the preset or overrides set; tuples as
+        tuples.
 
     Raises:
         ValueError: unknown preset or key, or an invalid range.
@@ -116,13 +172,21 @@ def resolve_ranges(preset='default', **overrides):
     if preset not in PRESETS:
         raise ValueError(f'unknown low-light preset {preset!r}; expected one '
                          f'of {sorted(PRESETS)}')
-    unknown = set(overrides) - set(DEFAULT_RANGES)
+    unknown = set(overrides) - set(DEFAULT_RANGES) - set(OPTIONAL_RANGES)
     if unknown:
         raise ValueError(f'unknown low-light range key(s) {sorted(unknown)}; '
-                         f'expected keys of {sorted(DEFAULT_RANGES)}')
+                         'expected keys of '
+                         f'{sorted(DEFAULT_RANGES) + sorted(OPTIONAL_RANGES)}')
     r = dict(DEFAULT_RANGES)
     r.update(PRESETS[preset])
     r.update({k: v for k, v in overrides.items() if v is not None})
+    if not 0.0 <= r.get('black', 0.0) < 1.0:
+        raise ValueError(f'black must be in [0, 1), got {r["black"]}')
+    if 'tint' in r and (len(r['tint']) != 3 or min(r['tint']) <= 0):
+        raise ValueError(f'tint must be 3 positive gains, got {r["tint"]}')
+    if 'chroma_nr' in r and (int(r['chroma_nr']) != r['chroma_nr']
+                             or r['chroma_nr'] < 0):
+        raise ValueError(f'chroma_nr must be an int >= 0, got {r["chroma_nr"]}')
     for k, v in r.items():
         if isinstance(v, list):
             r[k] = tuple(v)
@@ -133,8 +197,8 @@ def resolve_ranges(preset='default', **overrides):
     if r['darkness_range'][1] > 1:
         raise ValueError('darkness_range must lie in (0, 1], got '
                          f'{r["darkness_range"]}')
-    if r['darkness'] not in ('uniform', 'truncnorm'):
-        raise ValueError("darkness must be 'uniform' or 'truncnorm', got "
+    if r['darkness'] not in ('uniform', 'loguniform', 'truncnorm'):
+        raise ValueError("darkness must be 'uniform', 'loguniform' or 'truncnorm', got "
                          f'{r["darkness"]!r}')
     if not r['bits'] or any(int(b) < 8 or int(b) > 24 for b in r['bits']):
         raise ValueError(f'bits must be values in [8, 24], got {r["bits"]}')
@@ -195,7 +259,8 @@ def sample_params(rng, preset='default', **ranges):
 
     Returns:
         dict: JSON-serialisable ``gamma, rgb_gain, red_gain, blue_gain,
-        rgb2cam`` (3x3 nested list), ``k, shot, read, bits``.
+        rgb2cam`` (3x3 nested list), ``k, shot, read, bits``; and
+        ``tint, chroma_nr, black`` where the ranges set them.
     """
     r = resolve_ranges(preset, **ranges)
     gamma = rng.uniform(*r['gamma_range'])
@@ -208,6 +273,8 @@ def sample_params(rng, preset='default', **ranges):
     lo, hi = r['darkness_range']
     if r['darkness'] == 'uniform':
         k = rng.uniform(lo, hi)
+    elif r['darkness'] == 'loguniform':
+        k = math.exp(rng.uniform(math.log(lo), math.log(hi)))
     else:
         km, ks = r['darkness_mean_std']
         k = _truncnorm(rng, km, ks, lo, hi)
@@ -216,11 +283,19 @@ def sample_params(rng, preset='default', **ranges):
     a, b, c = r['read_line']
     log_read = a * log_shot + b + rng.normal(0.0, c)
     bits = int(r['bits'][rng.integers(len(r['bits']))])
-    return dict(gamma=float(gamma), rgb_gain=1.0 / inv_rgb_gain,
-                red_gain=float(red), blue_gain=float(blue),
-                rgb2cam=rgb2cam.tolist(), k=float(k),
-                shot=float(math.exp(log_shot)), read=float(math.exp(log_read)),
-                bits=bits)
+    out = dict(gamma=float(gamma), rgb_gain=1.0 / inv_rgb_gain,
+               red_gain=float(red), blue_gain=float(blue),
+               rgb2cam=rgb2cam.tolist(), k=float(k),
+               shot=float(math.exp(log_shot)), read=float(math.exp(log_read)),
+               bits=bits)
+    # Fixed camera settings, no draw: the presets without them keep their
+    # random streams and parameters.
+    for key in OPTIONAL_RANGES:
+        if key in r:
+            v = r[key]
+            out[key] = [float(t) for t in v] if key == 'tint' else \
+                (int(v) if key == 'chroma_nr' else float(v))
+    return out
 
 
 def _truncnorm(rng, mean, std, lo, hi):
@@ -288,6 +363,10 @@ def _safe_inverse_gains(gray, params):
     return np.maximum(mask + (1.0 - mask) * inv, inv)
 
 
+# Rec. 709 luma of linear RGB: what chroma_nr keeps.
+LUMA709 = np.array([0.2126, 0.7152, 0.0722])
+
+
 # ---------------------------------------------------------------------------
 # Reference implementation: one readable numpy statement a step.
 # ---------------------------------------------------------------------------
@@ -321,14 +400,23 @@ def apply_reference(img, params, rng, channel_order='rgb'):
     # 3. shot and read noise
     var = np.maximum(x * params['shot'] + params['read'], 0.0)
     x = x + np.sqrt(var) * rng.standard_normal(x.shape)
-    # 4. quantise
+    # 4. quantise (with chroma_nr: signed, below a black-level pedestal)
+    nr = int(params.get('chroma_nr', 0))
+    low = -1.0 if nr else 0.0
     levels = 2.0 ** params['bits'] - 1
-    x = np.round(np.clip(x, 0.0, 1.0) * levels) / levels
+    x = np.round(np.clip(x, low, 1.0) * levels) / levels
     # 5. process: undo the protected gains of step 1, pixel by pixel
     # (plain gains would turn clipped white magenta, see _safe_inverse_gains).
     x = x / safe
-    x = np.clip(x, 0.0, 1.0) @ np.linalg.inv(rgb2cam).T
-    x = np.clip(x, 0.0, 1.0) ** (1.0 / gamma)
+    x = np.clip(x, low, 1.0) @ np.linalg.inv(rgb2cam).T
+    x = x * np.asarray(params.get('tint', (1.0, 1.0, 1.0)))
+    if nr:
+        # chroma noise reduction: box-filter rgb - luma (cv2.blur's border).
+        from scipy.ndimage import uniform_filter
+        y = x @ LUMA709[:, None]
+        x = y + uniform_filter(x - y, size=(nr, nr, 1), mode='mirror')
+    black = params.get('black', 0.0)
+    x = np.clip((x - black) / (1.0 - black), 0.0, 1.0) ** (1.0 / gamma)
     if channel_order == 'bgr':
         x = x[..., ::-1]
     if img.dtype == np.uint8:
@@ -422,8 +510,9 @@ def _log_index():
     return _LOG_INDEX[0]
 
 
-def _output_lut(gamma):
-    """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``.
+def _output_lut(gamma, black=0.0):
+    """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``
+    (with a black point ``b``: ``x`` replaced by ``(x - b) / (1 - b)``).
 
     16 bits, because the darkest tones matter most here: above index 8 one
     index step moves the output by under one level even for gamma 3.5. The
@@ -435,7 +524,19 @@ def _output_lut(gamma):
         t = np.multiply(_log_index(), np.float32(1.0 / gamma))
         cv2.exp(t, t)
         return cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)  # rounds, saturates
+    if black:
+        return _cached(('out', gamma, black), lambda: _black_lut(gamma, black))
     return _cached(('out', gamma), make)
+
+
+def _black_lut(gamma, black):
+    """:func:`_output_lut` with the black point ``black`` (float32, cv2.pow:
+    built for every image, so it must cost well under a millisecond)."""
+    v = np.arange(1 << _OUT_BITS, dtype=np.float32)
+    v = (v - np.float32(black * _U16_MAX)) * np.float32(1.0 / ((1.0 - black) * _U16_MAX))
+    np.clip(v, 0.0, 1.0, out=v)
+    cv2.pow(v, 1.0 / gamma, dst=v)
+    return cv2.convertScaleAbs(v, alpha=255.0).reshape(-1)  # rounds, saturates
 
 
 def _check_image(img):
@@ -480,19 +581,26 @@ def apply(img, params, rng, channel_order='rgb'):
     gains = _gains(params)
     inv = 1.0 / gains
     k = float(params['k'])
+    tint = np.asarray(params.get('tint', (1.0, 1.0, 1.0)), dtype=np.float64)
+    luma = LUMA709
     if channel_order == 'bgr':
         # Work in the image's own order: permute the matrices, not the pixels.
         p = np.eye(3)[::-1]
         rgb2cam, gains, inv = p @ rgb2cam @ p, gains[::-1], inv[::-1]
+        tint, luma = tint[::-1], luma[::-1]
+    nr = int(params.get('chroma_nr', 0))
     levels = float(2 ** int(params['bits']) - 1)
     # The camera image's gray is w . lin with w the column means of rgb2cam
     # (weights summing to 1, positive for these matrices), so it can pass the
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
     gray_w = rgb2cam.mean(axis=0)
-    process = np.linalg.inv(rgb2cam) * gains[None, :]  # white balance, inverse CCM
+    # white balance, inverse CCM, tint
+    process = tint[:, None] * np.linalg.inv(rgb2cam) * gains[None, :]
     c = dict(
-        gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k,
+        gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k, signed=nr > 0,
+        gamma_out=gamma,
+        black=float(params.get('black', 0.0)),
         m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
         # white balance + inverse CCM in one matrix.
         m2=process.astype(np.float32),
@@ -501,18 +609,54 @@ def apply(img, params, rng, channel_order='rgb'):
         m2_u16=(process * (_U16_MAX / levels)).astype(np.float32),
         # highlight pixels undo their own protected gains (see
         # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
-        cam2rgb=np.linalg.inv(rgb2cam),
+        cam2rgb=tint[:, None] * np.linalg.inv(rgb2cam),
         gray_w=gray_w[None].astype(np.float32),
         bound=_INFLECTION / gray_w[gray_w > 0].sum(),
         shot=float(params['shot']), read=float(params['read']), levels=levels)
     h, w = img.shape[:2]
     rows = max(1, _BLOCK_PIXELS // max(w, 1))
+    if nr:
+        # The box filter spans block borders: blocks give the signed linear
+        # image, chroma and the output curve run on the whole of it.
+        lin = np.empty(img.shape, np.float32)
+        for y in range(0, h, rows):
+            lin[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
+        return _finish_signed(lin, img.dtype, c['gamma_out'], luma, nr, c['black'])
     if rows >= h:
         return _apply_block(img, c, rng)
     out = np.empty(img.shape, img.dtype)
     for y in range(0, h, rows):
         out[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
     return out
+
+
+def _finish_signed(x, dtype, gamma_out, luma, nr, black=0.0):
+    """chroma_nr's last steps on the whole signed linear image, in place.
+
+    Args:
+        x (np.ndarray): (H, W, 3) float32, processed linear values (signed).
+        dtype: np.uint8 or np.float32, the output's.
+        gamma_out (float): the output gamma.
+        luma (np.ndarray): (3,) luma weights in the image's channel order.
+        nr (int): box size of the chroma filter.
+        black (float): the black point of the output curve.
+
+    Returns:
+        np.ndarray: (H, W, 3) of ``dtype``.
+    """
+    y = cv2.transform(x, luma[None].astype(np.float32))  # (H, W)
+    y3 = cv2.merge([y, y, y])
+    cv2.subtract(x, y3, dst=x)
+    cv2.blur(x, (nr, nr), dst=x)  # chroma noise reduction
+    cv2.add(x, y3, dst=x)
+    if dtype == np.uint8:
+        idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
+        return np.take(_output_lut(gamma_out, black), idx, mode='clip')
+    if black:
+        np.multiply(np.subtract(x, black, out=x), 1.0 / (1.0 - black), out=x)
+    np.clip(x, 0.0, 1.0, out=x)
+    cv2.pow(x, 1.0 / gamma_out, dst=x)
+    return x
 
 
 def _apply_block(img, c, rng):
@@ -549,6 +693,18 @@ def _apply_block(img, c, rng):
     cv2.accumulateProduct(std, n, x)  # x += std * n, one pass
 
     levels = c['levels']
+    if c['signed']:
+        # 4.-5. chroma_nr: quantise below the black level too (clip at -1),
+        # process on signed values; _finish_signed does the rest.
+        np.multiply(x, levels, out=x)
+        np.clip(x, -levels, levels, out=x)
+        np.rint(x, out=x)
+        np.multiply(x, 1.0 / levels, out=x)
+        xq = x
+        x = cv2.transform(x, c['m2'])
+        if len(hi):
+            x.reshape(-1, 3)[hi] = (xq.reshape(-1, 3)[hi] * hi_inv) @ c['cam2rgb'].T
+        return x
     if img.dtype == np.uint8 and levels <= _U16_MAX:
         # 4. quantise: the saturating, rounding uint16 conversion clips at 0,
         # np.minimum at the top level (cv2.min would read a number as
@@ -562,7 +718,7 @@ def _apply_block(img, c, rng):
         if len(hi):
             v = (q.reshape(-1, 3)[hi] * hi_inv) @ (c['cam2rgb'].T * (_U16_MAX / levels))
             idx.reshape(-1, 3)[hi] = np.clip(np.rint(v), 0, _U16_MAX)
-        return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
+        return np.take(_output_lut(c['gamma_out'], c['black']), idx, mode='clip')  # idx < 2**16: no bounds pass
 
     # 4. quantise. 1/levels is not folded into the next matrix: cv2.transform
     # loses precision (errors ~1e-2) on float32 values above 2**22.
@@ -579,9 +735,11 @@ def _apply_block(img, c, rng):
         x.reshape(-1, 3)[hi] = (xq.reshape(-1, 3)[hi] * hi_inv) @ c['cam2rgb'].T
     if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
         idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
-        return np.take(_output_lut(gamma), idx, mode='clip')  # idx < 2**16: no bounds pass
+        return np.take(_output_lut(c['gamma_out'], c['black']), idx, mode='clip')  # idx < 2**16: no bounds pass
+    if c['black']:
+        np.multiply(np.subtract(x, c['black'], out=x), 1.0 / (1.0 - c['black']), out=x)
     np.clip(x, 0.0, 1.0, out=x)
-    cv2.pow(x, 1.0 / gamma, dst=x)
+    cv2.pow(x, 1.0 / c['gamma_out'], dst=x)
     return x
 
 
