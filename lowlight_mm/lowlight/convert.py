@@ -213,7 +213,8 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
                           backend_cfg=None, *, seed=0, workers=1,
                           shard=(0, 1), merge=False, resume=False,
                           jpeg_quality=95, person_only=False, limit=None,
-                          progress=True, log=print, sleep_per_image=0.0):
+                          progress=True, log=print, sleep_per_image=0.0,
+                          calibrate_to=None, calibrate_frames=20):
     """Convert a COCO-format dataset to its night twin (see the module doc).
 
     Args:
@@ -243,6 +244,15 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         progress (bool): a progress bar on stderr.
         log (callable | None): called with each summary line.
         sleep_per_image (float): slows each image down (interruption tests).
+        calibrate_to (str | dict, optional): ``isp`` only: a stats JSON
+            (``tools/analysis/image_stats.py``), footage (a folder, video or
+            video list) or an :data:`.isp.ARID_STATS` name; the ISP ranges
+            are first fitted so that the twins' statistics match it
+            (:func:`.calibrate.calibrate`, on the first ``calibrate_frames``
+            selected images). The fit is recorded in the annotation file's
+            ``info['night_synthesis']['calibration']`` and in
+            ``calibration.json`` next to the manifest.
+        calibrate_frames (int): source images of the fit.
 
     Returns:
         ConversionResult
@@ -274,6 +284,10 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         raise NightConversionError(f'{out_ann}: the output annotation file must '
                                    'differ from the input (which stays untouched)')
     images = select_images(data, person_only, limit)
+    calibration = None
+    if calibrate_to is not None:
+        cfg, calibration = _calibrate(backend, cfg, calibrate_to, images, img_dir,
+                                      seed, calibrate_frames, log)
 
     # The settings alone, when merging (a GPU model is not loaded for that).
     if isinstance(backend, str):
@@ -289,6 +303,8 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         ann=osp.abspath(ann), img_dir=osp.abspath(img_dir), backend=name,
         seed=seed, jpeg_quality=jpeg_quality, person_only=person_only,
         limit=limit, backend_settings=settings))
+    if calibration is not None:
+        sig['calibration'] = _jsonable(calibration)
 
     os.makedirs(state_dir(out_img_dir), exist_ok=True)
     ctx = dict(data=data, images=images, sig=sig, out_ann=out_ann,
@@ -314,6 +330,9 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
     elif not resume and osp.isfile(jpath):
         os.remove(jpath)
     twin.atomic_write_text(sig_path, json.dumps(sig, sort_keys=True))
+    if calibration is not None:
+        twin.atomic_write_text(osp.join(out_img_dir, 'calibration.json'),
+                               json.dumps(sig['calibration'], indent=1, sort_keys=True))
     _clean_temp_files(out_img_dir)
 
     todo = []
@@ -346,6 +365,42 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         log('run again with --merge (merge=True) once every shard is done')
         return result
     return _finalise(ctx, merge=False, result=result)
+
+
+def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log):
+    """Fit the ISP ranges to ``target`` on the first ``n_frames`` images.
+
+    Returns:
+        tuple[dict, dict]: the backend config with the fitted ranges, and
+        the fit's record (target, fitted ranges, errors; no wall time).
+    """
+    from . import calibrate as cal
+    if backend != 'isp':
+        raise NightConversionError(f'calibrate_to needs the isp backend, got {backend!r}')
+    if n_frames < 1:
+        raise NightConversionError(f'calibrate_frames must be >= 1, got {n_frames}')
+    frames = []
+    for im in images[:n_frames]:
+        img, why = twin.read_image(osp.join(img_dir, im['file_name']))
+        if img is not None:
+            frames.append(img[..., ::-1])  # the fit works in RGB
+    if not frames:
+        raise NightConversionError(f'{img_dir}: no decodable image to calibrate on')
+    preset = cfg.get('preset', 'arid')
+    try:
+        res = cal.calibrate(target, frames, preset=preset, ranges=cfg.get('ranges'),
+                            seed=seed, log=log)
+    except ValueError as e:  # a bad range in the preset or overrides
+        raise NightConversionError(f'calibration: {e}') from None
+    log(f'calibrated to {target if isinstance(target, str) else "stats"} in '
+        f'{res["seconds"]} s: mean err {[round(v, 3) for v in res["errors"]["mean"]]}, '
+        f'std err {[round(v, 3) for v in res["errors"]["std"]]}')
+    # Without the fit's wall time: the record joins the run's signature,
+    # which --resume compares.
+    record = {k: v for k, v in res.items() if k != 'seconds'}
+    record['target_source'] = target if isinstance(target, str) else 'dict'
+    cfg = dict(cfg, preset=preset, ranges=dict(cfg.get('ranges') or {}, **res['ranges']))
+    return cfg, record
 
 
 def _progress(total, disable):
@@ -448,6 +503,8 @@ def _finalise(ctx, merge, result):
     info = dict(backend=sig['backend'], version=__version__, seed=sig['seed'],
                 jpeg_quality=sig['jpeg_quality'], source=osp.basename(ctx['ann']),
                 backend_settings=settings)
+    if 'calibration' in sig:  # the fit that set the ranges (reproducible)
+        info['calibration'] = sig['calibration']
     # The ISP's preset and ranges at the top level too, where readers of
     # earlier files look for them.
     info.update({k: settings[k] for k in ('preset', 'ranges') if k in settings})

@@ -15,6 +15,9 @@ Examples::
         --out-ann data/coco/annotations/person_keypoints_train2017_night.json \\
         --workers 8 --seed 0
 
+    # twins that match one's own night footage (tools/analysis/image_stats.py):
+    ... --calibrate-to work_dirs/robot_stats.json
+
     # two machines, then merge:
     ... --shard 0/2   and   ... --shard 1/2   then   ... --merge
 
@@ -64,8 +67,18 @@ def build_parser():
     p.add_argument('--workers', type=int, default=1,
                    help='worker processes for the isp backend')
     p.add_argument('--seed', type=int, default=0, help='global seed')
-    p.add_argument('--preset', default='default',
-                   help='isp darkness preset: default, mild, dark, extreme')
+    p.add_argument('--preset', default=None,
+                   help='isp darkness preset: default, mild, dark, extreme, '
+                   'arid (ARID v1.0 statistics), arid15 (ARID v1.5); default: '
+                   'default, or arid with --calibrate-to')
+    p.add_argument('--calibrate-to', default=None, metavar='STATS.json|FOLDER',
+                   help='isp: first fit the ranges so that the twins match '
+                   'these statistics (a JSON from tools/analysis/image_stats.py, '
+                   'a folder of night frames, a video, a .txt list of videos, or '
+                   'arid / arid15); the fit goes into the annotation info and '
+                   'calibration.json')
+    p.add_argument('--calibrate-frames', type=int, default=20,
+                   help='source images the calibration fits on')
     p.add_argument('--ranges', default=None,
                    help='JSON dict overriding isp ranges, e.g. '
                    '\'{"darkness_range": [0.02, 0.2]}\'')
@@ -108,7 +121,8 @@ def _ranges(text):
 
 # Which arguments configure which backend.
 BACKEND_OPTIONS = {
-    'isp': lambda a: dict(preset=a.preset, ranges=_ranges(a.ranges)),
+    'isp': lambda a: dict(preset=a.preset or ('arid' if a.calibrate_to else 'default'),
+                          ranges=_ranges(a.ranges)),
     'cyclegan_turbo': lambda a: dict(
         repo=a.cyclegan_repo, sd_turbo=a.sd_turbo, checkpoint=a.cyclegan_ckpt,
         device=a.device, fp16=a.fp16, batch_size=a.batch_size),
@@ -127,7 +141,8 @@ def main(argv=None):
         person_only=args.person_only, limit=args.limit,
         progress=not args.no_progress,
         log=lambda line: print(f'coco_to_night: {line}'),
-        sleep_per_image=args.sleep_per_image)
+        sleep_per_image=args.sleep_per_image, calibrate_to=args.calibrate_to,
+        calibrate_frames=args.calibrate_frames)
     return EXIT_OK if result.complete else EXIT_PARTIAL
 
 

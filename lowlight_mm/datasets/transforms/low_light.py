@@ -75,10 +75,27 @@ class RandomLowLight(BaseTransform):
             ``LoadImage`` gives 'bgr'. Defaults to 'bgr'.
         record_params (bool): store the parameters (or None when skipped) in
             ``results['lowlight_params']``. Defaults to False.
+        calibrate_to (str | dict, optional): fit the ranges at build time so
+            that the degraded images' statistics match these (a stats JSON
+            of ``tools/analysis/image_stats.py``, night footage, or
+            ``'arid'``/``'arid15'``; see :mod:`lowlight_mm.lowlight.calibrate`).
+            The fitted ranges join ``ranges`` and the fit is kept in
+            ``self.calibration``; the fit is seeded by ``seed``.
+        calibrate_images (str, optional): the day images the fit degrades
+            (a folder, e.g. the training images); needed with
+            ``calibrate_to``.
+        calibrate_frames (int): how many of them. Defaults to 20.
+
+    Example::
+
+        dict(type='RandomLowLight', preset='arid',
+             calibrate_to='work_dirs/robot_stats.json',
+             calibrate_images='data/coco/train2017')
     """
 
     def __init__(self, prob=1.0, preset='default', ranges=None, seed=0,
-                 channel_order='bgr', record_params=False):
+                 channel_order='bgr', record_params=False, calibrate_to=None,
+                 calibrate_images=None, calibrate_frames=20):
         if not 0.0 <= prob <= 1.0:
             raise ValueError(f'prob must be in [0, 1], got {prob}')
         if channel_order not in ('rgb', 'bgr'):
@@ -90,8 +107,25 @@ class RandomLowLight(BaseTransform):
         # Validate now, so a bad config fails at build time, not in a worker.
         isp.resolve_ranges(preset, **self.ranges)
         self.seed = int(seed)
+        self.calibration = None
+        if calibrate_to is not None:
+            self._calibrate(calibrate_to, calibrate_images, calibrate_frames)
         self.channel_order = channel_order
         self.record_params = record_params
+
+    def _calibrate(self, target, images, n):
+        """Fit the ranges once, in the process that builds the pipeline (the
+        workers get copies with the fitted ranges)."""
+        from ...lowlight import calibrate as cal
+        from ...lowlight import stats as st
+        if images is None:
+            raise ValueError('RandomLowLight: calibrate_to needs calibrate_images '
+                             '(a folder of the day images to degrade)')
+        frames = st.load_frames(images, max_frames=n)
+        res = cal.calibrate(target, frames, preset=self.preset, ranges=self.ranges,
+                            seed=self.seed)
+        self.ranges = dict(self.ranges, **res['ranges'])
+        self.calibration = res
 
     def transform(self, results):
         """Degrade ``results['img']`` (H, W, 3) in place of the original.

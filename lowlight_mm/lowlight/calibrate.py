@@ -1,0 +1,367 @@
+"""Fit the ISP's ranges so that the twins' statistics match a target's.
+
+The target is a stats dict (:func:`.stats.image_stats`, or just ``mean`` and
+``std`` as for :data:`.isp.ARID_STATS`), or frames to compute it from. The
+twins are the ISP's output on a few source (day) images, resized to at most
+320 pixels a side; each source image ``i`` always draws its parameters and
+noise from ``derive_rng(seed, 'calibrate', i)``, so a candidate's twins vary
+smoothly with the ranges (common random numbers) and the fit is
+deterministic.
+
+The fit sets four camera settings (see :mod:`.isp`), each from the
+statistic it mainly drives; the output is about
+``((tint k x_lin - black) / (1 - black))**(1 / gamma)``:
+
+* darkness: the centre ``c`` of the log-uniform
+  ``darkness_range = (c / spread, c * spread)``, for the mean (monotone: a
+  bracketed 1-D solve);
+* black point ``black = beta * c``, for the std/mean ratio (monotone; as a
+  fraction of ``c``, so that the darkness solve hardly moves the ratio);
+* tint: ``log tint_ch += 0.5 * gamma * log`` of the channel's mean ratio
+  relative to the overall one (half the closed-form step of the power law:
+  the black point makes the curve steeper);
+* noise (only when the target has a noise-level curve): ``shot_range``
+  times a factor ``a``, the read noise following on Brooks et al.'s line
+  (``read_line`` kept); shot noise alone would scale the noise std by
+  ``sqrt(a)``: ``log a += 2 * mean log(target sigma / twin sigma)`` over the
+  shared bins. Read noise is not fitted apart from the shot noise: the black
+  point crushes the darkest tones, where it would show, and a fit of both
+  traded one for the other at 2x on known cameras.
+
+The iteration stops once the channel means are within 2 %, the mean std
+within 3 % and the noise curve within 5 % (well inside the goals: 10, 15,
+25 %), or after ``max_iter`` rounds.
+"""
+import math
+import time
+
+import cv2
+import numpy as np
+
+from . import isp, stats as st
+
+__all__ = ['calibrate', 'simulate', 'compare', 'source_frames', 'TOLERANCES',
+           'target_stats']
+
+#: goals of issue #27: relative errors of the per-channel mean, std and the
+#: noise-level curve (over the intensities both cover).
+TOLERANCES = dict(mean=0.10, std=0.15, noise=0.25)
+_STOP = dict(mean=0.02, std=0.03, noise=0.05)
+_FIT_SIDE = 256
+
+
+def source_frames(frames, side=_FIT_SIDE):
+    """The source images at most ``side`` pixels a side (INTER_AREA).
+
+    Args:
+        frames (list[np.ndarray]): (H, W, 3) uint8 RGB.
+
+    Returns:
+        list[np.ndarray]: resized copies, same order.
+    """
+    out = []
+    for f in frames:
+        s = side / max(f.shape[:2])
+        if s < 1:
+            f = cv2.resize(f, (max(1, round(f.shape[1] * s)), max(1, round(f.shape[0] * s))),
+                           interpolation=cv2.INTER_AREA)
+        out.append(np.ascontiguousarray(f))
+    return out
+
+
+def target_stats(target, max_frames=200):
+    """A stats dict from a dict, a stats JSON path or footage paths.
+
+    Args:
+        target (dict | str | list[str]): a stats dict (``mean``, ``std``,
+            optionally ``noise_curve``), a ``.json`` written by
+            ``image_stats.py``, a preset name of :data:`.isp.ARID_STATS`, or
+            what :func:`.stats.load_frames` reads.
+
+    Returns:
+        dict: with ``mean``, ``std`` and maybe ``noise_curve``.
+    """
+    if isinstance(target, dict):
+        return target
+    if isinstance(target, str) and target in isp.ARID_STATS:
+        return {k: list(v) for k, v in isp.ARID_STATS[target].items()}
+    if isinstance(target, str) and target.lower().endswith('.json'):
+        return st.load_stats(target)
+    return st.image_stats(st.load_frames(target, max_frames=max_frames))
+
+
+def simulate(sources, ranges, seed=0):
+    """The twins of ``sources`` under ``ranges`` (RGB in, RGB out).
+
+    Args:
+        sources (list[np.ndarray]): (H, W, 3) uint8 RGB day images.
+        ranges (dict): complete ranges (:func:`.isp.resolve_ranges`).
+        seed (int): image ``i`` uses ``derive_rng(seed, 'calibrate', i)``.
+
+    Returns:
+        list[np.ndarray]: (H, W, 3) uint8 RGB twins.
+    """
+    out = []
+    for i, img in enumerate(sources):
+        p = isp.sample_params(isp.derive_rng(seed, 'calibrate', i), **ranges)
+        out.append(isp.apply(img, p, isp.derive_rng(seed, 'calibrate', i, 'noise')))
+    return out
+
+
+#: a bin is covered by a set of frames when it holds this share of their
+#: flat pixels (sparser bins are left out: a few thousand pixels of a few
+#: frames give estimates off by 20 %).
+COVER = 0.01
+
+
+def _curve(d):
+    """(edges, intensity, sigma) of a stats dict's noise curve, uncovered
+    bins NaN; None without a curve."""
+    nc = d.get('noise_curve') if d else None
+    if not nc:
+        return None
+    inten = np.array([np.nan if v is None else v for v in nc['intensity']], float)
+    sigma = np.array([np.nan if v is None else v for v in nc['sigma']], float)
+    if nc.get('count') is not None:
+        count = np.asarray(nc['count'], float)
+        sigma[count < COVER * count.sum()] = np.nan
+    return np.asarray(nc['bin_edges'], float), inten, sigma
+
+
+def compare(twin, target):
+    """Relative errors of ``twin``'s statistics against ``target``'s.
+
+    Args:
+        twin, target (dict): stats dicts (``mean``, ``std``, optional
+            ``noise_curve`` on the same bins).
+
+    Returns:
+        dict: ``mean`` and ``std`` (3,) lists of ``twin / target - 1``;
+        ``noise`` (bins,) list of ``sigma ratio - 1`` (None outside the
+        bins both cover, see :data:`COVER`) and ``noise_max`` (max abs over the shared bins), or
+        None without a target curve; ``noise_range`` the shared intensities.
+    """
+    out = dict(mean=(np.divide(twin['mean'], target['mean']) - 1).tolist(),
+               std=(np.divide(twin['std'], target['std']) - 1).tolist(),
+               noise=None, noise_max=None, noise_range=None)
+    a, b = _curve(twin), _curve(target)
+    if a is None or b is None:
+        return out
+    if len(a[0]) != len(b[0]) or not np.allclose(a[0], b[0]):
+        raise ValueError('the noise curves have different bins')
+    shared = np.isfinite(a[2]) & np.isfinite(b[2]) & (b[2] > 0)
+    if not shared.any():
+        return out
+    r = np.full(len(a[2]), np.nan)
+    r[shared] = a[2][shared] / b[2][shared] - 1
+    edges = a[0]
+    idx = np.flatnonzero(shared)
+    out.update(noise=[None if not np.isfinite(v) else float(v) for v in r],
+               noise_max=float(np.nanmax(np.abs(r))),
+               noise_range=[float(edges[idx[0]]), float(edges[idx[-1] + 1])])
+    return out
+
+
+def _twin_stats(twins, bins, with_noise):
+    mean, std = st.channel_stats(twins)
+    d = dict(mean=mean.tolist(), std=std.tolist())
+    if with_noise:
+        nc = st.noise_level_curve(twins, bins=bins)
+        d['noise_curve'] = dict(bin_edges=nc['bin_edges'].tolist(),
+                                intensity=nc['intensity'].tolist(),
+                                sigma=nc['sigma'].tolist(),
+                                count=nc['count'].tolist())
+    return d
+
+
+_LOG_K_MIN = math.log(1e-5)
+_BLACK_MAX, _BETA_MAX = 0.05, 1.0
+
+
+def _solve_increasing(f, lo, hi, target, tol, max_eval=12):
+    """``x`` in [lo, hi] with ``f(x) = target`` for increasing ``f``.
+
+    Regula falsi with the Illinois modification (robust like bisection,
+    near-secant speed); a bound when the target lies outside ``f``'s range.
+    """
+    flo, fhi = f(lo) - target, f(hi) - target
+    if flo >= 0:
+        return lo
+    if fhi <= 0:
+        return hi
+    side = 0
+    x = lo
+    for _ in range(max_eval):
+        x = (lo * fhi - hi * flo) / (fhi - flo)
+        fx = f(x) - target
+        if abs(fx) < tol:
+            break
+        if fx < 0:
+            lo, flo = x, fx
+            if side == -1:
+                fhi /= 2
+            side = -1
+        else:
+            hi, fhi = x, fx
+            if side == 1:
+                flo /= 2
+            side = 1
+    return x
+
+
+def _solve_near(f, x0, step, lo, hi, target, tol):
+    """:func:`_solve_increasing` on a bracket grown from ``x0`` by doubling
+    ``step``: a warm start costs a few evaluations, not a whole bisection."""
+    f0 = f(x0) - target
+    if abs(f0) < tol:
+        return x0
+    sign = 1.0 if f0 < 0 else -1.0  # increasing f: go up when below target
+    a = x0
+    while True:
+        b = min(hi, max(lo, a + sign * step))
+        fb = f(b) - target
+        if (fb > 0) == (f0 < 0) or b in (lo, hi):
+            break
+        a, f0, step = b, fb, 2 * step
+    left, right = (a, b) if a < b else (b, a)
+    return _solve_increasing(f, left, right, target, tol)
+
+
+def _sig(x, digits=5):
+    """``x`` rounded to ``digits`` significant digits (readable manifests)."""
+    return float(f'{x:.{digits}g}')
+
+
+def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
+              max_iter=8, fit_noise=True, fit_black=True, log=None):
+    """Fit darkness, black point, tint (and noise) to ``target``.
+
+    Args:
+        target: see :func:`target_stats`.
+        sources (list[np.ndarray]): (H, W, 3) uint8 RGB day images, e.g. the
+            first 20 of the dataset to convert.
+        preset (str): the starting preset; its other ranges (gamma, gains,
+            bits, ``chroma_nr``) stay.
+        ranges (dict, optional): overrides of the preset to start from.
+        seed (int): the fit's seed.
+        spread (float): ``darkness_range`` is ``(c / spread, c * spread)``
+            (capped at 1), log-uniform: the frames' spread in brightness.
+        max_iter (int): rounds at most.
+        fit_noise (bool): fit ``shot_range`` and ``read_line`` when the
+            target has a noise-level curve.
+        fit_black (bool): fit the black point (linear, at most 0.05 and the
+            darkness centre) to the target's std/mean ratio; else keep the
+            preset's.
+        log (callable, optional): called with one line per round.
+
+    Returns:
+        dict: ``ranges`` (overrides of ``preset``: pass them as ``ranges``
+        with the same preset), ``preset``, ``base_ranges``, ``seed``,
+        ``spread``, ``target`` (mean, std, whether a noise curve), ``twin``
+        (mean, std), ``errors`` (:func:`compare`), ``within`` (bool per
+        statistic, against :data:`TOLERANCES`), ``iterations``, ``sources``,
+        ``seconds``.
+
+    Raises:
+        ValueError: no source image or a bad spread.
+    """
+    t0 = time.perf_counter()
+    if not sources:
+        raise ValueError('calibration needs at least one source image')
+    if spread < 1:
+        raise ValueError(f'spread must be >= 1, got {spread}')
+    tgt = target_stats(target)
+    sources = source_frames(sources)
+    base = isp.resolve_ranges(preset, **(ranges or {}))
+    tcurve = _curve(tgt)
+    with_noise = fit_noise and tcurve is not None
+    bins = len(tcurve[0]) - 1 if with_noise else 32
+    # output ~ (tint k x_lin - black)**(1 / gamma)
+    expo = float(np.mean(base['gamma_range']))
+    lo, hi = base['darkness_range']
+    log_c0 = 0.5 * math.log(lo * hi)
+    # The black point as a fraction beta of the darkness centre c: scaling
+    # c then scales signal and black point alike, the std/mean ratio hardly
+    # moves, and the two 1-D solves below barely interact.
+    x = dict(log_c=log_c0, beta=float(base.get('black', 0.0)) / math.exp(log_c0),
+             log_tint=np.log(np.asarray(base.get('tint', (1.0, 1.0, 1.0)), float)),
+             log_a=0.0)  # noise: common factor of shot and read
+    shot0 = base['shot_range']
+    t_mean, t_std = np.asarray(tgt['mean'], float), np.asarray(tgt['std'], float)
+    goal_mean = math.log(t_mean.mean())
+    goal_cv = math.log(t_std.mean() / t_mean.mean())
+
+    def current(**change):
+        v = dict(x, **change)
+        c = math.exp(v['log_c'])
+        r = dict(darkness='loguniform',
+                 darkness_range=(_sig(c / spread), _sig(min(1.0, c * spread))),
+                 black=_sig(min(v['beta'] * c, _BLACK_MAX)),
+                 tint=tuple(_sig(t) for t in np.exp(v['log_tint'])),
+                 chroma_nr=int(base.get('chroma_nr', 0)))
+        if with_noise:
+            a = math.exp(v['log_a'])
+            # shot * a; read follows on Brooks et al.'s line (read_line kept).
+            r['shot_range'] = (_sig(shot0[0] * a), _sig(shot0[1] * a))
+        return r
+
+    def evaluate(noise=False, **change):
+        fit = current(**change)
+        full = isp.resolve_ranges(preset, **dict(ranges or {}, **fit))
+        return fit, _twin_stats(simulate(sources, full, seed), bins, noise)
+
+    def logs(**change):  # log mean and log std/mean, guarded against all-black
+        tw = evaluate(**change)[1]
+        m, s = max(np.mean(tw['mean']), 1e-6), max(np.mean(tw['std']), 1e-6)
+        return math.log(m), math.log(s / m)
+
+    it, err = 0, None
+    for it in range(1, max_iter + 1):
+        # Coordinate steps, each a monotone 1-D solve: the darkness for the
+        # mean, then the black point for the std/mean ratio.
+        # (The darkness once more after the black point: in the darkest
+        # targets the noise floor does not scale with c.)
+        solve_c = (lambda: _solve_near(lambda v: logs(log_c=v)[0], x['log_c'], 0.5,
+                                       _LOG_K_MIN, 0.0, goal_mean, 0.005))
+        x['log_c'] = solve_c()
+        if fit_black:
+            x['beta'] = _solve_near(lambda v: logs(beta=v)[1], x['beta'], 0.05,
+                                    0.0, _BETA_MAX, goal_cv, 0.01)
+            x['log_c'] = solve_c()
+        fit, twin = evaluate(noise=with_noise)
+        err = compare(twin, tgt)
+        m = np.asarray(twin['mean'])
+        if log:
+            log(f'calibrate: round {it}: mean err '
+                f'{np.round(err["mean"], 3).tolist()}, std err '
+                f'{np.round(err["std"], 3).tolist()}, noise err max '
+                f'{err["noise_max"] if err["noise_max"] is None else round(err["noise_max"], 3)}')
+        # The std is fitted as one ratio; its channel balance follows.
+        done = (np.abs(err['mean']).max() < _STOP['mean']
+                and abs(np.mean(twin['std']) / t_std.mean() - 1) < _STOP['std']
+                and (not with_noise or (err['noise_max'] is not None
+                                        and err['noise_max'] < _STOP['noise'])))
+        if done or it == max_iter:
+            break
+        # Tint: the channels' means relative to the overall one, output
+        # ~ tint**(1 / gamma); half steps, as the black point makes
+        # the output steeper than that power.
+        rel = np.log(t_mean / m) - math.log(t_mean.mean() / m.mean())
+        x['log_tint'] = x['log_tint'] + 0.5 * expo * rel
+        x['log_tint'] -= x['log_tint'].mean()  # the darkness carries the level
+        if with_noise and err['noise'] is not None:
+            # Noise std ~ sqrt(a) at every intensity: the mean log ratio over
+            # the shared bins, doubled.
+            lr = [-math.log1p(v) for v in err['noise'] if v is not None]
+            x['log_a'] = float(np.clip(x['log_a'] + 2 * np.mean(lr), -8, 8))
+    within = dict(mean=bool(np.abs(err['mean']).max() <= TOLERANCES['mean']),
+                  std=bool(np.abs(err['std']).max() <= TOLERANCES['std']),
+                  noise=None if err['noise_max'] is None
+                  else bool(err['noise_max'] <= TOLERANCES['noise']))
+    return dict(ranges=fit, preset=preset, base_ranges=dict(ranges or {}),
+                seed=seed, spread=spread,
+                target=dict(mean=list(map(float, t_mean)), std=list(map(float, t_std)),
+                            noise_curve=tcurve is not None),
+                twin=dict(mean=twin['mean'], std=twin['std']), errors=err,
+                within=within, iterations=it, sources=len(sources),
+                seconds=round(time.perf_counter() - t0, 2))

@@ -1,0 +1,236 @@
+"""Calibration of the ISP to a target's statistics, and the arid presets.
+
+Expected values never come from the code under test: targets are frames
+made with a known ISP setting (or ARID's published constants), and the
+twins' per-channel mean and std are computed here with plain numpy.
+"""
+import json
+import os.path as osp
+
+import cv2
+import numpy as np
+import pytest
+
+from lowlight_mm.datasets import toy
+from lowlight_mm.lowlight import calibrate as cal
+from lowlight_mm.lowlight import isp
+from lowlight_mm.lowlight import stats as st
+
+# A camera unlike the 'arid' preset's start: brighter, warmer, noisier.
+KNOWN = dict(darkness='loguniform', darkness_range=(0.03, 0.12), black=0.003,
+             tint=(1.15, 1.0, 0.88), chroma_nr=9, shot_range=(1.5e-3, 1.5e-2))
+
+
+def _day(seed, n, h=96, w=128):
+    """COCO-like day images: blurred colour blobs over a textured ground."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        img = np.empty((h, w, 3), np.uint8)
+        img[:] = rng.integers(60, 200, 3)
+        for _ in range(8):
+            c = tuple(int(v) for v in rng.integers(0, 256, 3))
+            cv2.circle(img, (int(rng.integers(0, w)), int(rng.integers(0, h))),
+                       int(rng.integers(6, 40)), c, -1)
+        img = cv2.GaussianBlur(img, (0, 0), 1.5)
+        img = np.clip(img + rng.normal(0, 4, img.shape), 0, 255).astype(np.uint8)
+        out.append(img)
+    return out
+
+
+def _numpy_mean_std(frames):
+    px = np.concatenate([f.reshape(-1, 3) for f in frames]).astype(np.float64) / 255
+    return px.mean(axis=0), px.std(axis=0)
+
+
+def _twins(images, preset, ranges, seed=0):
+    """What the converter makes: image i keyed by (seed, i)."""
+    return [isp.synthesize(im, seed, i, preset=preset, **ranges)[0]
+            for i, im in enumerate(images)]
+
+
+@pytest.fixture(scope='module')
+def round_trip():
+    """20 target frames of 20 day images through KNOWN; the fit on those and
+    12 more day images of the same kind, with other seeds (other draws of
+    darkness, gamma and noise)."""
+    day = _day(1, 32)
+    target_frames = _twins(day[:20], 'default', KNOWN, seed=7)
+    target = st.image_stats(target_frames, noise_bins=8)
+    res = cal.calibrate(target, day, preset='arid', seed=0, spread=2.0, max_iter=5)
+    return dict(target_frames=target_frames, target=target, sources=day, res=res)
+
+
+def _covered_sigma(frames):
+    """Noise curve (8 bins), NaN where a bin holds under 1 % of the flat
+    pixels."""
+    nc = st.noise_level_curve(frames, bins=8)
+    sigma = nc['sigma'].copy()
+    sigma[nc['count'] < 0.01 * nc['count'].sum()] = np.nan
+    return sigma
+
+
+def test_round_trip_meets_the_tolerances(round_trip):
+    """Twins made as the converter makes them (seed 3) meet the goals
+    against the target frames: mean 10 %, std 15 % per channel (plain
+    numpy), noise curve 25 % on the bins both cover (the estimator is
+    tested on known noise in test_stats.py)."""
+    res = round_trip['res']
+    t_mean, t_std = _numpy_mean_std(round_trip['target_frames'])
+    twins = _twins(round_trip['sources'], 'arid', res['ranges'], seed=3)
+    m, s = _numpy_mean_std(twins)
+    assert np.all(np.abs(m / t_mean - 1) <= 0.10), (m, t_mean)
+    assert np.all(np.abs(s / t_std - 1) <= 0.15), (s, t_std)
+    a, b = _covered_sigma(twins), _covered_sigma(round_trip['target_frames'])
+    shared = np.isfinite(a) & np.isfinite(b)
+    assert shared.sum() >= 3
+    np.testing.assert_allclose(a[shared], b[shared], rtol=0.25)
+    assert res['within'] == dict(mean=True, std=True, noise=True)
+    # The noise was fitted (the 'arid' start is 5x quieter than KNOWN).
+    assert res['ranges']['shot_range'][0] > 2 * isp.PRESETS['arid']['shot_range'][0]
+
+
+def test_fit_is_deterministic(round_trip):
+    def fit():
+        return cal.calibrate(round_trip['target'], round_trip['sources'][:8],
+                             preset='arid', seed=0, spread=2.0, max_iter=2)
+    a, b = fit(), fit()
+    assert a['ranges'] == b['ranges'] and a['errors'] == b['errors']
+    json.dumps(a)  # JSON-ready for the manifest
+
+
+def test_target_without_noise_curve_keeps_the_noise():
+    res = cal.calibrate(dict(mean=[0.06, 0.05, 0.05], std=[0.07, 0.06, 0.06]),
+                        _day(4, 8), preset='arid', max_iter=2)
+    assert 'shot_range' not in res['ranges'] and res['errors']['noise'] is None
+    with pytest.raises(ValueError, match='at least one source'):
+        cal.calibrate('arid', [])
+
+
+@pytest.fixture(scope='module')
+def toy_val():
+    """The toy val split of make_toy_coco.py's defaults (ids 401-500)."""
+    return [(i + 1, toy.render_image(0, i).image) for i in range(400, 500)]
+
+
+@pytest.mark.parametrize('preset', ['arid', 'arid15'])
+def test_arid_presets_match_the_published_statistics(toy_val, preset):
+    """Goal: on the toy val split, twins' per-channel mean within 10 % of
+    the published one, std within 15 % (ARID v1.5's std is v1.0's
+    std/mean ratio times v1.5's mean, see isp.ARID_STATS)."""
+    twins = [isp.synthesize(img, 0, i, preset=preset, channel_order='bgr')[0][..., ::-1]
+             for i, img in toy_val]
+    m, s = _numpy_mean_std(twins)
+    pub = isp.ARID_STATS[preset]
+    assert np.all(np.abs(m / np.asarray(pub['mean']) - 1) <= 0.10), m
+    assert np.all(np.abs(s / np.asarray(pub['std']) - 1) <= 0.15), s
+
+
+def _gray_ramp():
+    levels = (64, 96, 128, 160, 192, 224, 255)
+    return levels, np.concatenate([np.full((48, 48, 3), v, np.uint8) for v in levels], axis=1)
+
+
+def test_chroma_nr_removes_the_magenta_cast_of_the_dark():
+    """The cast's cause: raw noise equal in every channel, amplified ~2x in R
+    and B by the white balance, then clipped at 0. The 'extreme' preset
+    shows it on gray (G 10 %+ below R and B); with chroma_nr the same
+    camera stays gray within 3 %."""
+    levels, img = _gray_ramp()
+
+    def g_ratio(**over):
+        acc = np.zeros((len(levels), 3))
+        for i in range(24):
+            out, _ = isp.synthesize(img, 0, i, preset='extreme', **over)
+            acc += [out[:, 48 * j:48 * (j + 1)].reshape(-1, 3).mean(0)
+                    for j in range(len(levels))]
+        return acc[:, 1] / ((acc[:, 0] + acc[:, 2]) / 2)
+
+    assert g_ratio()[:4].max() < 0.90
+    np.testing.assert_allclose(g_ratio(chroma_nr=9), 1.0, atol=0.03)
+
+
+def test_arid_keeps_gray_gray_and_shows_noise_in_the_shadows():
+    """With the tint off, gray in is gray out (within 4 %, over 24 draws)
+    at every level that is not black (mean output G >= 4 of 255), and a flat
+    dark patch is visibly noisy."""
+    levels, img = _gray_ramp()
+    acc = np.zeros((len(levels), 3))
+    for i in range(24):
+        out, p = isp.synthesize(img, 0, i, preset='arid', tint=(1.0, 1.0, 1.0))
+        acc += [out[:, 48 * j:48 * (j + 1)].reshape(-1, 3).mean(0)
+                for j in range(len(levels))]
+    acc /= 24
+    lit = acc[:, 1] >= 4
+    assert lit.sum() >= 4
+    np.testing.assert_allclose(acc[lit, 0], acc[lit, 1], rtol=0.04)
+    np.testing.assert_allclose(acc[lit, 2], acc[lit, 1], rtol=0.04)
+    flat = np.full((96, 96, 3), 100, np.uint8)
+    stds = [isp.synthesize(flat, 0, i, preset='arid')[0][8:-8, 8:-8].std()
+            for i in range(8)]
+    assert np.median(stds) > 1.0  # more than one 8-bit level
+
+
+@pytest.mark.parametrize('order', ['rgb', 'bgr'])
+def test_new_keys_fast_path_matches_reference(order):
+    """tint, black and chroma_nr in the fast path and the plain reference,
+    noise off: within one level almost everywhere."""
+    img = _day(5, 1, 120, 160)[0]
+    for i in range(4):
+        p = isp.sample_params(isp.derive_rng(5, i), preset='arid')
+        p.update(shot=1e-12, read=1e-14, k=0.3)
+        fast = isp.apply(img, p, isp.derive_rng(0), channel_order=order)
+        ref = isp.apply_reference(img, p, isp.derive_rng(0), channel_order=order)
+        d = np.abs(fast.astype(int) - ref.astype(int))
+        assert d.mean() < 0.1 and (d <= 1).mean() > 0.98, (i, d.mean())
+        f32 = isp.apply(img.astype(np.float32) / 255, p, isp.derive_rng(0), order)
+        # float32 vs float64 can flip a raw level in the darkest tones
+        assert (np.abs(f32 * 255 - ref) <= 1.5).mean() > 0.999
+
+
+def test_presets_without_the_new_keys_do_not_get_them():
+    for name in ('default', 'mild', 'dark', 'extreme'):
+        r = isp.resolve_ranges(name)
+        assert not set(r) & set(isp.OPTIONAL_RANGES), name
+        assert not set(isp.sample_params(isp.derive_rng(0), preset=name)) & \
+            set(isp.OPTIONAL_RANGES)
+    with pytest.raises(ValueError, match='black must be in'):
+        isp.resolve_ranges('arid', black=1.0)
+    with pytest.raises(ValueError, match='tint must be 3 positive'):
+        isp.resolve_ranges('arid', tint=(1.0, 0.0, 1.0))
+
+
+def test_random_low_light_calibrates_at_build_time(tmp_path):
+    from lowlight_mm.datasets.transforms import RandomLowLight
+    d = tmp_path / 'day'
+    d.mkdir()
+    for i, im in enumerate(_day(6, 6)):
+        cv2.imwrite(str(d / f'{i}.png'), im[..., ::-1])
+    target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
+    t = RandomLowLight(preset='arid', calibrate_to=target, calibrate_images=str(d),
+                       calibrate_frames=6, seed=1)
+    direct = cal.calibrate(target, st.load_frames(str(d)), preset='arid', seed=1)
+    assert t.ranges == direct['ranges'] and t.calibration['within']['mean']
+    with pytest.raises(ValueError, match='calibrate_images'):
+        RandomLowLight(preset='arid', calibrate_to=target)
+
+
+def test_converter_records_the_fit(tmp_path):
+    from lowlight_mm.lowlight.convert import convert_coco_to_night
+    root = str(tmp_path)
+    toy.make_split(root, 'val', 4, seed=3)
+    ann = osp.join(root, 'annotations', 'toy_val.json')
+    target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
+    res = convert_coco_to_night(ann, osp.join(root, 'images', 'val'),
+                                osp.join(root, 'night.json'), osp.join(root, 'night'),
+                                backend_cfg=dict(preset='arid'), calibrate_to=target,
+                                calibrate_frames=4, progress=False, log=None)
+    assert res.n_ok == 4
+    with open(osp.join(root, 'night.json')) as f:
+        info = json.load(f)['info']['night_synthesis']
+    with open(osp.join(root, 'night', 'calibration.json')) as f:
+        record = json.load(f)
+    assert info['calibration'] == record
+    fitted = record['ranges']
+    for k, v in fitted.items():  # the ranges used are the fitted ones
+        assert info['ranges'][k] == v, k
