@@ -90,21 +90,26 @@ def target_stats(target, max_frames=200):
     return st.image_stats(st.load_frames(target, max_frames=max_frames))
 
 
-def simulate(sources, ranges, seed=0):
+def simulate(sources, ranges, seed=0, keys=None):
     """The twins of ``sources`` under ``ranges`` (RGB in, RGB out).
 
     Args:
         sources (list[np.ndarray]): (H, W, 3) uint8 RGB day images.
         ranges (dict): complete ranges (:func:`.isp.resolve_ranges`).
-        seed (int): image ``i`` uses ``derive_rng(seed, 'calibrate', i)``.
+        seed (int): the global seed.
+        keys (list, optional): image ``i`` draws from ``derive_rng(seed,
+            keys[i])`` as :func:`.isp.synthesize` does (the converter passes
+            the image ids: the fit sees the very twins it will write);
+            default ``('calibrate', i)``.
 
     Returns:
         list[np.ndarray]: (H, W, 3) uint8 RGB twins.
     """
     out = []
     for i, img in enumerate(sources):
-        p = isp.sample_params(isp.derive_rng(seed, 'calibrate', i), **ranges)
-        out.append(isp.apply(img, p, isp.derive_rng(seed, 'calibrate', i, 'noise')))
+        key = (keys[i], ) if keys is not None else ('calibrate', i)
+        p = isp.sample_params(isp.derive_rng(seed, *key), **ranges)
+        out.append(isp.apply(img, p, isp.derive_rng(seed, *key, 'noise')))
     return out
 
 
@@ -233,7 +238,7 @@ def _sig(x, digits=5):
 
 
 def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
-              max_iter=8, fit_noise=True, fit_black=True, log=None):
+              max_iter=8, fit_noise=True, fit_black=True, keys=None, log=None):
     """Fit darkness, black point, tint (and noise) to ``target``.
 
     Args:
@@ -252,6 +257,7 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         fit_black (bool): fit the black point (linear, at most 0.05 and the
             darkness centre) to the target's std/mean ratio; else keep the
             preset's.
+        keys (list, optional): the sources' keys (see :func:`simulate`).
         log (callable, optional): called with one line per round.
 
     Returns:
@@ -268,6 +274,8 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
     t0 = time.perf_counter()
     if not sources:
         raise ValueError('calibration needs at least one source image')
+    if keys is not None and len(keys) != len(sources):
+        raise ValueError(f'{len(keys)} keys for {len(sources)} source images')
     if spread < 1:
         raise ValueError(f'spread must be >= 1, got {spread}')
     tgt = target_stats(target)
@@ -308,7 +316,7 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
     def evaluate(noise=False, **change):
         fit = current(**change)
         full = isp.resolve_ranges(preset, **dict(ranges or {}, **fit))
-        return fit, _twin_stats(simulate(sources, full, seed), bins, noise)
+        return fit, _twin_stats(simulate(sources, full, seed, keys), bins, noise)
 
     def logs(**change):  # log mean and log std/mean, guarded against all-black
         tw = evaluate(**change)[1]

@@ -379,17 +379,18 @@ def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log):
         raise NightConversionError(f'calibrate_to needs the isp backend, got {backend!r}')
     if n_frames < 1:
         raise NightConversionError(f'calibrate_frames must be >= 1, got {n_frames}')
-    frames = []
+    frames, keys = [], []
     for im in images[:n_frames]:
         img, why = twin.read_image(osp.join(img_dir, im['file_name']))
         if img is not None:
             frames.append(img[..., ::-1])  # the fit works in RGB
+            keys.append(im['id'])  # the fit sees the twins it will write
     if not frames:
         raise NightConversionError(f'{img_dir}: no decodable image to calibrate on')
     preset = cfg.get('preset', 'arid')
     try:
         res = cal.calibrate(target, frames, preset=preset, ranges=cfg.get('ranges'),
-                            seed=seed, log=log)
+                            seed=seed, keys=keys, log=log)
     except ValueError as e:  # a bad range in the preset or overrides
         raise NightConversionError(f'calibration: {e}') from None
     log(f'calibrated to {target if isinstance(target, str) else "stats"} in '

@@ -25,6 +25,7 @@ def _cases(tmp):
     return {
         'analysis/compare_pipelines.py': [miss, miss, '--out-dir', out],
         'analysis/fit_threshold.py': [miss],
+        'analysis/image_stats.py': [miss, '--out', out + '.json'],
         'analysis/score_histogram.py': [miss, '--out', out + '.png'],
         'analysis/show_night_pairs.py': ['--ann', miss, '--img-dir', tmp, '--out',
                                          out + '.png'],
