@@ -98,7 +98,8 @@ def build_parser():
                    'keypoints)')
     p.add_argument('--seed', type=int, default=0,
                    help='ISP seed when synthesising')
-    p.add_argument('--preset', default='default', help='ISP preset')
+    p.add_argument('--preset', default='default',
+                   help='ISP preset: default, mild, dark, extreme, arid, arid15')
     p.add_argument('--cols', type=int, default=2, help='pairs per row')
     p.add_argument('--thumb-height', type=int, default=240)
     return p
