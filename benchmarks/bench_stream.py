@@ -32,7 +32,9 @@ rendered people's boxes (ours: ``boxes_hook``; the two flows: the same
 replacement), so pose and action do the work of two people. The pose head's
 random weights are scaled up (x3000, as in tests/apis/test_lean.py): at
 mmpose's init no joint is confident, no box could follow a pose, and ours
-would detect on every frame. Pose: the toy
+would detect on every frame. Random poses do not follow their person, so
+boxes that follow them would pile up beside the detections: ours keeps the
+two best (``max_persons=2``), the two people every contender poses. Pose: the toy
 SIKR FastPose-R18 at 128x96 and FastPose-R50 at 256x192; action: the toy
 ST-GCN (configs/action/stgcn_toy5-keypoint-2d.py), window 48, stride 8.
 
@@ -119,7 +121,7 @@ def ours(backend, threads):
                            BatchTopdownPose(pose, backend=backend, flip_test=False,
                                             threads=threads),
                            ActionModel(act), boxes_hook=lambda i, _: boxes[i],
-                           det_every=DET_EVERY, window=WINDOW, stride=STRIDE)
+                           det_every=DET_EVERY, window=WINDOW, stride=STRIDE, max_persons=2)
         t0 = time.perf_counter()
         first, n = None, 0
         for ev in rec(video):
