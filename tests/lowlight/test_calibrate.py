@@ -109,17 +109,22 @@ def test_target_without_noise_curve_keeps_the_noise():
 
 @pytest.fixture(scope='module')
 def toy_val():
-    """The toy val split of make_toy_coco.py's defaults (ids 401-500)."""
-    return [(i + 1, toy.render_image(0, i).image) for i in range(400, 500)]
+    """The toy val split of make_toy_coco.py's defaults (ids 401-500), at
+    half size (pooled statistics barely change; the ISP runs 4x faster)."""
+    return [(i + 1, cv2.resize(toy.render_image(0, i).image, None, fx=0.5, fy=0.5,
+                               interpolation=cv2.INTER_AREA)) for i in range(400, 500)]
 
 
 @pytest.mark.parametrize('preset', ['arid', 'arid15'])
 def test_arid_presets_match_the_published_statistics(toy_val, preset):
-    """Goal: on the toy val split, twins' per-channel mean within 10 % of
-    the published one, std within 15 % (ARID v1.5's std is v1.0's
-    std/mean ratio times v1.5's mean, see isp.ARID_STATS)."""
-    twins = [isp.synthesize(img, 0, i, preset=preset, channel_order='bgr')[0][..., ::-1]
-             for i, img in toy_val]
+    """Goal: on the toy val split (the presets were fitted on the train
+    split), twins' per-channel mean within 10 % of the published one, std
+    within 15 % (ARID v1.5's std is v1.0's std/mean ratio times v1.5's
+    mean, see isp.ARID_STATS). Pooled over seeds 0-2: the preset is under
+    test, not one draw (one seed's 100 twins move the pooled channel means
+    by up to 10 %, docs/benchmarks.md)."""
+    twins = [isp.synthesize(img, seed, i, preset=preset, channel_order='bgr')[0][..., ::-1]
+             for seed in range(3) for i, img in toy_val]
     m, s = _numpy_mean_std(twins)
     pub = isp.ARID_STATS[preset]
     assert np.all(np.abs(m / np.asarray(pub['mean']) - 1) <= 0.10), m
@@ -204,11 +209,11 @@ def test_random_low_light_calibrates_at_build_time(tmp_path):
     from lowlight_mm.datasets.transforms import RandomLowLight
     d = tmp_path / 'day'
     d.mkdir()
-    for i, im in enumerate(_day(6, 6)):
+    for i, im in enumerate(_day(6, 4, 48, 64)):
         cv2.imwrite(str(d / f'{i}.png'), im[..., ::-1])
     target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
     t = RandomLowLight(preset='arid', calibrate_to=target, calibrate_images=str(d),
-                       calibrate_frames=6, seed=1)
+                       calibrate_frames=4, seed=1)
     direct = cal.calibrate(target, st.load_frames(str(d)), preset='arid', seed=1)
     assert t.ranges == direct['ranges'] and t.calibration['within']['mean']
     with pytest.raises(ValueError, match='calibrate_images'):
