@@ -530,13 +530,13 @@ def _output_lut(gamma, black=0.0):
 
 
 def _black_lut(gamma, black):
-    """:func:`_output_lut` with the black point ``black`` (float32, cv2.pow:
-    built for every image, so it must cost well under a millisecond)."""
-    v = np.arange(1 << _OUT_BITS, dtype=np.float32)
-    v = (v - np.float32(black * _U16_MAX)) * np.float32(1.0 / ((1.0 - black) * _U16_MAX))
-    np.clip(v, 0.0, 1.0, out=v)
-    cv2.pow(v, 1.0 / gamma, dst=v)
-    return cv2.convertScaleAbs(v, alpha=255.0).reshape(-1)  # rounds, saturates
+    """:func:`_output_lut` with the black point ``black``: the plain LUT read
+    at the index of ``(x - b) / (1 - b)`` (built for every image, so a
+    gather, not a power; the index rounding is the LUT's own 16 bits)."""
+    i = np.arange(1 << _OUT_BITS, dtype=np.float32)
+    idx = cv2.addWeighted(i, 1.0 / (1.0 - black), i, 0.0, -black * _U16_MAX / (1.0 - black),
+                          dtype=cv2.CV_16U)  # rounds, saturates to [0, 2**16 - 1]
+    return np.take(_output_lut(gamma), idx.reshape(-1))
 
 
 def _check_image(img):
@@ -597,6 +597,13 @@ def apply(img, params, rng, channel_order='rgb'):
     gray_w = rgb2cam.mean(axis=0)
     # white balance, inverse CCM, tint
     process = tint[:, None] * np.linalg.inv(rgb2cam) * gains[None, :]
+    cam2rgb = tint[:, None] * np.linalg.inv(rgb2cam)
+    if nr:
+        # chroma_nr works in (luma, ch0 - luma, ch2 - luma): processing maps
+        # straight there, so that only the two chroma planes are blurred and
+        # one 3x3 transform a block returns to RGB (see _finish_signed).
+        to_ycc = _ycc_matrix(luma)
+        process, cam2rgb = to_ycc @ process, to_ycc @ cam2rgb
     c = dict(
         gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k, signed=nr > 0,
         gamma_out=gamma,
@@ -609,7 +616,7 @@ def apply(img, params, rng, channel_order='rgb'):
         m2_u16=(process * (_U16_MAX / levels)).astype(np.float32),
         # highlight pixels undo their own protected gains (see
         # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
-        cam2rgb=tint[:, None] * np.linalg.inv(rgb2cam),
+        cam2rgb=cam2rgb, from_ycc=np.linalg.inv(_ycc_matrix(luma)).astype(np.float32),
         gray_w=gray_w[None].astype(np.float32),
         bound=_INFLECTION / gray_w[gray_w > 0].sum(),
         shot=float(params['shot']), read=float(params['read']), levels=levels)
@@ -621,7 +628,8 @@ def apply(img, params, rng, channel_order='rgb'):
         lin = np.empty(img.shape, np.float32)
         for y in range(0, h, rows):
             lin[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
-        return _finish_signed(lin, img.dtype, c['gamma_out'], luma, nr, c['black'])
+        return _finish_signed(lin, img.dtype, c['gamma_out'], c['from_ycc'], nr,
+                              c['black'], rows)
     if rows >= h:
         return _apply_block(img, c, rng)
     out = np.empty(img.shape, img.dtype)
@@ -630,28 +638,48 @@ def apply(img, params, rng, channel_order='rgb'):
     return out
 
 
-def _finish_signed(x, dtype, gamma_out, luma, nr, black=0.0):
-    """chroma_nr's last steps on the whole signed linear image, in place.
+def _ycc_matrix(luma):
+    """(3, 3) linear RGB (any channel order) -> (luma, ch0 - luma, ch2 - luma)."""
+    e = np.eye(3)
+    return np.stack([luma, e[0] - luma, e[2] - luma])
+
+
+def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
+    """chroma_nr's last steps on the whole signed image, in place.
+
+    ``t`` holds (luma, ch0 - luma, ch2 - luma): the chroma planes are
+    box-filtered (what the reference writes as ``y + blur(x - y)``; the
+    third chroma is a linear combination of these), then per block of
+    ``rows`` one 3x3 transform back to RGB and the output LUT, which stay in
+    cache.
 
     Args:
-        x (np.ndarray): (H, W, 3) float32, processed linear values (signed).
+        t (np.ndarray): (H, W, 3) float32, processed linear values (signed),
+            in the luma/chroma basis.
         dtype: np.uint8 or np.float32, the output's.
         gamma_out (float): the output gamma.
-        luma (np.ndarray): (3,) luma weights in the image's channel order.
+        from_ycc (np.ndarray): (3, 3) float32, back to the image's channels.
         nr (int): box size of the chroma filter.
         black (float): the black point of the output curve.
+        rows (int, optional): rows per block of the last steps.
 
     Returns:
         np.ndarray: (H, W, 3) of ``dtype``.
     """
-    y = cv2.transform(x, luma[None].astype(np.float32))  # (H, W)
-    y3 = cv2.merge([y, y, y])
-    cv2.subtract(x, y3, dst=x)
-    cv2.blur(x, (nr, nr), dst=x)  # chroma noise reduction
-    cv2.add(x, y3, dst=x)
+    y = cv2.extractChannel(t, 0)
+    cv2.blur(t, (nr, nr), dst=t)  # (the luma plane is put back below)
+    cv2.insertChannel(y, t, 0)
+    rows = rows or t.shape[0]
     if dtype == np.uint8:
-        idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
-        return np.take(_output_lut(gamma_out, black), idx, mode='clip')
+        lut = _output_lut(gamma_out, black)
+        out = np.empty(t.shape, np.uint8)
+        m = from_ycc * np.float32(_U16_MAX)
+        for r in range(0, t.shape[0], rows):
+            idx = cv2.transform(t[r:r + rows], m)
+            idx = cv2.addWeighted(idx, 1.0, idx, 0.0, 0.0, dtype=cv2.CV_16U)  # rounds, saturates
+            out[r:r + rows] = np.take(lut, idx, mode='clip')
+        return out
+    x = cv2.transform(t, from_ycc)
     if black:
         np.multiply(np.subtract(x, black, out=x), 1.0 / (1.0 - black), out=x)
     np.clip(x, 0.0, 1.0, out=x)
