@@ -114,9 +114,10 @@ def simulate(sources, ranges, seed=0, keys=None):
 
 
 #: a bin is covered by a set of frames when it holds this share of their
-#: flat pixels (sparser bins are left out: a few thousand pixels of a few
-#: frames give estimates off by 20 %).
-COVER = 0.01
+#: flat pixels. Sparser bins are left out: in the bright tail of 20 frames
+#: (1-3 % of the pixels, from a few frames) the estimates of twins and
+#: target differed by 25-50 % with the shot noise recovered within 1.3x.
+COVER = 0.03
 
 
 def _curve(d):

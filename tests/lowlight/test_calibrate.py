@@ -62,11 +62,11 @@ def round_trip():
 
 
 def _covered_sigma(frames):
-    """Noise curve (8 bins), NaN where a bin holds under 1 % of the flat
+    """Noise curve (8 bins), NaN where a bin holds under 3 % of the flat
     pixels."""
     nc = st.noise_level_curve(frames, bins=8)
     sigma = nc['sigma'].copy()
-    sigma[nc['count'] < 0.01 * nc['count'].sum()] = np.nan
+    sigma[nc["count"] < 0.03 * nc["count"].sum()] = np.nan
     return sigma
 
 
