@@ -1,0 +1,139 @@
+"""The night presets' cost: converter throughput at 'arid' beside 'default',
+and the calibration fit's wall time (issue #27).
+
+Figures (benchmarks/protocol.py: one warm-up each, then ``--rounds``
+interleaved rounds; the median over all rounds with its min-max):
+
+* ``converter_640x480_<preset>``: the converter's per-image work
+  (``twin.convert_one_isp``: decode + synthesise + encode + atomic write) in
+  ``--workers`` processes on COCO-like 640x480 JPEGs (the same images as
+  benchmarks/bench_lowlight.py), each preset against the decode + encode
+  loop alone. Goal: 'arid' >= 100 img/s on 2 workers.
+* ``calibrate_<n>_frames``: :func:`lowlight_mm.lowlight.calibrate.calibrate`
+  from footage: the stats of ``--frames`` 640x480 target frames (made with a
+  known ISP setting) plus the fit on as many source images. Goal: < 30 s for
+  20 frames.
+* ``toyval_<preset>_seed<s>`` (``--sections toyval --toy-val ANN``): the
+  pooled per-channel mean and std of the preset's twins of a toy split (as
+  ``coco_to_night.py --seed s`` makes them), and their relative errors
+  against :data:`lowlight_mm.lowlight.isp.ARID_STATS`. Goal at 'arid':
+  mean within 10 %, std within 15 %.
+
+Usage::
+
+    python benchmarks/bench_calibrate.py [--workers 2] [--images 200] [--rounds 3] [--frames 20]
+    python benchmarks/bench_calibrate.py --sections toyval \
+        --toy-val work_dirs/toy_coco/annotations/toy_val.json --seeds 5
+"""
+import json
+import argparse
+import os
+import os.path as osp
+import sys
+import tempfile
+import time
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
+from bench_lowlight import _io_only, coco_like_jpeg, run_pass  # noqa: E402
+from protocol import Timing, interleaved, load_average, rate_line  # noqa: E402
+
+
+def toy_val(ann, seeds, presets=('arid', 'arid15')):
+    """Pooled mean/std of each preset's twins of the split, per seed."""
+    from lowlight_mm.lowlight import isp
+    with open(ann) as f:
+        images = json.load(f)['images']
+    img_dir = osp.join(osp.dirname(osp.dirname(ann)), 'images',
+                       osp.basename(ann)[len('toy_'):-len('.json')])
+    days = [(im['id'], cv2.imread(osp.join(img_dir, im['file_name']))) for im in images]
+    for pr in presets:
+        pub = isp.ARID_STATS[pr]
+        for seed in range(seeds):
+            px = np.concatenate([isp.synthesize(d, seed, i, preset=pr, channel_order='bgr')[0]
+                                 .reshape(-1, 3)[:, ::-1] for i, d in days]).astype(float) / 255
+            m, s = px.mean(0), px.std(0)
+            em, es = m / np.asarray(pub['mean']) - 1, s / np.asarray(pub['std']) - 1
+            print(f'toyval_{pr}_seed{seed}: mean RGB {np.round(m, 4).tolist()} '
+                  f'(err {np.round(em, 3).tolist()}), std RGB {np.round(s, 4).tolist()} '
+                  f'(err {np.round(es, 3).tolist()}), G/((R+B)/2) {2 * m[1] / (m[0] + m[2]):.3f}  '
+                  f'[{len(days)} images; goal: mean 10 %, std 15 %]', flush=True)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--workers', type=int, default=2)
+    p.add_argument('--images', type=int, default=200)
+    p.add_argument('--rounds', type=int, default=3)
+    p.add_argument('--frames', type=int, default=20, help='calibration target frames')
+    p.add_argument('--presets', default='default,arid')
+    p.add_argument('--sections', default='converter,calibrate',
+                   help='comma list of converter, calibrate, toyval')
+    p.add_argument('--toy-val', default=None, help='toy annotation file (toyval)')
+    p.add_argument('--seeds', type=int, default=5, help='toyval seeds 0..N-1')
+    args = p.parse_args(argv)
+    sections = args.sections.split(',')
+    if 'toyval' in sections:
+        toy_val(args.toy_val, args.seeds)
+    if not {'converter', 'calibrate'} & set(sections):
+        return 0
+    cv2.setNumThreads(1)
+    from lowlight_mm.lowlight import calibrate as cal
+    from lowlight_mm.lowlight import isp, twin
+    from lowlight_mm.lowlight import stats as st
+    presets = args.presets.split(',')
+    print(f'# knobs: workers={args.workers} images={args.images} (640x480 JPEG q90 in, '
+          f'q95 out) rounds={args.rounds} warmup=1 presets={presets} frames={args.frames} '
+          f'cv2 threads=1 OMP_NUM_THREADS={os.environ.get("OMP_NUM_THREADS")}', flush=True)
+    print(f'# {load_average()}', flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        src = osp.join(tmp, 'src')
+        os.makedirs(src)
+        rng = np.random.default_rng(0)
+        names = [f'{i:012d}.jpg' for i in range(args.images)]
+        for n in names:
+            with open(osp.join(src, n), 'wb') as f:
+                f.write(coco_like_jpeg(rng))
+        tasks = list(enumerate(names))
+
+        def cfg(out, preset):
+            return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
+                        preset=preset, ranges={}, jpeg_quality=95)
+
+        if 'converter' not in sections:
+            tasks = []
+        contenders = {pr: (lambda pr=pr: run_pass(twin.convert_one_isp, tasks, args.workers,
+                                                  cfg(pr, pr))) for pr in presets}
+        contenders['io'] = lambda: run_pass(_io_only, tasks, args.workers, cfg('io', 'default'))
+        t = interleaved(contenders, args.rounds, warmup=1) if tasks else {}
+        for pr in (presets if tasks else []):
+            rate_line(f'converter_640x480_{pr}', t[pr], t['io'], args.images, 'img/s',
+                      note=f'{args.workers} workers each; peer decode_encode_only; '
+                           'goal: arid >= 100 img/s on 2 cores')
+
+        # Calibration: target frames from a known camera, sources other images.
+        imgs = [cv2.imdecode(np.frombuffer(coco_like_jpeg(rng), np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+                for _ in range(2 * args.frames)]
+        known = dict(darkness='loguniform', darkness_range=(0.02, 0.1), black=0.003,
+                     tint=(1.1, 1.0, 0.9), chroma_nr=9, shot_range=(1e-3, 1e-2))
+        target = [isp.synthesize(im, 7, i, **known)[0] for i, im in enumerate(imgs[:args.frames])]
+        sources = imgs[args.frames:]
+        fit = Timing('calibrate')
+        for r in range(args.rounds + 1 if 'calibrate' in sections else 0):  # 0: warm-up
+            t0 = time.perf_counter()
+            res = cal.calibrate(st.image_stats(target), sources, preset="arid")
+            if r:
+                fit.times.append(time.perf_counter() - t0)
+        if fit.times:
+            print(f'calibrate_{args.frames}_frames: {fit.fmt(1.0, "s")}  [target stats of '
+              f'{args.frames} 640x480 frames + fit on {len(sources)} sources (at <= 256 px), '
+                  f'{res["iterations"]} rounds; within {res["within"]}; goal: < 30 s]',
+                  flush=True)
+    print(f'# {load_average()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
