@@ -226,11 +226,15 @@ def test_converter_records_the_fit(tmp_path):
     toy.make_split(root, 'val', 4, seed=3)
     ann = osp.join(root, 'annotations', 'toy_val.json')
     target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
-    res = convert_coco_to_night(ann, osp.join(root, 'images', 'val'),
-                                osp.join(root, 'night.json'), osp.join(root, 'night'),
-                                backend_cfg=dict(preset='arid'), calibrate_to=target,
-                                calibrate_frames=4, progress=False, log=None)
-    assert res.n_ok == 4
+    def run(**kw):
+        return convert_coco_to_night(ann, osp.join(root, 'images', 'val'),
+                                     osp.join(root, 'night.json'), osp.join(root, 'night'),
+                                     backend_cfg=dict(preset='arid'), calibrate_to=target,
+                                     calibrate_frames=4, progress=False, log=None, **kw)
+    assert run().n_ok == 4
+    # --resume refits to the same ranges, so the run's signature matches.
+    again = run(resume=True)
+    assert again.skipped == 4 and again.processed == 0
     with open(osp.join(root, 'night.json')) as f:
         info = json.load(f)['info']['night_synthesis']
     with open(osp.join(root, 'night', 'calibration.json')) as f:
