@@ -3,10 +3,10 @@
 The target is a stats dict (:func:`.stats.image_stats`, or just ``mean`` and
 ``std`` as for :data:`.isp.ARID_STATS`), or frames to compute it from. The
 twins are the ISP's output on a few source (day) images, resized to at most
-320 pixels a side; each source image ``i`` always draws its parameters and
-noise from ``derive_rng(seed, 'calibrate', i)``, so a candidate's twins vary
-smoothly with the ranges (common random numbers) and the fit is
-deterministic.
+256 pixels a side; each source image always draws its parameters and noise
+from the same keys (``derive_rng(seed, 'calibrate', i)``, or the image ids
+that the converter passes), so a candidate's twins vary smoothly with the
+ranges (common random numbers) and the fit is deterministic.
 
 The fit sets four camera settings (see :mod:`.isp`), each from the
 statistic it mainly drives; the output is about
