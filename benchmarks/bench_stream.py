@@ -35,8 +35,11 @@ mmpose's init no joint is confident, no box could follow a pose, and ours
 would detect on every frame. Random poses do not follow their person, so
 boxes that follow them would pile up beside the detections: ours keeps the
 two best (``max_persons=2``), the two people every contender poses. Pose: the toy
-SIKR FastPose-R18 at 128x96 and FastPose-R50 at 256x192; action: the toy
-ST-GCN (configs/action/stgcn_toy5-keypoint-2d.py), window 48, stride 8.
+SIKR FastPose-R18 at width 12 and 128x96 (the demo's,
+configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py) and FastPose-R50 at
+256x192; action: the demo's toy ST-GCN (configs/action/stgcn_toy5-lit-keypoint-2d.py),
+window 48, stride 8. Ours also reports its detector runs per frame: the
+schedule's 1 in 5, plus the re-detections it asks for when a track is lost.
 
 Figures: end-to-end frames/s, per-stage ms of ours, and the latency from the
 first frame to the first action label. Usage::
@@ -58,14 +61,20 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..')))
 sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
 
 import lowlight_mm  # noqa: E402,F401
-from bench_extract import POSE_CONFIGS, quiet, rendered_xyxy  # noqa: E402
+from bench_extract import quiet, rendered_xyxy  # noqa: E402
 from lowlight_mm.apis.inference import (BatchTopdownPose, PersonDetector,  # noqa: E402
                                         resolve_config)
 from lowlight_mm.apis.stream import STAGES, ActionModel, ActionStream  # noqa: E402
 from lowlight_mm.testing.videos import ToyActor, write_toy_video  # noqa: E402
 
 ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..'))
-ACTION_CONFIG = osp.join(ROOT, 'configs/action/stgcn_toy5-keypoint-2d.py')
+# The demo's models (make demo trains them): the toy SIKR FastPose-R18 at width 12
+# and the toy ST-GCN; and FastPose-R50 at 256x192, the paper's pose model.
+POSE_CONFIGS = {
+    'toy-r18w12-128x96': osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py'),
+    'r50-256x192': osp.join(ROOT, 'configs/pose/sikr_fastpose-r50_1xb76-120e_coco-256x192.py'),
+}
+ACTION_CONFIG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
 DETECTORS = {
     'rtmdet-tiny': 'mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py',
     'rtmdet-nano': 'mmpose::../demo/mmdetection_cfg/rtmdet_nano_320-8xb32_coco-person.py',
@@ -128,7 +137,9 @@ def ours(backend, threads):
             n += 1
             if first is None and any(t['action'] for t in ev['tracks']):
                 first = time.perf_counter() - t0
-        return time.perf_counter() - t0, n, first, {k: rec.timing_total[k] / n for k in STAGES}
+        st = {k: rec.timing_total[k] / n for k in STAGES}
+        st['det_runs'] = rec.stats['detections'] / n
+        return time.perf_counter() - t0, n, first, st
     return run
 
 
@@ -221,8 +232,9 @@ def bench_row(args, det_name, size, pose_name, frames, tmp):
     for c in CONTENDERS[:2]:
         ms = ', '.join(f'{k} {np.median([s[k] for s in stages[c]]):.1f}' for k in STAGES)
         tot = 1e3 / med[c]
-        print(f'stream stages {tag} {c} (median of mean ms/frame; {tot:.1f} ms/frame in all): '
-              f'{ms}', flush=True)
+        runs = np.median([s['det_runs'] for s in stages[c]])
+        print(f'stream stages {tag} {c} (median of mean ms/frame; {tot:.1f} ms/frame in all; '
+              f'{runs:.2f} detector runs a frame): {ms}', flush=True)
     print(f'stream first-label latency {tag}: ' + ', '.join(
         f'{c} {np.median(lat[c]):.2f} s' for c in CONTENDERS), flush=True)
     return med
@@ -239,10 +251,10 @@ def main(argv=None):
     import onnxruntime
     import torch
     torch.set_num_threads(args.threads)
-    rows = [((480, 640), 'rtmdet-tiny', 'toy-r18-128x96'),
-            ((480, 640), 'rtmdet-nano', 'toy-r18-128x96'),
-            ((720, 1280), 'rtmdet-tiny', 'toy-r18-128x96'),
-            ((720, 1280), 'rtmdet-nano', 'toy-r18-128x96'),
+    rows = [((480, 640), 'rtmdet-tiny', 'toy-r18w12-128x96'),
+            ((480, 640), 'rtmdet-nano', 'toy-r18w12-128x96'),
+            ((720, 1280), 'rtmdet-tiny', 'toy-r18w12-128x96'),
+            ((720, 1280), 'rtmdet-nano', 'toy-r18w12-128x96'),
             ((480, 640), 'rtmdet-tiny', 'r50-256x192')]
     if args.quick:
         rows, args.rounds = rows[:1], 1
