@@ -68,9 +68,11 @@ class OnnxNet:
     Args:
         path (str): The ``.onnx`` file; its one input takes ``(N, 3, H, W)`` float32.
         threads (int, optional): Intra-op threads (default: ONNX Runtime's own).
+        spin (bool): Let idle pool threads spin-wait (ONNX Runtime's default);
+            off here, since other work shares the cores between runs.
     """
 
-    def __init__(self, path: str, threads: Optional[int] = None):
+    def __init__(self, path: str, threads: Optional[int] = None, spin: bool = False):
         try:
             import onnxruntime as ort
         except ImportError:
@@ -83,6 +85,10 @@ class OnnxNet:
         if threads:
             opts.intra_op_num_threads = int(threads)
             opts.inter_op_num_threads = 1
+        # ONNX Runtime's pool spin-waits after each run by default; online, torch ops
+        # (decoding, the ST-GCN) and a second session run next, and on a few cores the
+        # spinning threads take their time (docs/benchmarks.md, bench_stream).
+        opts.add_session_config_entry('session.intra_op.allow_spinning', '1' if spin else '0')
         try:
             self.session = ort.InferenceSession(path, opts, providers=['CPUExecutionProvider'])
         except Exception as e:  # onnxruntime raises its own Fail/InvalidGraph types

@@ -143,3 +143,17 @@ def test_a_missing_onnxruntime_is_one_line(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, 'onnxruntime', None)  # import now raises ImportError
     with pytest.raises(InputError, match="needs the onnxruntime package"):
         OnnxNet(str(tmp_path / 'x.onnx'))
+
+
+def test_onnxruntime_threads_do_not_spin(pose_model, tmp_path):
+    """Idle pool threads would spin between runs and take the cores torch needs next."""
+    from lowlight_mm.apis.backends import OnnxNet
+    from lowlight_mm.apis.lean import PoseNetwork
+    from lowlight_mm.apis.backends import export_onnx
+    path = export_onnx(PoseNetwork(pose_model), np.zeros((1, 3, 128, 96), np.float32),
+                       str(tmp_path / 'p.onnx'), ['logits'])
+    opts = OnnxNet(path, threads=2).session.get_session_options()
+    assert opts.get_session_config_entry('session.intra_op.allow_spinning') == '0'
+    assert opts.intra_op_num_threads == 2
+    spin = OnnxNet(path, spin=True).session.get_session_options()
+    assert spin.get_session_config_entry('session.intra_op.allow_spinning') == '1'
