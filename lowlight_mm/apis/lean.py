@@ -17,11 +17,13 @@ arithmetic directly:
 
 Both take the pipeline parameters from the model's own config and refuse a
 config whose test pipeline has a transform they do not reproduce, naming it
-(use the mmdet / mmpose pipeline then: ``lean=False``).
+(use the mmdet / mmpose pipeline then: ``lean=False``). The module imports
+torch; :mod:`.inference` imports it only when a model is built.
 """
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
+from torch import nn
 
 from ..utils.cli import InputError
 from .backends import OnnxNet, TorchNet, check_backend, export_onnx
@@ -37,12 +39,7 @@ def _type(t) -> str:
 # ---------------------------------------------------------------------------
 # networks: what is exported and what a back-end runs
 # ---------------------------------------------------------------------------
-def _module_base():
-    import torch.nn as nn
-    return nn.Module
-
-
-class PoseNetwork(_module_base()):
+class PoseNetwork(nn.Module):
     """Backbone, neck and head forward of a top-down estimator: crops in, logits out."""
 
     def __init__(self, model):
@@ -53,7 +50,7 @@ class PoseNetwork(_module_base()):
         return self.model.head.forward(self.model.extract_feat(x))
 
 
-class DetectorNetwork(_module_base()):
+class DetectorNetwork(nn.Module):
     """Backbone, neck and dense head forward of a detector: the head's output lists, flat."""
 
     def __init__(self, model):

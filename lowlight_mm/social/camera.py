@@ -230,3 +230,45 @@ def heading_from_velocity(velocity, default: float = 0.0, min_speed: float = 0.0
     return math.atan2(vy, vx)
 
 
+
+
+class FloorTracks:
+    """Each track's recent floor positions, and the velocity and heading they give.
+
+    The one floor tracker of :class:`~lowlight_mm.social.stream.CostmapWriter`
+    and :class:`~lowlight_mm.social.ros2.Ros2Sink`.
+
+    Args:
+        window_s (float): Positions older than this (s) are dropped, and the
+            velocity is fitted over it (:func:`track_velocity`).
+        forget_s (float): A track not seen for this long is dropped.
+        min_speed (float): Below this speed (m/s) the heading is kept.
+    """
+
+    def __init__(self, window_s: float = 1.0, forget_s: float = 2.0, min_speed: float = 0.0):
+        self.window_s, self.forget_s, self.min_speed = window_s, forget_s, min_speed
+        self.tracks = {}  # id -> [times deque, xy deque, heading, last seen]
+
+    def step(self, track_id: int, t: float, xy: np.ndarray):
+        """Add the floor point ``xy`` (2,) of ``track_id`` at time ``t``.
+
+        Returns:
+            tuple: the velocity ``(2,)`` m/s and the heading (rad).
+        """
+        from collections import deque
+        st = self.tracks.setdefault(track_id, [deque(), deque(), 0.0, -np.inf])
+        times, pts = st[0], st[1]
+        times.append(t)
+        pts.append(xy)
+        st[3] = t
+        while times and times[0] < t - self.window_s:
+            times.popleft()
+            pts.popleft()
+        v = track_velocity(np.array(times), np.array(pts), self.window_s)
+        st[2] = heading_from_velocity(v, default=st[2], min_speed=self.min_speed)
+        return v, st[2]
+
+    def forget(self, t: float):
+        """Drop the tracks not seen since ``t - forget_s``."""
+        for tid in [k for k, s in self.tracks.items() if s[3] < t - self.forget_s]:
+            del self.tracks[tid]

@@ -41,13 +41,12 @@ ROS (epoch) times that advance with the video.
 import dataclasses
 import math
 import time as _time
-from collections import deque
-from typing import Dict, Iterable, Optional
+from typing import Iterable, Optional
 
 import numpy as np
 
 from ..utils.cli import InputError
-from .camera import GroundCamera, foot_point, heading_from_velocity, track_velocity
+from .camera import FloorTracks, GroundCamera, foot_point
 from .costmap import GridSpec, Person, SocialCostmap
 from .nav2 import cost_to_occupancy
 from .ros2_msgs import (ColorRGBA, Header, MapMetaData, Marker, MarkerArray, OccupancyGrid,
@@ -212,14 +211,6 @@ def people_markers(people: Iterable[TrackedPerson], stamp=0.0, frame_id: str = '
     return MarkerArray(markers=markers), shown
 
 
-class _Track:
-    __slots__ = ('times', 'xy', 'heading', 'last_seen')
-
-    def __init__(self):
-        self.times, self.xy = deque(), deque()
-        self.heading, self.last_seen = 0.0, -math.inf
-
-
 class Ros2Sink:
     """Send the costmap and the people to a rosbag2 file and/or live on DDS (module doc).
 
@@ -267,10 +258,9 @@ class Ros2Sink:
         self.static_map, self.every, self.full_every = static_map, int(every), int(full_every)
         self.stamp_origin = stamp_origin
         self.ankle_thr, self.kp_thr = ankle_thr, kp_thr
-        self.window, self.forget_s = velocity_window_s, forget_s
         self.topics = {GRID_TYPE: topic, UPDATE_TYPE: topic + '_updates',
                        MARKERS_TYPE: topic + '_people'}
-        self.tracks: Dict[int, _Track] = {}
+        self.floor = FloorTracks(velocity_window_s, forget_s, self.layer.speed_threshold)
         self.sent = {t: 0 for t in self.topics}   # messages sent, per type
         self.people = []                          # TrackedPerson of the last event
         self._occ = None
@@ -353,22 +343,12 @@ class Ros2Sink:
             xy = self.camera.image_to_ground(uv)
             if not np.isfinite(xy).all():
                 continue
-            st = self.tracks.setdefault(tid, _Track())
-            st.times.append(t)
-            st.xy.append(xy)
-            st.last_seen = t
-            while st.times and st.times[0] < t - self.window:
-                st.times.popleft()
-                st.xy.popleft()
-            v = track_velocity(np.array(st.times), np.array(st.xy), self.window)
-            st.heading = heading_from_velocity(v, default=st.heading,
-                                               min_speed=self.layer.speed_threshold)
+            v, heading = self.floor.step(tid, t, xy)
             skeleton = None if kp is None or sc is None else self._stand_up(uv, xy, kp, sc)
-            people.append(TrackedPerson(tid, float(xy[0]), float(xy[1]), st.heading,
+            people.append(TrackedPerson(tid, float(xy[0]), float(xy[1]), heading,
                                         float(math.hypot(v[0], v[1])), tr.get('action'),
                                         tr.get('action_prob'), skeleton))
-        for tid in [k for k, s in self.tracks.items() if s.last_seen < t - self.forget_s]:
-            del self.tracks[tid]
+        self.floor.forget(t)
         return frame, t, people
 
     def _stand_up(self, uv, xy, keypoints, scores):

@@ -27,30 +27,20 @@ path never holds a half-written file.
 People whose foot point has no floor point (above the horizon) are left out
 of that frame and counted in :attr:`CostmapWriter.dropped`.
 """
-import math
 import os
 import os.path as osp
 import tempfile
-from collections import deque
-from typing import Dict, Optional
+from typing import Optional
 
 import numpy as np
 
 from ..fileio import atomic_path
 from ..utils.cli import InputError
-from .camera import GroundCamera, foot_point, heading_from_velocity, track_velocity
+from .camera import FloorTracks, GroundCamera, foot_point
 from .costmap import GridSpec, Person, SocialCostmap
 from .nav2 import render_costmap, save_map
 
 __all__ = ['CostmapWriter']
-
-
-class _Track:
-    __slots__ = ('times', 'xy', 'heading', 'last_seen')
-
-    def __init__(self):
-        self.times, self.xy = deque(), deque()
-        self.heading, self.last_seen = 0.0, -math.inf
 
 
 def _imwrite(path, img):
@@ -100,9 +90,9 @@ class CostmapWriter:
         self.map_kwargs = dict(mode=mode, negate=negate, occupied_thresh=occupied_thresh,
                                free_thresh=free_thresh)
         self.prefix, self.video, self.fps, self.fourcc = prefix, video, float(fps), fourcc
-        self.ankle_thr, self.window, self.forget_s = ankle_thr, velocity_window_s, forget_s
+        self.ankle_thr = ankle_thr
         self.write_png = write_png
-        self.tracks: Dict[int, _Track] = {}
+        self.floor = FloorTracks(velocity_window_s, forget_s, self.layer.speed_threshold)
         self.written = []     # yaml paths, in order
         self.dropped = 0      # people without a floor point
         self.people = []      # the people of the last event
@@ -144,21 +134,11 @@ class CostmapWriter:
             if not np.isfinite(xy).all():
                 self.dropped += 1
                 continue
-            st = self.tracks.setdefault(tid, _Track())
-            st.times.append(t)
-            st.xy.append(xy)
-            st.last_seen = t
-            while st.times and st.times[0] < t - self.window:
-                st.times.popleft()
-                st.xy.popleft()
-            v = track_velocity(np.array(st.times), np.array(st.xy), self.window)
-            st.heading = heading_from_velocity(v, default=st.heading,
-                                               min_speed=self.layer.speed_threshold)
-            people.append(Person(float(xy[0]), float(xy[1]), heading=st.heading,
+            v, heading = self.floor.step(tid, t, xy)
+            people.append(Person(float(xy[0]), float(xy[1]), heading=heading,
                                  velocity=(float(v[0]), float(v[1])), action=tr.get('action'),
                                  prob=tr.get('action_prob')))
-        for tid in [k for k, s in self.tracks.items() if s.last_seen < t - self.forget_s]:
-            del self.tracks[tid]
+        self.floor.forget(t)
         return frame, people
 
     def update(self, event: dict, frame_bgr: Optional[np.ndarray] = None) -> Optional[np.ndarray]:

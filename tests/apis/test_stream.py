@@ -156,7 +156,7 @@ def test_person_walking_in_is_found_within_det_every():
                             12, seed=9)
     enter, k = 3, 5
 
-    def det(images, i=[0]):
+    def det(images):
         b = _xyxy(toy.boxes[:, det.frame])
         b = b[:1] if det.frame < enter else b
         return [np.concatenate([b, np.full((len(b), 1), 0.95, np.float32)], 1)]
