@@ -202,7 +202,10 @@ def _field(recs: list, name: str, path, default=KeyError):
     try:
         if default is KeyError:
             return list(map(itemgetter(name), recs))
-        return [r.get(name, default) for r in recs]
+        try:  # the field in every record: one C-level pass
+            return list(map(itemgetter(name), recs))
+        except KeyError:
+            return [r.get(name, default) for r in recs]
     except (KeyError, TypeError, AttributeError):
         for i, r in enumerate(recs):
             if not isinstance(r, dict):

@@ -331,7 +331,9 @@ def convert_videos(jobs: Sequence[VideoJob], workers: int = 1, progress: bool = 
         import multiprocessing as mp
         pool = mp.get_context('fork' if 'fork' in mp.get_all_start_methods()
                               else 'spawn').Pool(workers)
-        results = pool.imap(fn, jobs, chunksize=max(1, min(64, len(jobs) // (8 * workers))))
+        # small chunks, so that the workers finish together: the last chunk
+        # of 64 videos could leave one core idle for up to ~0.15 s of a 3 s run
+        results = pool.imap(fn, jobs, chunksize=max(1, min(16, len(jobs) // (8 * workers))))
     else:
         results = map(fn, jobs)
     if progress:

@@ -162,9 +162,8 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
     starts_np = np.r_[np.flatnonzero(np.r_[True, f[1:] != f[:-1]]), n]
     # A live track's last detection is nearly always in one of the last
     # _GROUPS_AHEAD frame groups: all those pairs are scored up front in one
-    # vectorised pass, into one flat list (i's partners are one run of
-    # positions, at near_base[i] + j); pairs after longer gaps are scored on
-    # demand, a frame at a time, into a dict keyed i * n + j.
+    # vectorised pass; pairs after longer gaps are scored on demand, a frame
+    # at a time, into a dict keyed i * n + j.
     pi, pj, lo, hi = _near_pairs(starts_np, _GROUPS_AHEAD)
     near = np.empty(len(pi))
     for c in range(0, len(pi), _PAIR_CHUNK):  # chunks bound memory on crowded videos
@@ -172,10 +171,26 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
         near[c:c + _PAIR_CHUNK] = pair_similarity(
             boxes[a_], keypoints[a_], scores[a_], boxes[b_], keypoints[b_], scores[b_],
             iou_weight)
-    near = near.tolist()
+    num_groups = len(starts_np) - 1
+    group_np = np.repeat(np.arange(num_groups), np.diff(starts_np))
+    ok = near >= min_similarity
+    # The usual lookup, a track continued from the frame group just before,
+    # without a Python pass over the pairs: each position's number of
+    # candidates in the next group and the first of them (similarity, j).
+    nxt = np.flatnonzero(ok & (group_np[pj] == group_np[pi] + 1))
+    n_next = np.bincount(pi[nxt], minlength=n).tolist()
+    first = np.zeros(n, np.int64)
+    first[pi[nxt[::-1]]] = nxt[::-1]  # the lowest pair index of each i wins
+    if len(pj):
+        nxt_j, nxt_s = pj[first].tolist(), near[first].tolist()
+    else:  # one frame group: nothing to continue
+        nxt_j = nxt_s = [0] * n
+    # Any other lookup within _GROUPS_AHEAD groups: i's partners are one run
+    # of positions, pair (i, j) at near_base[i] + j.
     cnt = hi - lo
     near_base = (np.cumsum(cnt) - cnt - lo).tolist()
-    group_of = np.repeat(np.arange(len(starts_np) - 1), np.diff(starts_np)).tolist()
+    near, ok = near.tolist(), ok.tolist()
+    group_of = group_np.tolist()
     far = {}
 
     def score_far(rows, js):
@@ -188,13 +203,6 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
                 boxes[a_], keypoints[a_], scores[a_], boxes[b_], keypoints[b_], scores[b_],
                 iou_weight).tolist()))
 
-    def sim_of(i, g, js):
-        """Similarities of position i with positions js (of frame group g)."""
-        if g - group_of[i] <= _GROUPS_AHEAD:
-            base = near_base[i]
-            return [near[base + j] for j in js]
-        return [far[i * n + j] for j in js]
-
     fl = f.tolist()
     starts = starts_np.tolist()
     tid = [-1] * n          # per sorted position
@@ -202,21 +210,43 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
     last_f = []             # per track: its frame
     live = []               # ids of tracks that may still be continued
     limit = max_gap + 1
-    for g in range(len(starts) - 1):
+    for g in range(num_groups):
         a, b = starts[g], starts[g + 1]
         cur = fl[a]
         matched = None
         if live:
             live = [t for t in live if cur - last_f[t] <= limit]
         if live:
-            js = range(a, b)
-            rows = [last_det[t] for t in live if g - group_of[last_det[t]] > _GROUPS_AHEAD]
-            if rows:
-                score_far(rows, js)
-            pairs = [(s_, t, j) for t in live
-                     for j, s_ in zip(js, sim_of(last_det[t], g, js)) if s_ >= min_similarity]
+            pairs, rows = [], None
+            for t in live:
+                i = last_det[t]
+                d = g - group_of[i]
+                if d == 1:
+                    if n_next[i] == 1:
+                        pairs.append((nxt_s[i], t, nxt_j[i]))
+                    elif n_next[i]:
+                        base = near_base[i]
+                        pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
+                elif d <= _GROUPS_AHEAD:
+                    base = near_base[i]
+                    pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
+                elif rows is None:
+                    rows = [t]
+                else:
+                    rows.append(t)
+            if rows:  # tracks after a longer gap: scored on demand
+                js = range(a, b)
+                score_far([last_det[t] for t in rows], js)
+                for t in rows:
+                    i = last_det[t] * n
+                    pairs += [(s_, t, j) for j in js
+                              if (s_ := far[i + j]) >= min_similarity]
             if len(pairs) == 1:
                 matched = {pairs[0][2]: pairs[0][1]}
+            elif (len(pairs) == 2 and pairs[0][1] != pairs[1][1]
+                  and pairs[0][2] != pairs[1][2]):
+                # two people apart, the usual frame: match_pairs' first case
+                matched = {pairs[0][2]: pairs[0][1], pairs[1][2]: pairs[1][1]}
             elif pairs:
                 matched = match_pairs(pairs, method, len(live), b - a)
         for j in range(a, b):

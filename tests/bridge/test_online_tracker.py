@@ -21,13 +21,17 @@ def _flatten(kp, sc, present, rng):
 
 
 @pytest.mark.parametrize('method', ['hungarian', 'greedy'])
-@pytest.mark.parametrize('seed', [0, 1, 2])
-def test_online_ids_equal_link_tracks(method, seed):
+@pytest.mark.parametrize('seed, people, missing, max_gap', [
+    (0, 4, 0.2, 3), (1, 4, 0.2, 3), (2, 4, 0.2, 3),
+    # crowded and gappy: several candidates a track, gaps past the pairs
+    # scored up front (link_tracks' on-demand path)
+    (3, 6, 0.5, 10), (4, 6, 0.5, 10)])
+def test_online_ids_equal_link_tracks(method, seed, people, missing, max_gap):
     rng = np.random.default_rng(seed)
-    kp, sc, present = synthetic_tracks(60, 4, missing=0.2, crossing=True, seed=seed)
+    kp, sc, present = synthetic_tracks(60, people, missing=missing, crossing=True, seed=seed)
     f, who, boxes, k, s = _flatten(kp, sc, present, rng)
-    offline = link_tracks(f, boxes, k, s, max_gap=3, method=method)
-    tr = OnlineTracker(max_gap=3, method=method)
+    offline = link_tracks(f, boxes, k, s, max_gap=max_gap, method=method)
+    tr = OnlineTracker(max_gap=max_gap, method=method)
     online = np.concatenate([tr.step(int(t), boxes[f == t], k[f == t], s[f == t])
                              for t in np.unique(f)])
     np.testing.assert_array_equal(online, offline)
