@@ -62,7 +62,7 @@ def test_report_json_has_exactly_the_issue_schema(tmp_path):
               open(wd / 'pose/M_a/test/metrics.json', 'w'))
     json.dump({'diff': 0.1, 'ci95': [0.05, 0.15]}, open(wd / 'pose/night_gain.json', 'w'))
     (wd / 'table1').mkdir()
-    rows = [dict(model=m, method=k, threshold=None if k == 'none' else 0.4 + i / 10,
+    rows = [dict(model=m, method=k, threshold=None if k == 'none' else 0.4 + i / 10 + 3.7e-6,
                  val_top1=0.5 + i / 20, test_top1=0.6 if k == 'otsu' else None,
                  chosen=k == 'otsu')
             for m in ('M_b', 'M_a') for i, k in enumerate(('none', 'otsu', 'gmm', 'wmm'))]
@@ -83,6 +83,10 @@ def test_report_json_has_exactly_the_issue_schema(tmp_path):
     assert got['pose']['night_gain'] == {'AP': 0.1, 'ci95': [0.05, 0.15]}
     assert set(got['thresholds']['M_b']) == {'none', 'otsu', 'gmm', 'wmm'}
     assert got['thresholds']['M_b']['none'] == {'threshold': 0.0, 'val_top1': 0.5}
+    # fitted thresholds to 1e-4: 0.5 + 3.7e-6 reads 0.5 (the CPU's last bits stay out)
+    assert got['thresholds']['M_a']['otsu']['threshold'] == 0.5
+    assert got['thresholds']['M_b']['wmm']['threshold'] == 0.7
+    assert got['action']['M_a']['threshold'] == 0.5
     assert set(got['action']) == {'well_lit_top1', 'classes', 'M_b', 'M_a'}
     assert got['action']['classes'] == ['drink', 'jump', 'pickup', 'sit down', 'stand up']
     assert set(got['action']['M_b']) == {'method', 'threshold', 'test_top1', 'confusion',

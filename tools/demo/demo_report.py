@@ -29,6 +29,18 @@ def _f(v):
     return None if v is None else float(v)
 
 
+#: decimals of a fitted threshold in report.json. The keypoint scores'
+#: float32 last bits move with the CPU's instruction set (docs/demo.md, "Why
+#: another machine's numbers differ"), and the GMM and WMM fits carry that
+#: into a threshold's 6th digit; 1e-4 is well below any score difference
+#: that changes which joints a threshold keeps.
+THRESHOLD_DECIMALS = 4
+
+
+def _thr(v):
+    return None if v is None else round(float(v), THRESHOLD_DECIMALS)
+
+
 def collect(wd, timings=None, models=None):
     """Gather the report.json document from the demo's outputs under ``wd``.
 
@@ -60,7 +72,7 @@ def collect(wd, timings=None, models=None):
         for meth in METHODS:
             r = next((r for r in rows if r['model'] == m and r['method'] == meth), None)
             thresholds[m][meth] = dict(
-                threshold=_f(r['threshold']) if r and r['threshold'] is not None else
+                threshold=_thr(r['threshold']) if r and r['threshold'] is not None else
                 (0.0 if meth == 'none' and r else None),
                 val_top1=_f(r['val_top1']) if r else None)
 
@@ -71,7 +83,7 @@ def collect(wd, timings=None, models=None):
         r = next((r for r in rows if r['model'] == m and r.get('chosen')), None)
         conf = (comp.get('confusion') or {}).get(m)
         action[m] = dict(method=r['method'] if r else None,
-                         threshold=(_f(r['threshold']) if r and r['threshold'] is not None
+                         threshold=(_thr(r['threshold']) if r and r['threshold'] is not None
                                     else (0.0 if r else None)),
                          test_top1=_f(r['test_top1']) if r else None,
                          confusion=conf,
