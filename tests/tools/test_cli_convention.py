@@ -48,6 +48,7 @@ def _cases(tmp):
                                                 '--pose-checkpoint', miss, '--out',
                                                 out + '.pkl'],
         'deployment/export_onnx.py': ['pose', miss, miss, out + '.onnx'],
+        'misc/repro_fingerprint.py': ['--config', miss, '--out', out + '.json'],
         'misc/update_metafile.py': [out + '.yml', '--config', osp.join(ROOT, 'configs', 'pose',
                                     'td-hm_res18_toy-128x96.py'), '--metrics', miss],
         # No input file: an impossible count is their bad input.
