@@ -239,7 +239,8 @@ def _sig(x, digits=5):
 
 
 def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
-              max_iter=8, fit_noise=True, fit_black=True, keys=None, log=None):
+              max_iter=8, fit_noise=True, fit_black=True, keys=None, log=None,
+              seeds=None):
     """Fit darkness, black point, tint (and noise) to ``target``.
 
     Args:
@@ -250,6 +251,12 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
             bits, ``chroma_nr``) stay.
         ranges (dict, optional): overrides of the preset to start from.
         seed (int): the fit's seed.
+        seeds (list[int], optional): fit the twins of all these seeds,
+            pooled, instead of ``seed``'s alone. For a preset meant for any
+            seed: one seed's twins of a few hundred images carry that
+            seed's draws of darkness and gamma (their pooled mean moves by
+            several percent from seed to seed), and a fit to them keeps
+            that draw's offset.
         spread (float): ``darkness_range`` is ``(c / spread, c * spread)``
             (capped at 1), log-uniform: the frames' spread in brightness.
         max_iter (int): rounds at most.
@@ -263,7 +270,7 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
 
     Returns:
         dict: ``ranges`` (overrides of ``preset``: pass them as ``ranges``
-        with the same preset), ``preset``, ``base_ranges``, ``seed``,
+        with the same preset), ``preset``, ``base_ranges``, ``seed``, ``seeds``,
         ``spread``, ``target`` (mean, std, whether a noise curve), ``twin``
         (mean, std), ``errors`` (:func:`compare`), ``within`` (bool per
         statistic, against :data:`TOLERANCES`), ``iterations``, ``sources``,
@@ -279,6 +286,9 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         raise ValueError(f'{len(keys)} keys for {len(sources)} source images')
     if spread < 1:
         raise ValueError(f'spread must be >= 1, got {spread}')
+    seeds = [seed] if seeds is None else [int(v) for v in seeds]
+    if not seeds:
+        raise ValueError('seeds must list at least one seed')
     tgt = target_stats(target)
     sources = source_frames(sources)
     base = isp.resolve_ranges(preset, **(ranges or {}))
@@ -317,7 +327,8 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
     def evaluate(noise=False, **change):
         fit = current(**change)
         full = isp.resolve_ranges(preset, **dict(ranges or {}, **fit))
-        return fit, _twin_stats(simulate(sources, full, seed, keys), bins, noise)
+        twins = [t for sd in seeds for t in simulate(sources, full, sd, keys)]
+        return fit, _twin_stats(twins, bins, noise)
 
     def logs(**change):  # log mean and log std/mean, guarded against all-black
         tw = evaluate(**change)[1]
@@ -368,7 +379,7 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
                   noise=None if err['noise_max'] is None
                   else bool(err['noise_max'] <= TOLERANCES['noise']))
     return dict(ranges=fit, preset=preset, base_ranges=dict(ranges or {}),
-                seed=seed, spread=spread,
+                seed=seed, seeds=seeds, spread=spread,
                 target=dict(mean=list(map(float, t_mean)), std=list(map(float, t_std)),
                             noise_curve=tcurve is not None),
                 twin=dict(mean=twin['mean'], std=twin['std']), errors=err,

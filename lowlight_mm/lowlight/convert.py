@@ -220,7 +220,7 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
                           shard=(0, 1), merge=False, resume=False,
                           jpeg_quality=95, person_only=False, limit=None,
                           progress=True, log=print, sleep_per_image=0.0,
-                          calibrate_to=None, calibrate_frames=20):
+                          calibrate_to=None, calibrate_frames=20, calibrate_seeds=1):
     """Convert a COCO-format dataset to its night twin (see the module doc).
 
     Args:
@@ -259,6 +259,10 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
             ``info['night_synthesis']['calibration']`` and in
             ``calibration.json`` next to the manifest.
         calibrate_frames (int): source images of the fit.
+        calibrate_seeds (int): fit the twins of seeds ``seed`` to
+            ``seed + calibrate_seeds - 1``, pooled (the twins written are
+            still ``seed``'s): for ranges meant for any seed, such as a
+            preset. 1, the default, fits the very twins this run writes.
 
     Returns:
         ConversionResult
@@ -276,7 +280,7 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
     cfg, calibration = dict(backend_cfg or {}), None
     if calibrate_to is not None:
         cfg, calibration = _calibrate(backend, cfg, calibrate_to, images, img_dir,
-                                      seed, calibrate_frames, log)
+                                      seed, calibrate_frames, log, calibrate_seeds)
     built, sig = _backend_and_signature(backend, cfg, merge, calibration, ann=ann,
                                         img_dir=img_dir, seed=seed,
                                         jpeg_quality=jpeg_quality,
@@ -411,7 +415,7 @@ def _shard_result(journal, mine, shard, processed, seconds):
                             len(mine) - len(failed), seconds, False)
 
 
-def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log):
+def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log, n_seeds=1):
     """Fit the ISP ranges to ``target`` on the first ``n_frames`` images.
 
     Returns:
@@ -423,6 +427,8 @@ def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log):
         raise NightConversionError(f'calibrate_to needs the isp backend, got {backend!r}')
     if n_frames < 1:
         raise NightConversionError(f'calibrate_frames must be >= 1, got {n_frames}')
+    if n_seeds < 1:
+        raise NightConversionError(f'calibrate_seeds must be >= 1, got {n_seeds}')
     frames, keys = [], []
     for im in images[:n_frames]:
         img, why = twin.read_image(osp.join(img_dir, im['file_name']))
@@ -434,7 +440,8 @@ def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log):
     preset = cfg.get('preset', 'arid')
     try:
         res = cal.calibrate(target, frames, preset=preset, ranges=cfg.get('ranges'),
-                            seed=seed, keys=keys, log=log)
+                            seed=seed, keys=keys, log=log,
+                            seeds=range(seed, seed + n_seeds))
     except ValueError as e:  # a bad range in the preset or overrides
         raise NightConversionError(f'calibration: {e}') from None
     log(f'calibrated to {target if isinstance(target, str) else "stats"} in '

@@ -137,13 +137,15 @@ PRESETS = {
     'extreme': dict(darkness_range=(0.003, 0.03), shot_range=(4e-3, 0.02),
                     bits=(12, )),
     # ARID_STATS's mean and std, fitted by lowlight_mm.lowlight.calibrate
-    # (seed 0, spread 3) on the 400 images of the toy train split, by
-    # the coco_to_night.py --calibrate-to command of docs/data_preparation.md. No noise curve is published:
+    # (spread 3) on the 400 images of the toy train split, by the
+    # coco_to_night.py --calibrate-to command of docs/data_preparation.md:
+    # 'arid' on the twins of seeds 0-3 pooled (--calibrate-seeds 4),
+    # 'arid15' on seed 0's. No noise curve is published:
     # the shot noise is fixed at (3e-4, 3e-3), the middle of Brooks et al.'s
     # log range (visible in the shadows, not dominating them), read noise on
     # their line.
-    'arid': dict(darkness='loguniform', darkness_range=(0.014169, 0.12752),
-                 black=0.0069842, tint=(1.0169, 1.0348, 0.95027), chroma_nr=9,
+    'arid': dict(darkness='loguniform', darkness_range=(0.014741, 0.13267),
+                 black=0.0071956, tint=(1.0182, 1.0301, 0.95347), chroma_nr=9,
                  shot_range=(3e-4, 3e-3)),
     'arid15': dict(darkness='loguniform', darkness_range=(0.0024113, 0.021701),
                    black=0.0014116, tint=(1.1106, 1.0049, 0.89599), chroma_nr=9,

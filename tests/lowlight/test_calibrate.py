@@ -99,6 +99,32 @@ def test_fit_is_deterministic(round_trip):
     json.dumps(a)  # JSON-ready for the manifest
 
 
+def test_pooled_seeds_fit_the_pooled_twins(round_trip):
+    """seeds=[0, 1, 2] fits the twins of all three seeds together: the
+    reported twin statistics are the plain-numpy mean and std of every
+    seed's twins under the fitted ranges; seeds=[s] is seed=s."""
+    sources, target = round_trip['sources'][:6], round_trip['target']
+    res = cal.calibrate(target, sources, preset='arid', seeds=[0, 1, 2], spread=2.0,
+                        max_iter=2, fit_noise=False)
+    full = isp.resolve_ranges('arid', **res['ranges'])
+    twins = []
+    for seed in range(3):
+        for i, im in enumerate(cal.source_frames(sources)):
+            p = isp.sample_params(isp.derive_rng(seed, 'calibrate', i), **full)
+            twins.append(isp.apply(im, p, isp.derive_rng(seed, 'calibrate', i, 'noise')))
+    m, s = _numpy_mean_std(twins)
+    np.testing.assert_allclose(res['twin']['mean'], m, rtol=1e-6)
+    np.testing.assert_allclose(res['twin']['std'], s, rtol=1e-6)
+    assert res['seeds'] == [0, 1, 2]
+    one = cal.calibrate(target, sources, preset='arid', seed=1, spread=2.0, max_iter=2,
+                        fit_noise=False)
+    same = cal.calibrate(target, sources, preset='arid', seeds=[1], spread=2.0, max_iter=2,
+                         fit_noise=False)
+    assert one['ranges'] == same['ranges'] and one['twin'] == same['twin']
+    with pytest.raises(ValueError, match='at least one seed'):
+        cal.calibrate(target, sources, seeds=[])
+
+
 def test_target_without_noise_curve_keeps_the_noise():
     res = cal.calibrate(dict(mean=[0.06, 0.05, 0.05], std=[0.07, 0.06, 0.06]),
                         _day(4, 8), preset='arid', max_iter=2)
@@ -243,3 +269,38 @@ def test_converter_records_the_fit(tmp_path):
     fitted = record['ranges']
     for k, v in fitted.items():  # the ranges used are the fitted ones
         assert info['ranges'][k] == v, k
+
+
+def test_converter_fits_pooled_seeds_and_writes_the_run_seed(tmp_path):
+    """calibrate_seeds=2 at seed 5 fits seeds 5 and 6 pooled (recorded), and
+    the twins written are still seed 5's under the fitted ranges."""
+    from lowlight_mm.lowlight.convert import NightConversionError, convert_coco_to_night
+    root = str(tmp_path)
+    toy.make_split(root, 'val', 3, seed=4)
+    ann = osp.join(root, 'annotations', 'toy_val.json')
+    target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
+
+    def run(n):
+        return convert_coco_to_night(ann, osp.join(root, 'images', 'val'),
+                                     osp.join(root, f'night{n}.json'), osp.join(root, f'night{n}'),
+                                     backend_cfg=dict(preset='arid'), calibrate_to=target,
+                                     calibrate_frames=3, calibrate_seeds=n, seed=5,
+                                     progress=False, log=None)
+    assert run(2).n_ok == 3
+    with open(osp.join(root, 'night2', 'calibration.json')) as f:
+        record = json.load(f)
+    assert record['seeds'] == [5, 6]
+    with open(ann) as f:
+        im = json.load(f)['images'][0]
+    day = cv2.imread(osp.join(root, 'images', 'val', im['file_name']))
+    want = isp.synthesize(day, 5, im['id'], preset='arid', channel_order='bgr',
+                          **record['ranges'])[0]
+    other = isp.synthesize(day, 6, im['id'], preset='arid', channel_order='bgr',
+                           **record['ranges'])[0]
+    got = cv2.imread(osp.join(root, 'night2', im['file_name'])).astype(int)
+    # the written twin is a JPEG of seed 5's twin (its noise and darkness),
+    # not seed 6's
+    d5, d6 = (np.abs(got - t.astype(int)).mean() for t in (want, other))
+    assert d5 < 0.5 * d6, (d5, d6)
+    with pytest.raises(NightConversionError, match='calibrate_seeds must be >= 1'):
+        run(0)

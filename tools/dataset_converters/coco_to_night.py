@@ -68,6 +68,9 @@ def build_parser():
                    'calibration.json')
     p.add_argument('--calibrate-frames', type=int, default=20,
                    help='source images the calibration fits on')
+    p.add_argument('--calibrate-seeds', type=int, default=1,
+                   help='fit the pooled twins of seeds SEED..SEED+N-1 (for ranges '
+                   'meant for any seed, such as a preset); 1: the twins this run writes')
     p.add_argument('--ranges', default=None,
                    help='JSON dict overriding isp ranges, e.g. '
                    '\'{"darkness_range": [0.02, 0.2]}\'')
@@ -121,7 +124,7 @@ def main(argv=None):
         progress=not args.no_progress,
         log=lambda line: print(f'coco_to_night: {line}'),
         sleep_per_image=args.sleep_per_image, calibrate_to=args.calibrate_to,
-        calibrate_frames=args.calibrate_frames)
+        calibrate_frames=args.calibrate_frames, calibrate_seeds=args.calibrate_seeds)
     return EXIT_OK if result.complete else EXIT_PARTIAL
 
 
