@@ -27,8 +27,8 @@ WEIGHTED = [(rel, m) for rel, m in _entries() if m.get('Weights')]
 
 def test_the_zoo_publishes_the_miniatures_three_models():
     names = {m['Name'] for _, m in WEIGHTED}
-    assert {'sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96',
-            'sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96',
+    assert {'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96',
+            'sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96',
             'stgcn_toy5-lit-keypoint-2d'} <= names
 
 
@@ -81,7 +81,7 @@ def test_tools_test_on_the_toy_val_split_gives_the_metafiles_ap(tmp_path):
     import json
     import sys
     entry = next(m for _, m in WEIGHTED
-                 if m['Name'] == 'sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96')
+                 if m['Name'] == 'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96')
     want = next(r['Metrics']['AP'] for r in entry['Results'] if 'night' not in r['Dataset'])
     data = tmp_path / 'toy_coco'
     env = dict(os.environ, OMP_NUM_THREADS='1')

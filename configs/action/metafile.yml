@@ -18,15 +18,15 @@ Models:
     Parameters: 130989
     FLOPs: 40961720
     FLOPs Input: 1x1x2x24x17x3
-    Training Resources: 1 CPU thread, 8 epochs in 65 s wall, on the poses of sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96;
-      `python tools/demo/run_demo.py --train --recipe zoo --work-dir work_dirs/zoo_train`, then `publish_model.py`
+    Training Resources: 1 CPU thread, 8 epochs in 35 s wall, on the poses of sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96;
+      `python tools/demo/run_demo.py --train --recipe zoo --work-dir work_dirs/zoo_train5x`, then `publish_model.py`
       into checkpoints/ (docs/demo.md, "The model zoo's models")
   Results:
   - Task: Skeleton-based Action Recognition
     Dataset: Toy action clips, well lit, val (toy-world)
     Metrics:
-      top1: 0.875
+      top1: 1.0
       top5: 1.0
-      mean1: 0.875
-  Weights: checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-69d1edd5.pth
-  Weights SHA256: 69d1edd570c1d62cf9d61caee7beecc3d450b81fa4c9a2f15d94ab13193db4e9
+      mean1: 1.0
+  Weights: checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth
+  Weights SHA256: 8e27b1bbad5b6ecc2ffadcc23e0cb6ba5c45568bdb17823fae0bc772c91b0301

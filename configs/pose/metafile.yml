@@ -50,8 +50,8 @@ Models:
     Metrics:
       Top 1 Accuracy: 44.05
     Source: 'the paper: ST-GCN top-1 with M_a (trained on COCO and its night twin) poses'
-- Name: sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96
-  Config: configs/pose/sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96.py
+- Name: sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96
+  Config: configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py
   In Collection: SIKR
   Metadata:
     Architecture:
@@ -59,45 +59,46 @@ Models:
     - DUCNeck
     - SIKRHead
     Training Data: Toy world, rendered on the fly, day (toy-world)
-    Iterations: 1950
+    Iterations: 3250
     Batch Size: 32
     Parameters: 424037
     FLOPs: 87032448
     FLOPs Input: 1x3x128x96
-    Training Resources: 1 CPU thread (2-core AMD EPYC shared with other work), 1950 iterations x batch
-      32 in 1866 s wall; `python tools/demo/run_demo.py --train --recipe zoo --work-dir work_dirs/zoo_train`,
-      then `publish_model.py` into checkpoints/ (docs/demo.md, "The model zoo's models")
+    Training Resources: 1 CPU thread (2-core AMD EPYC, nothing else running), 3250 iterations x batch
+      32 in 1357 s wall, M_b and M_a side by side; `python tools/demo/run_demo.py --train --recipe zoo
+      --work-dir work_dirs/zoo_train5x`, then `publish_model.py` into checkpoints/ (docs/demo.md, "The
+      model zoo's models")
   Results:
   - Task: Body 2D Keypoint
     Dataset: Toy world val (toy-world)
     Metrics:
-      AP: 0.4884
-      AP .5: 0.7326
-      AP .75: 0.5363
-      AP (M): 0.5758
-      AP (L): 0.2609
-      AR: 0.5825
-      AR .5: 0.797
-      AR .75: 0.6316
-      AR (M): 0.5959
-      AR (L): 0.5725
+      AP: 0.5316
+      AP .5: 0.7497
+      AP .75: 0.5427
+      AP (M): 0.6266
+      AP (L): 0.3232
+      AR: 0.6308
+      AR .5: 0.8095
+      AR .75: 0.6541
+      AR (M): 0.6413
+      AR (L): 0.6471
   - Task: Body 2D Keypoint
     Dataset: Toy world val, night twin (toy-world)
     Metrics:
-      AP: 0.1604
-      AP .5: 0.3407
-      AP .75: 0.1378
-      AP (M): 0.2718
-      AP (L): 0.0398
-      AR: 0.2777
-      AR .5: 0.4987
-      AR .75: 0.2632
-      AR (M): 0.2874
-      AR (L): 0.251
-  Weights: checkpoints/sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96_20261221-93963dd8.pth
-  Weights SHA256: 93963dd882be4cea40b5567032e8bb35eb65229609abd61087edec2f213b0c3e
-- Name: sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96
-  Config: configs/pose/sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96.py
+      AP: 0.1887
+      AP .5: 0.3579
+      AP .75: 0.1631
+      AP (M): 0.2825
+      AP (L): 0.0641
+      AR: 0.2817
+      AR .5: 0.4536
+      AR .75: 0.2732
+      AR (M): 0.2933
+      AR (L): 0.2431
+  Weights: checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth
+  Weights SHA256: f5aba87f1508d59a5db52573a9e2d114b7bfeb3d129f3d55f6ae6f28d2195db1
+- Name: sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96
+  Config: configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py
   In Collection: SIKR
   Metadata:
     Architecture:
@@ -105,40 +106,41 @@ Models:
     - DUCNeck
     - SIKRHead
     Training Data: Toy world, rendered on the fly, day and night ('arid15' ISP preset) (toy-world)
-    Iterations: 1950
+    Iterations: 3250
     Batch Size: 32
     Parameters: 424037
     FLOPs: 87032448
     FLOPs Input: 1x3x128x96
-    Training Resources: 1 CPU thread (2-core AMD EPYC shared with other work), 1950 iterations x batch
-      32 in 1903 s wall; `python tools/demo/run_demo.py --train --recipe zoo --work-dir work_dirs/zoo_train`,
-      then `publish_model.py` into checkpoints/ (docs/demo.md, "The model zoo's models")
+    Training Resources: 1 CPU thread (2-core AMD EPYC, nothing else running), 3250 iterations x batch
+      32 in 1351 s wall, M_b and M_a side by side; `python tools/demo/run_demo.py --train --recipe zoo
+      --work-dir work_dirs/zoo_train5x`, then `publish_model.py` into checkpoints/ (docs/demo.md, "The
+      model zoo's models")
   Results:
   - Task: Body 2D Keypoint
     Dataset: Toy world val (toy-world)
     Metrics:
-      AP: 0.3043
-      AP .5: 0.5364
-      AP .75: 0.3231
-      AP (M): 0.3843
-      AP (L): 0.1529
-      AR: 0.4043
-      AR .5: 0.6366
-      AR .75: 0.4486
-      AR (M): 0.4091
-      AR (L): 0.4275
+      AP: 0.3536
+      AP .5: 0.5649
+      AP .75: 0.3804
+      AP (M): 0.4444
+      AP (L): 0.16
+      AR: 0.4642
+      AR .5: 0.6742
+      AR .75: 0.5038
+      AR (M): 0.4713
+      AR (L): 0.4804
   - Task: Body 2D Keypoint
     Dataset: Toy world val, night twin (toy-world)
     Metrics:
-      AP: 0.2127
-      AP .5: 0.4422
-      AP .75: 0.1745
-      AP (M): 0.2952
-      AP (L): 0.1259
-      AR: 0.314
-      AR .5: 0.5689
-      AR .75: 0.3008
-      AR (M): 0.3182
-      AR (L): 0.3294
-  Weights: checkpoints/sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96_20261221-25f19154.pth
-  Weights SHA256: 25f19154c5ba8fecd0b08b797daae52f06d1685a12b41aa8968000bf772e7c46
+      AP: 0.2595
+      AP .5: 0.4974
+      AP .75: 0.2374
+      AP (M): 0.3486
+      AP (L): 0.1283
+      AR: 0.3697
+      AR .5: 0.6115
+      AR .75: 0.3709
+      AR (M): 0.3692
+      AR (L): 0.4235
+  Weights: checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96_20261221-03e94c42.pth
+  Weights SHA256: 03e94c429e8c1a26eed2de25df71c96e78e28bd0f45a905843d36fbcf437ec5a

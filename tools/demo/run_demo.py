@@ -79,16 +79,16 @@ PRIORITY = ('train_mb', 'train_ma', 'videos', 'world', 'night', 'extract_lit',
             'fig4', 'publish', 'report')
 TRAIN_STAGES = ('train_mb', 'train_ma', 'train_action')
 MODELS = ('M_b', 'M_a')
-# --train's pose configs: the demo's 10-minute recipe, or the zoo's (three
+# --train's pose configs: the demo's 10-minute recipe, or the zoo's (five
 # times the iterations; M_a's night at the 'arid15' preset, docs/model_zoo.md).
 RECIPES = dict(
     demo=dict(M_b='configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py',
               M_a='configs/pose/sikr_fastpose-r18w12_toy-online-night-128x96.py'),
-    zoo=dict(M_b='configs/pose/sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96.py',
-             M_a='configs/pose/sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96.py'))
+    zoo=dict(M_b='configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py',
+             M_a='configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py'))
 # The model zoo's entries the default run uses (names in configs/*/metafile.yml).
-ZOO_MODELS = dict(M_b='sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96',
-                  M_a='sikr_fastpose-r18w12_1xb32-1950it_toy-online-night-arid15-128x96',
+ZOO_MODELS = dict(M_b='sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96',
+                  M_a='sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96',
                   stgcn='stgcn_toy5-lit-keypoint-2d')
 MODEL_INDEX = 'model-index.yml'
 POSE_TEST_CONFIG = 'configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py'
@@ -129,7 +129,7 @@ def parse_args(argv=None):
                         "model zoo's checkpoints")
     p.add_argument('--recipe', choices=sorted(RECIPES), default='demo',
                    help="with --train: the pose configs (demo: the 10-minute recipe; zoo: "
-                        "the zoo's, three times the iterations)")
+                        "the zoo's, five times the iterations)")
     p.add_argument('--skip-train', action='store_true',
                    help='with --train: reuse the models trained before in the work dir '
                         '(their stages are skipped when the checkpoints exist)')

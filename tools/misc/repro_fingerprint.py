@@ -31,7 +31,7 @@ import sys
 
 from lowlight_mm.utils.cli import EXIT_OK, CLIError, cli_main
 
-DEFAULT_CONFIG = 'configs/pose/sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96.py'
+DEFAULT_CONFIG = 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py'
 
 
 def build_parser():

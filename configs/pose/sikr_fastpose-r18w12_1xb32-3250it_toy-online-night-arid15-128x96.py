@@ -1,5 +1,5 @@
 # The model zoo's M_a (checkpoints/, docs/model_zoo.md): the zoo's M_b,
-# sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96.py, trained on the
+# sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py, trained on the
 # toy world and its synthetic night twin, drawn as the demo's M_a draws it
 # (mode='mixed', night_prob 0.5, RandomLowLight right after TopdownAffine).
 #
@@ -11,7 +11,7 @@
 # 200 frames): 'arid15' has mean [0.051, 0.045, 0.044], 'arid' [0.080, 0.074,
 # 0.073] and 'default' about 0.34 (docs/benchmarks.md). The dark test clips
 # were not looked at.
-_base_ = ['./sikr_fastpose-r18w12_1xb32-1950it_toy-online-128x96.py']
+_base_ = ['./sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py']
 
 lowlight = dict(type='RandomLowLight', seed=0, preset='arid15')
 lowlight_after = [t['type'] for t in _base_.train_pipeline].index('TopdownAffine') + 1
