@@ -18,6 +18,8 @@ interleaved rounds; the median over all rounds with its min-max):
   ``coco_to_night.py --seed s`` makes them), and their relative errors
   against :data:`lowlight_mm.lowlight.isp.ARID_STATS`. Goal at 'arid':
   mean within 10 %, std within 15 %.
+* ``toyval-fit_arid_seed<s>`` (``--sections toyval-fit``): the same, with
+  'arid' first fitted to the split's own images (seeds 100-103 pooled).
 
 Usage::
 
@@ -41,22 +43,27 @@ from bench_lowlight import _io_only, coco_like_jpeg, run_pass  # noqa: E402
 from protocol import Timing, interleaved, load_average, rate_line  # noqa: E402
 
 
-def toy_val(ann, seeds, presets=('arid', 'arid15')):
-    """Pooled mean/std of each preset's twins of the split, per seed."""
-    from lowlight_mm.lowlight import isp
+def _toy_days(ann):
     with open(ann) as f:
         images = json.load(f)['images']
     img_dir = osp.join(osp.dirname(osp.dirname(ann)), 'images',
                        osp.basename(ann)[len('toy_'):-len('.json')])
-    days = [(im['id'], cv2.imread(osp.join(img_dir, im['file_name']))) for im in images]
+    return [(im['id'], cv2.imread(osp.join(img_dir, im['file_name']))) for im in images]
+
+
+def toy_val(ann, seeds, presets=('arid', 'arid15'), ranges=None, label=None):
+    """Pooled mean/std of each preset's twins of the split, per seed."""
+    from lowlight_mm.lowlight import isp
+    days = _toy_days(ann)
     for pr in presets:
         pub = isp.ARID_STATS[pr]
         for seed in range(seeds):
-            px = np.concatenate([isp.synthesize(d, seed, i, preset=pr, channel_order='bgr')[0]
+            px = np.concatenate([isp.synthesize(d, seed, i, preset=pr, channel_order='bgr',
+                                                **(ranges or {}))[0]
                                  .reshape(-1, 3)[:, ::-1] for i, d in days]).astype(float) / 255
             m, s = px.mean(0), px.std(0)
             em, es = m / np.asarray(pub['mean']) - 1, s / np.asarray(pub['std']) - 1
-            print(f'toyval_{pr}_seed{seed}: mean RGB {np.round(m, 4).tolist()} '
+            print(f'{label or "toyval_" + pr}_seed{seed}: mean RGB {np.round(m, 4).tolist()} '
                   f'(err {np.round(em, 3).tolist()}), std RGB {np.round(s, 4).tolist()} '
                   f'(err {np.round(es, 3).tolist()}), G/((R+B)/2) {2 * m[1] / (m[0] + m[2]):.3f}  '
                   f'[{len(days)} images; goal: mean 10 %, std 15 %]', flush=True)
@@ -70,13 +77,25 @@ def main(argv=None):
     p.add_argument('--frames', type=int, default=20, help='calibration target frames')
     p.add_argument('--presets', default='default,arid')
     p.add_argument('--sections', default='converter,calibrate',
-                   help='comma list of converter, calibrate, toyval')
+                   help='comma list of converter, calibrate, toyval, toyval-fit')
     p.add_argument('--toy-val', default=None, help='toy annotation file (toyval)')
     p.add_argument('--seeds', type=int, default=5, help='toyval seeds 0..N-1')
     args = p.parse_args(argv)
     sections = args.sections.split(',')
     if 'toyval' in sections:
         toy_val(args.toy_val, args.seeds)
+    if 'toyval-fit' in sections:
+        # 'arid' fitted to the split's own images (seeds 100-103 pooled,
+        # draws the check below never uses), then checked per seed: how far
+        # one seed's twins of these images move once the preset fits them.
+        from lowlight_mm.lowlight import calibrate as cal
+        t0 = time.perf_counter()
+        res = cal.calibrate('arid', [d[..., ::-1] for _, d in _toy_days(args.toy_val)],
+                            preset='arid', seeds=range(100, 104))
+        print(f'toyval-fit: arid fitted on the split itself in {time.perf_counter() - t0:.1f} s: '
+              f'{res["ranges"]}', flush=True)
+        toy_val(args.toy_val, args.seeds, presets=('arid', ), ranges=res['ranges'],
+                label='toyval-fit_arid')
     if not {'converter', 'calibrate'} & set(sections):
         return 0
     cv2.setNumThreads(1)
