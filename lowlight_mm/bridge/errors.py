@@ -200,11 +200,11 @@ def _array(values: list, dtype, path, name, expect: str) -> np.ndarray:
 def _field(recs: list, name: str, path, default=KeyError):
     """``[r[name] for r in recs]``, naming the first record that lacks it."""
     try:
-        if default is KeyError:
-            return list(map(itemgetter(name), recs))
         try:  # the field in every record: one C-level pass
             return list(map(itemgetter(name), recs))
         except KeyError:
+            if default is KeyError:
+                raise
             return [r.get(name, default) for r in recs]
     except (KeyError, TypeError, AttributeError):
         for i, r in enumerate(recs):

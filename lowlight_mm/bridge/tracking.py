@@ -221,12 +221,9 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
             for t in live:
                 i = last_det[t]
                 d = g - group_of[i]
-                if d == 1:
-                    if n_next[i] == 1:
+                if d == 1 and n_next[i] < 2:  # the usual case: one candidate or none
+                    if n_next[i]:
                         pairs.append((nxt_s[i], t, nxt_j[i]))
-                    elif n_next[i]:
-                        base = near_base[i]
-                        pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
                 elif d <= _GROUPS_AHEAD:
                     base = near_base[i]
                     pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]

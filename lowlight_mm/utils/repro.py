@@ -50,8 +50,6 @@ def model_hashes(config, steps):
     import torch
     from mmengine.config import Config
     from mmengine.registry import init_default_scope
-
-    import lowlight_mm  # noqa: F401  (registers the modules)
     from mmpose.registry import MODELS
     torch.set_num_threads(1)
     cfg = Config.fromfile(config)
