@@ -70,14 +70,13 @@ def _backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw
     if device != 'cpu':
         raise ValueError(f"backend 'onnxruntime' runs on the CPU here, got device {device!r}")
     if onnx_file is None:
-        import atexit
         import os
-        import shutil
         import tempfile
-        d = tempfile.mkdtemp(prefix='lowlight_mm_onnx_')
-        atexit.register(shutil.rmtree, d, True)
-        onnx_file = export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
-                                dynamic_hw=dynamic_hw)
+        # The session holds the graph in memory once built, so the exported file is
+        # removed at once: no directory is left behind by a killed run or a worker.
+        with tempfile.TemporaryDirectory(prefix='lowlight_mm_onnx_') as d:
+            return OnnxNet(export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
+                                       dynamic_hw=dynamic_hw), threads)
     return OnnxNet(onnx_file, threads)
 
 

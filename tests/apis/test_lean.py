@@ -66,12 +66,17 @@ def test_flip_test_changes_the_poses(pose_model, toy):
     assert np.abs(on - off).max() > 1.0  # so the equality above holds for each on its own
 
 
-def test_onnxruntime_pose_equals_torch(pose_model, toy, tmp_path):
+def test_onnxruntime_pose_equals_torch(pose_model, toy, tmp_path, monkeypatch):
+    import tempfile
     from lowlight_mm.apis.inference import BatchTopdownPose
     boxes = _boxes(toy)
     torch_p = BatchTopdownPose(pose_model, flip_test=False)(toy.frames, boxes)
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
     ort = BatchTopdownPose(pose_model, flip_test=False, backend='onnxruntime', threads=1)
     assert ort.path == 'lean numpy, onnxruntime, flip off'
+    # the exported graph is gone once the session holds it (a killed run leaks nothing),
+    # and the session still runs without it
+    assert list(tmp_path.iterdir()) == []
     for a, b in zip(ort(toy.frames, boxes), torch_p):
         assert np.abs(a.keypoints - b.keypoints).max() < TOL_PX
         np.testing.assert_allclose(a.keypoint_scores, b.keypoint_scores, atol=1e-4)
