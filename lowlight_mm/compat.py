@@ -46,9 +46,23 @@ upstream behaviour:
    mmengine attribute used here, and :func:`mmengine_privates_problems` says
    which the installed mmengine no longer has as expected (``tests/test_compat.py``
    fails naming it).
+6. ``mmpose 1.3.2``'s ``default_runtime.py`` names its visualizer
+   ``'visualizer'``, and ``mmengine 0.10.7`` builds it with
+   ``ManagerMixin.get_instance``, which hands back the instance already made
+   under that name and ignores the new ``save_dir``: a second Runner in one
+   process wrote its ``vis_data`` (config, scalars) into the first run's work
+   dir. :func:`own_visualizer` (called by tools/train.py and
+   :func:`lowlight_mm.evaluation.testing.run_test`) names each run's visualizer
+   uniquely.
+7. ``mmengine 0.10.7``'s ``Config.fromstring`` removes its temporary file only
+   when the text parses, so each unparsable checkpoint ``meta.cfg`` left a file
+   in the temp dir: :func:`config_from_string` parses in a directory that is
+   always removed.
 """
 import importlib
 import importlib.util
+import itertools
+import os
 import os.path as osp
 import pickle
 import sys
@@ -279,6 +293,57 @@ def checkpoint_scheme_loader(prefix):
     """
     from mmengine.runner.checkpoint import CheckpointLoader
     return CheckpointLoader._schemes.get(prefix)
+
+
+# ---------------------------------------------------------------------------
+# 6. mmpose 1.3.2's default_runtime.py names its visualizer 'visualizer', and
+#    mmengine 0.10.7 builds a ManagerMixin by ``get_instance(name, ...)``, which
+#    returns the instance already made under that name and drops the new
+#    arguments, ``save_dir`` among them. A second Runner in one process (a
+#    notebook, a test, a sweep) wrote its config.py and scalars into the first
+#    run's work_dir, and none into its own.
+# ---------------------------------------------------------------------------
+_RUNNERS = itertools.count()
+
+
+def own_visualizer(cfg):
+    """Give the run's visualizer a name no earlier Runner in this process used.
+
+    Args:
+        cfg (mmengine.Config): the run's config, just before ``Runner.from_cfg``.
+
+    Returns:
+        mmengine.Config: ``cfg``, its ``visualizer.name`` made unique
+        (``<name>-<pid>-<n>``) when it has a visualizer.
+    """
+    vis = cfg.get('visualizer')
+    if isinstance(vis, dict):
+        vis['name'] = f"{vis.get('name', 'visualizer')}-{os.getpid()}-{next(_RUNNERS)}"
+    return cfg
+
+
+# ---------------------------------------------------------------------------
+# 7. mmengine 0.10.7: Config.fromstring writes the text to a temporary file and
+#    removes it only when parsing succeeds; every unparsable text leaves one.
+# ---------------------------------------------------------------------------
+def config_from_string(text, file_format='.py'):
+    """``mmengine.Config.fromstring``, with nothing left behind when ``text`` fails to parse.
+
+    Args:
+        text (str): the config's source.
+        file_format (str): ``'.py'``, ``'.json'`` or ``'.yaml'``.
+
+    Returns:
+        mmengine.Config: as ``Config.fromstring``; it raises what that raises.
+    """
+    import tempfile
+
+    from mmengine.config import Config
+    with tempfile.TemporaryDirectory(prefix='lowlight_mm_cfg_') as d:
+        path = osp.join(d, 'config' + file_format)
+        with open(path, 'w', encoding='utf-8') as f:
+            f.write(text)
+        return Config.fromfile(path)
 
 
 def _install_hooks():

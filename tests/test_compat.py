@@ -55,7 +55,9 @@ def _make_runner(work_dir, max_epochs, **kwargs):
         optim_wrapper=dict(optimizer=dict(type='SGD', lr=0.01)),
         train_cfg=dict(by_epoch=True, max_epochs=max_epochs),
         default_hooks=dict(checkpoint=dict(type='CheckpointHook', interval=1)),
-        default_scope='mmengine', **kwargs)
+        # a name per work dir: mmengine hands a second Runner the visualizer (and
+        # save_dir) made under the same name, and the default name is to the second
+        default_scope='mmengine', experiment_name=osp.basename(str(work_dir)), **kwargs)
 
 
 @pytest.fixture(scope='module')

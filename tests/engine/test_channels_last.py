@@ -54,7 +54,9 @@ def _train(tmp_path, name, hooks):
     torch.manual_seed(0)
     model = _Net()
     runner = Runner(
-        model=model, work_dir=str(tmp_path / name), experiment_name=name,
+        model=model, work_dir=str(tmp_path / name),
+        # unique per test: mmengine reuses the visualizer (and its save_dir) made under a name
+        experiment_name=f'{name}-{tmp_path.name}',
         train_dataloader=dict(dataset=_Data(), batch_size=4, num_workers=0,
                               sampler=dict(type='DefaultSampler', shuffle=False),
                               collate_fn=dict(type='default_collate')),

@@ -74,6 +74,24 @@ def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch
     assert (work / 'epoch_1.pth').is_file()
 
 
+def test_two_runs_in_one_process_log_into_their_own_work_dirs(toy_world, tmp_path):
+    """mmpose names its visualizer 'visualizer' and mmengine hands the first instance
+    back to a second Runner, save_dir and all: run 2's config and scalars went into
+    run 1's work dir (compat.own_visualizer)."""
+    import glob
+    train = load_tool('train.py')
+    opts = toy_cfg_options(toy_world) + ['train_cfg.max_epochs=1', 'train_dataloader.batch_size=8',
+                                         'train_dataloader.dataset.indices=8']
+    works = [tmp_path / 'one', tmp_path / 'two']
+    for work in works:
+        assert train.main([CONFIG, '--work-dir', str(work), '--no-validate',
+                           '--cfg-options'] + opts) == 0
+    for work in works:
+        logged = glob.glob(str(work / '*' / 'vis_data' / 'config.py'))
+        assert len(logged) == 1, (work, logged)
+        assert glob.glob(str(work / '*' / 'vis_data' / 'scalars.json'))
+
+
 @pytest.mark.slow
 def test_train_then_test_beats_untrained(toy_world, tmp_path):
     train, test = load_tool('train.py'), load_tool('test.py')
@@ -201,7 +219,9 @@ def test_resume_continues_iterations_optimizer_and_schedule(toy_world, tmp_path,
 @pytest.mark.slow
 def test_dist_train_two_processes_on_cpu(toy_world, tmp_path):
     work = tmp_path / 'dist'
-    env = dict(os.environ, PYTHON=sys.executable, PORT='29517', OMP_NUM_THREADS='1')
+    # TMPDIR: torchrun's agent leaves its torchelastic_* log dir in the temp dir
+    env = dict(os.environ, PYTHON=sys.executable, PORT='29517', OMP_NUM_THREADS='1',
+               TMPDIR=str(tmp_path))
     # Half width: the subject is how two ranks split the data, not the model.
     opts = toy_cfg_options(toy_world) + half_width_options() + [
         'train_cfg.max_epochs=1', 'train_dataloader.batch_size=16']
