@@ -238,7 +238,7 @@ def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=Fals
             ``config_fallback`` is off; the config file may differ from what
             training ran (command-line overrides, a later edit).
     """
-    from mmengine.config import Config
+    from ..compat import config_from_string
     if checkpoint_meta is None:  # no checkpoint, or a URL that is not read here
         return config, None if checkpoint is None else (
             f'training facts read from the config file ({checkpoint} is not read here)')
@@ -247,7 +247,7 @@ def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=Fals
         why = "its meta has no 'cfg'"
     else:
         try:
-            return Config.fromstring(text, file_format='.py'), None
+            return config_from_string(text, '.py'), None
         except Exception as e:  # any parse error of a foreign or old meta
             why = f"its meta.cfg cannot be parsed ({type(e).__name__})"
     if not config_fallback:

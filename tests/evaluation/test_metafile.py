@@ -124,15 +124,19 @@ def test_update_model_entry_from_measurements(zoo_repo, tmp_path):
     ({'epoch': 2}, "no 'cfg'"),
     ({'epoch': 2, 'cfg': 'model = dict(type=  # a torn config'}, 'cannot be parsed'),
 ])
-def test_a_checkpoint_without_its_training_config_is_an_error(meta, why):
+def test_a_checkpoint_without_its_training_config_is_an_error(meta, why, tmp_path,
+                                                               monkeypatch):
     # The config file may not be what training ran with (overrides, a later edit):
     # using it must be asked for, not a silent fallback.
+    import tempfile
     from mmengine.config import Config
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))  # mmengine's fromstring leaked here
     cfg = Config.fromfile(osp.join(ROOT, TOY_CFG))
     with pytest.raises(InputError, match=why) as e:
         mf.config_metadata(cfg, meta, flops=False, checkpoint='w/m_20261215-0123abcd.pth')
     msg = str(e.value)
     assert '\n' not in msg and 'w/m_20261215-0123abcd.pth' in msg and 'config_fallback' in msg
+    assert list(tmp_path.iterdir()) == []
     md, notes = mf.config_metadata(cfg, meta, flops=False, config_fallback=True)
     assert md['Batch Size'] == cfg.train_dataloader.batch_size  # the file's own value
     assert any('config file' in n for n in notes)
