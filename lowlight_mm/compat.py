@@ -46,14 +46,15 @@ upstream behaviour:
    mmengine attribute used here, and :func:`mmengine_privates_problems` says
    which the installed mmengine no longer has as expected (``tests/test_compat.py``
    fails naming it).
-6. ``mmpose 1.3.2``'s ``default_runtime.py`` names its visualizer
-   ``'visualizer'``, and ``mmengine 0.10.7`` builds it with
-   ``ManagerMixin.get_instance``, which hands back the instance already made
-   under that name and ignores the new ``save_dir``: a second Runner in one
-   process wrote its ``vis_data`` (config, scalars) into the first run's work
-   dir. :func:`own_visualizer` (called by tools/train.py and
-   :func:`lowlight_mm.evaluation.testing.run_test`) names each run's visualizer
-   uniquely.
+6. ``mmengine 0.10.7`` fetches a run's logger, message hub and visualizer
+   with ``ManagerMixin.get_instance(name)``, which hands back the instance
+   already made under that name and ignores the new ``save_dir`` and
+   ``log_file``. The name is the experiment's, to the second, and ``mmpose
+   1.3.2``'s ``default_runtime.py`` fixes the visualizer's to ``'visualizer'``:
+   a second Runner in one process wrote its ``vis_data`` (config, scalars)
+   into the first run's work dir, and its log as well when it started within
+   the same second. :func:`own_run_names` (called by tools/train.py and
+   :func:`lowlight_mm.evaluation.testing.run_test`) names each run uniquely.
 7. ``mmengine 0.10.7``'s ``Config.fromstring`` removes its temporary file only
    when the text parses, so each unparsable checkpoint ``meta.cfg`` left a file
    in the temp dir: :func:`config_from_string` parses in a directory that is
@@ -296,29 +297,36 @@ def checkpoint_scheme_loader(prefix):
 
 
 # ---------------------------------------------------------------------------
-# 6. mmpose 1.3.2's default_runtime.py names its visualizer 'visualizer', and
-#    mmengine 0.10.7 builds a ManagerMixin by ``get_instance(name, ...)``, which
-#    returns the instance already made under that name and drops the new
-#    arguments, ``save_dir`` among them. A second Runner in one process (a
-#    notebook, a test, a sweep) wrote its config.py and scalars into the first
-#    run's work_dir, and none into its own.
+# 6. mmengine 0.10.7 fetches a run's logger, message hub and visualizer with
+#    ManagerMixin.get_instance(name), which returns the instance already made
+#    under that name and drops the new arguments (save_dir, log_file). The name
+#    is the experiment's, '<config>_<YYYYmmdd_HHMMSS>', and mmpose 1.3.2's
+#    default_runtime.py fixes the visualizer's to 'visualizer'. A second Runner
+#    in one process (a notebook, a test, a sweep) wrote its config.py and
+#    scalars into the first run's work_dir always, and its log too when it
+#    started within the same second.
 # ---------------------------------------------------------------------------
 _RUNNERS = itertools.count()
 
 
-def own_visualizer(cfg):
-    """Give the run's visualizer a name no earlier Runner in this process used.
+def own_run_names(cfg):
+    """Name the run's logger, message hub and visualizer as no earlier Runner in this process.
 
     Args:
         cfg (mmengine.Config): the run's config, just before ``Runner.from_cfg``.
 
     Returns:
-        mmengine.Config: ``cfg``, its ``visualizer.name`` made unique
-        (``<name>-<pid>-<n>``) when it has a visualizer.
+        mmengine.Config: ``cfg`` with ``experiment_name`` (unless the config
+        sets one) and ``visualizer.name`` made unique: ``<name>-<pid>-<n>``,
+        to which mmengine appends the timestamp.
     """
+    tag = f'{os.getpid()}-{next(_RUNNERS)}'
+    if not cfg.get('experiment_name'):
+        stem = osp.splitext(osp.basename(cfg.filename))[0] if cfg.filename else 'run'
+        cfg.experiment_name = f'{stem}-{tag}'
     vis = cfg.get('visualizer')
     if isinstance(vis, dict):
-        vis['name'] = f"{vis.get('name', 'visualizer')}-{os.getpid()}-{next(_RUNNERS)}"
+        vis['name'] = f"{vis.get('name', 'visualizer')}-{tag}"
     return cfg
 
 

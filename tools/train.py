@@ -6,7 +6,7 @@ One script serves both: the config's ``default_scope`` ('mmpose' or
 import argparse
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
-from lowlight_mm.compat import init_cpu_distributed, own_visualizer
+from lowlight_mm.compat import init_cpu_distributed, own_run_names
 from lowlight_mm.engine.runner_utils import (add_launcher_args, apply_amp,  # noqa: F401
                                              require_file, set_local_rank,
                                              set_visualization, set_work_dir)
@@ -76,7 +76,7 @@ def main(argv=None):
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))
     init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(own_visualizer(cfg))
+    runner = Runner.from_cfg(own_run_names(cfg))
     runner.train()
     return 0
 

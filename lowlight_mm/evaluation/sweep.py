@@ -25,7 +25,6 @@ import math
 import os.path as osp
 import pickle
 import shutil
-import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -285,9 +284,7 @@ def evaluate_row(config: str, checkpoint: str, spec: AnnSpec, threshold: Optiona
            f'{ds}.pipeline.{i}.threshold': 0.0 if threshold is None else float(threshold)}
     apply_test_args(cfg, checkpoint, config_path=config, work_dir=work_dir,
                     cfg_options=row, dump=dump)
-    # A Runner's logger and visualizer are named by the experiment: one name a row.
-    cfg.experiment_name = f'{_safe(osp.basename(work_dir))}_{time.time_ns()}'
-    return run_test(cfg)
+    return run_test(cfg)  # which names each row's run apart (compat.own_run_names)
 
 
 def _metric(metrics: dict, key: str, where: str) -> float:

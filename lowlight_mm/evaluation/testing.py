@@ -63,10 +63,10 @@ def run_test(cfg, out: Optional[str] = None, meta: Optional[dict] = None) -> dic
     """
     from mmengine.runner import Runner
 
-    from ..compat import init_cpu_distributed, own_visualizer
+    from ..compat import init_cpu_distributed, own_run_names
     from ..engine.runner_utils import SaveMetricsHook
     init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(own_visualizer(cfg))
+    runner = Runner.from_cfg(own_run_names(cfg))
     if out:
         runner.register_hook(SaveMetricsHook(out, meta), 'LOWEST')
     return runner.test()

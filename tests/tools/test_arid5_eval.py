@@ -97,7 +97,7 @@ def test_sweep_row_is_the_test_py_run(world):
     table = json.load(open(out / 'table1.json'))
     assert table['models']['M_x']['chosen'] == '0.7'
     # each row's run logged into its own work dir, not into the first Runner's of this
-    # process (compat.own_visualizer)
+    # process (compat.own_run_names)
     import glob
     assert table['models']['M_x']['test_work_dir'] == str(out / 'work' / 'M_x' / 'test_0.7')
     for row in ('val_0.7', 'test_0.7'):

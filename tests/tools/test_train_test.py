@@ -74,11 +74,20 @@ def test_amp_trains_a_heatmap_head_without_cuda(toy_world, tmp_path, monkeypatch
     assert (work / 'epoch_1.pth').is_file()
 
 
-def test_two_runs_in_one_process_log_into_their_own_work_dirs(toy_world, tmp_path):
-    """mmpose names its visualizer 'visualizer' and mmengine hands the first instance
-    back to a second Runner, save_dir and all: run 2's config and scalars went into
-    run 1's work dir (compat.own_visualizer)."""
+def test_two_runs_in_one_process_log_into_their_own_work_dirs(toy_world, tmp_path,
+                                                               monkeypatch):
+    """mmengine hands a second Runner the logger, message hub and visualizer made under
+    the same name, save_dir and log file and all. mmpose fixes the visualizer's name, so
+    run 2's config and scalars went into run 1's work dir; the rest is named by config
+    and second, so its log did too within one second, pinned here by the runner's clock
+    (compat.own_run_names)."""
     import glob
+    import time
+    import types
+    import mmengine.runner.runner as mm_runner
+    second = time.time()
+    monkeypatch.setattr(mm_runner, 'time', types.SimpleNamespace(
+        time=lambda: second, strftime=time.strftime, localtime=time.localtime))
     train = load_tool('train.py')
     opts = toy_cfg_options(toy_world) + ['train_cfg.max_epochs=1', 'train_dataloader.batch_size=8',
                                          'train_dataloader.dataset.indices=8']
@@ -90,6 +99,8 @@ def test_two_runs_in_one_process_log_into_their_own_work_dirs(toy_world, tmp_pat
         logged = glob.glob(str(work / '*' / 'vis_data' / 'config.py'))
         assert len(logged) == 1, (work, logged)
         assert glob.glob(str(work / '*' / 'vis_data' / 'scalars.json'))
+        logs = glob.glob(str(work / '*' / '*.log'))
+        assert len(logs) == 1 and 'Saving checkpoint at 1 epochs' in open(logs[0]).read()
 
 
 @pytest.mark.slow
