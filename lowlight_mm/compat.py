@@ -55,10 +55,6 @@ upstream behaviour:
    into the first run's work dir, and its log as well when it started within
    the same second. :func:`own_run_names` (called by tools/train.py and
    :func:`lowlight_mm.evaluation.testing.run_test`) names each run uniquely.
-7. ``mmengine 0.10.7``'s ``Config.fromstring`` removes its temporary file only
-   when the text parses, so each unparsable checkpoint ``meta.cfg`` left a file
-   in the temp dir: :func:`config_from_string` parses in a directory that is
-   always removed.
 """
 import importlib
 import importlib.util
@@ -328,30 +324,6 @@ def own_run_names(cfg):
     if isinstance(vis, dict):
         vis['name'] = f"{vis.get('name', 'visualizer')}-{tag}"
     return cfg
-
-
-# ---------------------------------------------------------------------------
-# 7. mmengine 0.10.7: Config.fromstring writes the text to a temporary file and
-#    removes it only when parsing succeeds; every unparsable text leaves one.
-# ---------------------------------------------------------------------------
-def config_from_string(text, file_format='.py'):
-    """``mmengine.Config.fromstring``, with nothing left behind when ``text`` fails to parse.
-
-    Args:
-        text (str): the config's source.
-        file_format (str): ``'.py'``, ``'.json'`` or ``'.yaml'``.
-
-    Returns:
-        mmengine.Config: as ``Config.fromstring``; it raises what that raises.
-    """
-    import tempfile
-
-    from mmengine.config import Config
-    with tempfile.TemporaryDirectory(prefix='lowlight_mm_cfg_') as d:
-        path = osp.join(d, 'config' + file_format)
-        with open(path, 'w', encoding='utf-8') as f:
-            f.write(text)
-        return Config.fromfile(path)
 
 
 def _install_hooks():

@@ -238,7 +238,9 @@ def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=Fals
             ``config_fallback`` is off; the config file may differ from what
             training ran (command-line overrides, a later edit).
     """
-    from ..compat import config_from_string
+    from mmengine.config import Config
+
+    from ..utils.config_text import literal_config
     if checkpoint_meta is None:  # no checkpoint, or a URL that is not read here
         return config, None if checkpoint is None else (
             f'training facts read from the config file ({checkpoint} is not read here)')
@@ -247,9 +249,10 @@ def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=Fals
         why = "its meta has no 'cfg'"
     else:
         try:
-            return config_from_string(text, '.py'), None
-        except Exception as e:  # any parse error of a foreign or old meta
-            why = f"its meta.cfg cannot be parsed ({type(e).__name__})"
+            # read as data, never run: a checkpoint is someone else's file
+            return Config(literal_config(text)), None
+        except ValueError as e:
+            why = f"its meta.cfg cannot be parsed as plain config data ({e})"
     if not config_fallback:
         raise InputError(f'checkpoint {checkpoint or "(meta given)"}: {why}, so the config '
                          'training ran with is unknown; pass config_fallback=True '

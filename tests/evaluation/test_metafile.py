@@ -130,7 +130,7 @@ def test_a_checkpoint_without_its_training_config_is_an_error(meta, why, tmp_pat
     # using it must be asked for, not a silent fallback.
     import tempfile
     from mmengine.config import Config
-    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))  # mmengine's fromstring leaked here
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))  # mmengine's fromstring left files
     cfg = Config.fromfile(osp.join(ROOT, TOY_CFG))
     with pytest.raises(InputError, match=why) as e:
         mf.config_metadata(cfg, meta, flops=False, checkpoint='w/m_20261215-0123abcd.pth')
