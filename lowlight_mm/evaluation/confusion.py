@@ -1,8 +1,10 @@
 """Confusion-matrix figures: row-normalised percentages with class names.
 
-matplotlib (a runtime requirement of the package) draws them, with the Agg
-backend so no display is needed. One figure holds one matrix or several side
-by side (the paper's Fig. 4 has M_b's and M_a's).
+matplotlib (a runtime requirement of the package) draws them through its
+object-oriented API on an Agg canvas: no display is needed, and neither the
+process's pyplot backend nor pyplot's figure registry is touched. One figure
+holds one matrix or several side by side (the paper's Fig. 4 has M_b's and
+M_a's).
 """
 from typing import Optional, Sequence
 
@@ -27,9 +29,10 @@ def plot_confusions(matrices: Sequence, class_names: Sequence[str], out_file: st
     Returns:
         str: ``out_file``.
     """
-    import matplotlib
-    matplotlib.use('Agg', force=False)
-    import matplotlib.pyplot as plt
+    # No pyplot and no matplotlib.use(): a caller's backend (a notebook's)
+    # stays as it was and nothing is left open in pyplot's registry.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     from ..fileio import atomic_path
 
@@ -40,8 +43,9 @@ def plot_confusions(matrices: Sequence, class_names: Sequence[str], out_file: st
             raise ValueError(f'a confusion matrix of shape {m.shape} for {k} class names')
     titles = list(titles) if titles is not None else [''] * len(mats)
     size = 1.0 + 0.75 * k
-    fig, axes = plt.subplots(1, len(mats), figsize=(size * len(mats) + 0.8, size + 0.6),
-                             squeeze=False)
+    fig = Figure(figsize=(size * len(mats) + 0.8, size + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(mats), squeeze=False)
     for n, (ax, m, title) in enumerate(zip(axes[0], mats, titles)):
         pct = row_normalise(m)
         im = ax.imshow(pct, cmap='Blues', vmin=0, vmax=100)
@@ -61,7 +65,6 @@ def plot_confusions(matrices: Sequence, class_names: Sequence[str], out_file: st
     fig.colorbar(im, ax=list(axes[0]), fraction=0.046 / len(mats), pad=0.04, label='% of row')
     with atomic_path(out_file) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches='tight', format='png')
-    plt.close(fig)
     return out_file
 
 
