@@ -472,9 +472,11 @@ def _convert(todo, journal, wcfg, workers, progress):
         if backend.batch_size > 1:
             _convert_batched(tasks, wcfg, record)
         elif workers == 1 or len(tasks) <= 1 or not backend.parallel:
-            twin.init_worker(wcfg)
-            for t in tasks:
-                record(twin.convert_one(t))
+            # In this process: not init_worker, whose one-thread cap on
+            # OpenCV would outlive the call.
+            with twin.in_process_worker(wcfg):
+                for t in tasks:
+                    record(twin.convert_one(t))
         else:
             pool_ctx = mp.get_context('fork')
             with pool_ctx.Pool(workers, twin.init_worker, (wcfg, )) as pool:

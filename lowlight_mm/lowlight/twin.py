@@ -3,6 +3,7 @@ input, atomic writes and the per-image conversion that
 :func:`lowlight_mm.lowlight.convert.convert_coco_to_night` runs in its
 worker processes (it lives here so that worker processes can import it).
 """
+import contextlib
 import hashlib
 import os.path as osp
 import time
@@ -13,8 +14,8 @@ import numpy as np
 from .. import fileio
 
 __all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text', 'sha256_bytes',
-           'read_image', 'encode_image', 'init_worker', 'convert_one', 'convert_one_isp',
-           'write_one']
+           'read_image', 'encode_image', 'init_worker', 'in_process_worker',
+           'convert_one', 'convert_one_isp', 'write_one']
 
 #: The converter's temporary-file prefix; a killed run's are cleaned by
 #: :func:`lowlight_mm.utils.jobs.open_work_dir` with it.
@@ -90,7 +91,11 @@ _WORKER = {}
 
 
 def init_worker(cfg):
-    """Per-process setup of :func:`convert_one`.
+    """Per-process setup of :func:`convert_one`, as a pool's initializer.
+
+    It caps OpenCV at one thread in the process it runs in (the workers are the
+    parallelism), which is process-global: in the caller's own process use
+    :func:`in_process_worker` instead.
 
     Args:
         cfg (dict): ``img_dir, out_img_dir, jpeg_quality``, the ``backend``
@@ -98,8 +103,30 @@ def init_worker(cfg):
             built from ``seed, preset, ranges``) and optionally ``sleep``
             (seconds per image).
     """
-    from .backends import ISPBackend
     cv2.setNumThreads(1)  # the workers are the parallelism
+    _set_worker(cfg)
+
+
+@contextlib.contextmanager
+def in_process_worker(cfg):
+    """:func:`convert_one`'s setup for a run in the caller's process.
+
+    Unlike :func:`init_worker` it leaves OpenCV's thread count as it is, and
+    it releases the worker state (the backend, the paths) on the way out,
+    error or not.
+
+    Args:
+        cfg (dict): as for :func:`init_worker`.
+    """
+    _set_worker(cfg)
+    try:
+        yield
+    finally:
+        _WORKER.clear()
+
+
+def _set_worker(cfg):
+    from .backends import ISPBackend
     _WORKER.clear()
     _WORKER.update(cfg)
     if _WORKER.get('backend') is None:
