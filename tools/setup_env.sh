@@ -26,6 +26,10 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"
 log() { printf '[setup] %s\n' "$*"; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
+# Temporary files and folders, removed on any exit (set -e included). One EXIT
+# trap for all of them: a second `trap ... EXIT` would replace the first.
+TMPS=()
+trap 'rm -rf -- ${TMPS[@]+"${TMPS[@]}"}' EXIT
 
 if [ -n "${PYTHON:-}" ]; then
   PY=$PYTHON
@@ -163,7 +167,8 @@ if [ "${1:-}" = --lock ]; then
   log "installing the requirements that $PY lacks (unpinned: satisfied ones stay)"
   "${PIP[@]}" install -q "$RUNTIME_SETUPTOOLS" "${BOOTSTRAP[@]}" -r requirements/runtime.txt \
     -r requirements/optional.txt -r requirements/tests.txt -r requirements/bench.txt
-  old=$(mktemp); cp "$LOCK" "$old" 2>/dev/null || : > "$old"
+  old=$(mktemp); TMPS+=("$old")
+  cp "$LOCK" "$old" 2>/dev/null || : > "$old"
   lock_tool write
   changed=$(diff <(grep -v '^#' "$old") <(grep -v '^#' "$LOCK") | grep '^[<>]' || true)
   if [ -n "$changed" ]; then log "pins changed (< old, > new):"; echo "$changed"; else log "no pin changed"; fi
@@ -220,8 +225,7 @@ else
   log "building mmcv $MMCV_VER with ops from the sdist (28 CPU-minutes measured; docs/benchmarks.md)"
   # Not with the lock: it pins the runtime setuptools, which is put back below.
   "${PIP[@]}" install -q "$BUILD_SETUPTOOLS"
-  BUILD=$(mktemp -d)
-  trap 'rm -rf "$BUILD"' EXIT
+  BUILD=$(mktemp -d); TMPS+=("$BUILD")
   "${PIP[@]}" download -q --no-deps --no-binary :all: -d "$BUILD" "$MMCV_REQ"
   tar -xzf "$BUILD"/mmcv-"$MMCV_VER".tar.gz -C "$BUILD"
   # mmcv 2.1.0 passes -std=c++17 for torch > 1.12; torch >= 2.10's ATen headers need C++20.

@@ -86,11 +86,20 @@ class BagWriter:
             self.file = path
             target_dir = osp.dirname(osp.abspath(path))
         os.makedirs(target_dir, exist_ok=True)
-        fd, self._tmp = tempfile.mkstemp(dir=target_dir, prefix='.tmp-', suffix='.mcap')
-        self._f = os.fdopen(fd, 'wb')
         from lowlight_mm import __version__
-        self._w = Writer(self._f, chunk_size=chunk_size, compression=kinds[compression])
-        self._w.start(profile='ros2', library=f'lowlight_mm {__version__}')
+        self._w = self._f = None
+        fd, self._tmp = tempfile.mkstemp(dir=target_dir, prefix='.tmp-', suffix='.mcap')
+        try:
+            self._f = os.fdopen(fd, 'wb')
+            w = Writer(self._f, chunk_size=chunk_size, compression=kinds[compression])
+            w.start(profile='ros2', library=f'lowlight_mm {__version__}')
+        except BaseException:
+            # the owner never gets this object (so cannot abort() it): clean up here
+            if self._f is None:
+                os.close(fd)
+            self._discard()
+            raise
+        self._w = w
         self.compression = compression
         self.topics: Dict[str, dict] = {}
         self.start_ns: Optional[int] = None
@@ -178,19 +187,30 @@ class BagWriter:
                     shutil.rmtree(tmp_dir, ignore_errors=True)
                     raise
         except BaseException:
-            self._f.close()
+            self._discard()
+            raise
+
+    def _discard(self):
+        # Close the file (a failing flush must not keep the temporary) and remove it.
+        try:
+            if self._f is not None:
+                self._f.close()
+        except OSError:
+            pass
+        finally:
             if osp.exists(self._tmp):
                 os.remove(self._tmp)
-            raise
 
     def abort(self):
         """Drop the bag: nothing is renamed into place. Safe after close()."""
         if self._w is None:
             return
         self._w = None
-        self._f.close()
-        if osp.exists(self._tmp):
-            os.remove(self._tmp)
+        try:
+            self._f.close()
+        finally:
+            if osp.exists(self._tmp):
+                os.remove(self._tmp)
 
     def __enter__(self):
         return self

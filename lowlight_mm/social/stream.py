@@ -89,6 +89,11 @@ class CostmapWriter:
         self.every, self.static_map = int(every), static_map
         self.map_kwargs = dict(mode=mode, negate=negate, occupied_thresh=occupied_thresh,
                                free_thresh=free_thresh)
+        if video and not (isinstance(fourcc, str) and len(fourcc) == 4):
+            # checked here, before any temporary file: cv2.VideoWriter_fourcc would
+            # raise a bare TypeError on the first frame
+            raise InputError(f'CostmapWriter: fourcc must be 4 characters (e.g. '
+                             f"'mp4v', 'MJPG', 'avc1'), got {fourcc!r}")
         self.prefix, self.video, self.fps, self.fourcc = prefix, video, float(fps), fourcc
         self.ankle_thr = ankle_thr
         self.write_png = write_png
@@ -183,16 +188,21 @@ class CostmapWriter:
         if self._vw is None:
             d = osp.dirname(osp.abspath(self.video))
             os.makedirs(d, exist_ok=True)
-            fd, self._vtmp = tempfile.mkstemp(dir=d, prefix='.tmp-',
-                                              suffix=osp.splitext(self.video)[1] or '.mp4')
-            os.close(fd)
-            self._vsize = (side.shape[1], side.shape[0])
-            self._vw = cv2.VideoWriter(self._vtmp, cv2.VideoWriter_fourcc(*self.fourcc),
-                                       self.fps, self._vsize)
-            if not self._vw.isOpened():
-                self._vw = None
-                os.remove(self._vtmp)
-                raise InputError(f'{self.video}: OpenCV cannot open a {self.fourcc} video writer')
+            fd, tmp = tempfile.mkstemp(dir=d, prefix='.tmp-',
+                                       suffix=osp.splitext(self.video)[1] or '.mp4')
+            try:
+                os.close(fd)
+                size = (side.shape[1], side.shape[0])
+                vw = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*self.fourcc), self.fps, size)
+                if not vw.isOpened():
+                    raise InputError(f'{self.video}: OpenCV cannot open a {self.fourcc!r} '
+                                     'video writer')
+            except BaseException:
+                # no writer yet, so close(discard=True) would not remove it: do it here
+                if osp.exists(tmp):
+                    os.remove(tmp)
+                raise
+            self._vw, self._vtmp, self._vsize = vw, tmp, size
         if (side.shape[1], side.shape[0]) != self._vsize:
             side = cv2.resize(side, self._vsize, interpolation=cv2.INTER_AREA)
         self._vw.write(side)

@@ -200,3 +200,72 @@ def test_bag_errors(tmp_path):
             w.add_topic('/x', 'nav_msgs/msg/OccupancyGrid')
             raise RuntimeError('the recording loop failed')
     assert sorted(os.listdir(tmp_path)) == ['b.mcap', 'exists']   # no c, no d, no temporaries
+
+
+def _tmp_names(d):
+    return [n for n in os.listdir(d) if n.startswith('.tmp-')]
+
+
+@pytest.mark.parametrize('fail_in', ['init', 'start'])
+@pytest.mark.parametrize('name', ['x.mcap', 'folder'])
+def test_bag_constructor_failure_leaves_no_temporary(tmp_path, monkeypatch, fail_in, name):
+    import mcap.writer
+
+    class Broken(mcap.writer.Writer):
+        def __init__(self, *args, **kwargs):
+            if fail_in == 'init':
+                raise RuntimeError('mcap writer failed')
+            super().__init__(*args, **kwargs)
+
+        def start(self, *args, **kwargs):
+            raise RuntimeError('mcap writer failed')
+
+    monkeypatch.setattr(mcap.writer, 'Writer', Broken)   # what bag.py imports
+    with pytest.raises(RuntimeError, match='mcap writer failed'):
+        BagWriter(str(tmp_path / name))
+    with pytest.raises(RuntimeError, match='mcap writer failed'):   # through its owner too
+        Ros2Sink(GRID, bag=str(tmp_path / name))
+    assert _tmp_names(tmp_path) == []
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize('step', ['replace', 'atomic_write_text', 'rename'])
+def test_bag_folder_close_failure_leaves_no_temporary(tmp_path, monkeypatch, step):
+    import lowlight_mm.social.bag as bag_mod
+
+    w = BagWriter(str(tmp_path / 'rec'))
+    w.add_topic('/x', 'nav_msgs/msg/OccupancyGrid')
+
+    def broken(*args, **kwargs):
+        raise OSError(f'{step} failed')
+
+    if step == 'atomic_write_text':
+        monkeypatch.setattr(bag_mod, 'atomic_write_text', broken)
+    else:
+        monkeypatch.setattr(bag_mod.os, step, broken)
+    with pytest.raises(OSError, match=f'{step} failed'):
+        w.close()
+    monkeypatch.undo()
+    assert _tmp_names(tmp_path) == []
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize('how', ['abort', 'close'])
+@pytest.mark.parametrize('name', ['x.mcap', 'folder'])
+def test_bag_removes_the_temporary_when_the_flush_fails(tmp_path, how, name):
+    w = BagWriter(str(tmp_path / name))
+    w.add_topic('/x', 'nav_msgs/msg/OccupancyGrid')
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def close(self):
+            self.f.close()
+            raise OSError('No space left on device')
+
+    w._f = Full(w._f)
+    with pytest.raises(OSError, match='No space left'):
+        getattr(w, how)()
+    assert _tmp_names(tmp_path) == []
+    assert os.listdir(tmp_path) == []

@@ -119,3 +119,40 @@ def test_writer_every_n_frames_with_a_strided_stream(tmp_path):
             w.update(ev)
     w.close()
     assert [int(p[-11:-5]) for p in w.written] == [0, 6, 12, 18, 24]
+
+
+def _tmp_names(d):
+    return [n for n in os.listdir(d) if n.startswith('.tmp-')]
+
+
+def test_writer_bad_fourcc_is_an_input_error_and_leaves_no_temporary(tmp_path):
+    # A fourcc that is not 4 characters: a clear error naming it (not OpenCV's
+    # TypeError), and no .tmp-*.mp4 beside the video path.
+    frame = np.full((48, 64, 3), 60, np.uint8)
+    with pytest.raises(InputError, match="'avc'"):
+        with CostmapWriter(str(tmp_path / 'maps'), CAM, GRID, every=5,
+                           video=str(tmp_path / 'side.mp4'), fps=FPS, fourcc='avc',
+                           write_png=False) as w:
+            for ev in _events(2):
+                w.update(ev, frame)
+    assert _tmp_names(tmp_path) == []
+    assert not (tmp_path / 'side.mp4').exists()
+
+
+def test_writer_removes_the_temporary_when_opencv_raises(tmp_path, monkeypatch):
+    import cv2
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('VideoWriter blew up')
+
+    monkeypatch.setattr(cv2, 'VideoWriter', broken)
+    frame = np.full((48, 64, 3), 60, np.uint8)
+    w = CostmapWriter(str(tmp_path / 'maps'), CAM, GRID, every=5,
+                      video=str(tmp_path / 'side.mp4'), fps=FPS, write_png=False)
+    with pytest.raises(RuntimeError, match='VideoWriter blew up'):
+        with w:
+            for ev in _events(2):
+                w.update(ev, frame)
+    assert _tmp_names(tmp_path) == []
+    assert w._vtmp is None
+    assert not (tmp_path / 'side.mp4').exists()
