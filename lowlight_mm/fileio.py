@@ -35,7 +35,11 @@ _CHUNK = 1 << 20
 
 
 def file_digest(path, algorithm='sha256'):
-    """Hex digest of a file, streamed in 1 MiB chunks, memoised on (path, size, mtime).
+    """Hex digest of a file, streamed in 1 MiB chunks, memoised on its stat.
+
+    The memo key is the real path, device, inode, size, mtime and ctime: an
+    in-place rewrite of the same size whose mtime was put back (``cp -p``,
+    rsync, ``shutil.copy2``) still changes the ctime, which no user can set.
 
     The one file hasher of the package: checkpoints, sweep caches, twin
     manifests and extraction fingerprints all use it.
@@ -48,7 +52,8 @@ def file_digest(path, algorithm='sha256'):
         str: the lowercase hex digest.
     """
     st = os.stat(path)
-    key = (osp.realpath(path), st.st_size, st.st_mtime_ns, algorithm)
+    key = (osp.realpath(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns,
+           st.st_ctime_ns, algorithm)
     digest = _DIGESTS.get(key)
     if digest is None:
         h = hashlib.new(algorithm)
