@@ -46,14 +46,28 @@ def data_hashes(n, preset):
 
 
 def model_hashes(config, steps):
-    """Weights after ``steps`` AdamW steps on one seeded batch."""
+    """Weights after ``steps`` AdamW steps on one seeded batch.
+
+    One thread, seed 0 and the mmpose scope hold only inside: the caller's
+    thread count, random state and default scope are as they were after it.
+    """
+    import torch
+    from mmengine.registry import DefaultScope
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        with torch.random.fork_rng(devices=[]), \
+                DefaultScope.overwrite_default_scope('mmpose'):
+            return _model_hashes(config, steps)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _model_hashes(config, steps):
     import torch
     from mmengine.config import Config
-    from mmengine.registry import init_default_scope
     from mmpose.registry import MODELS
-    torch.set_num_threads(1)
     cfg = Config.fromfile(config)
-    init_default_scope('mmpose')
     torch.manual_seed(0)
     model = MODELS.build(cfg.model)
     h, w = cfg.codec['input_size'][::-1]

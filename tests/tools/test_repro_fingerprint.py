@@ -1,6 +1,7 @@
 """repro_fingerprint.py: hashes of the data and weights two machines compare."""
 import hashlib
 import json
+import os.path as osp
 
 import numpy as np
 import torch
@@ -46,3 +47,21 @@ def test_hashes_are_those_of_the_data_and_weights(tmp_path, monkeypatch, capsys)
         assert TOOL.main(['--images', '1', '--steps', '1']) == 0
         runs.append(json.loads(capsys.readouterr().out)['train_steps'])
     assert runs[0] == runs[1] != doc['train_steps']
+
+
+def test_the_callers_threads_random_state_and_scope_are_kept():
+    from mmengine.registry import DefaultScope
+    from lowlight_mm.utils.repro import model_hashes
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        torch.manual_seed(123)
+        expected = torch.rand(3)  # the draw after seed 123, without the call between
+        torch.manual_seed(123)
+        with DefaultScope.overwrite_default_scope('mmaction'):
+            model_hashes(osp.join(ROOT, TOOL.DEFAULT_CONFIG), 0)
+            assert DefaultScope.get_current_instance().scope_name == 'mmaction'
+        assert torch.get_num_threads() == 2
+        assert torch.equal(torch.rand(3), expected)
+    finally:
+        torch.set_num_threads(threads)
