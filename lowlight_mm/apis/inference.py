@@ -28,9 +28,9 @@ import numpy as np
 from ..utils.cli import InputError
 from ..utils.pipelines import model_test_pipeline
 
-__all__ = ['resolve_config', 'IMAGE_EXTS', 'VIDEO_EXTS', 'FrameSourceError', 'Frame', 'iter_frames',
-           'list_frame_files', 'chunked', 'PersonDetector', 'BatchTopdownPose',
-           'PosePrediction']
+__all__ = ['resolve_config', 'init_upstream', 'IMAGE_EXTS', 'VIDEO_EXTS', 'FrameSourceError',
+           'Frame', 'iter_frames', 'list_frame_files', 'chunked', 'PersonDetector',
+           'BatchTopdownPose', 'PosePrediction']
 
 IMAGE_EXTS = ('.jpg', '.jpeg', '.png', '.bmp', '.tif', '.tiff', '.webp')
 VIDEO_EXTS = ('.avi', '.mp4', '.mkv', '.mov', '.webm', '.mpg', '.mpeg', '.m4v', '.wmv')
@@ -54,6 +54,29 @@ def resolve_config(config):
             raise InputError(f'{config}: {pkg} ships no config {rel!r} (looked for {path})')
         return path
     return config
+
+
+def init_upstream(init, config, checkpoint, **kwargs):
+    """Build a model with an upstream ``init``, leaving a Config given as it was.
+
+    mmdet's ``init_detector``, mmpose's ``init_model`` and mmaction2's
+    ``init_recognizer`` edit a Config object they are given (they merge
+    ``cfg_options`` into it and clear the backbone's ``init_cfg``): a second
+    model built from it would stack the options, and training from it would
+    lose the backbone's pretrained init. Here a Config is copied first. The
+    default scope they set is left set, as upstream intends: mmdet's
+    ``inference_detector`` builds its pipeline in it.
+
+    Args:
+        init (callable): ``init(config, checkpoint, **kwargs)``.
+        config (str | mmengine.Config): a path (``pkg::`` names resolved), or a Config.
+        checkpoint (str, optional): passed on.
+        **kwargs: passed on (``device``, ``cfg_options``).
+    """
+    from mmengine.config import Config
+    if isinstance(config, Config):
+        config = copy.deepcopy(config)
+    return init(resolve_config(config), checkpoint, **kwargs)
 
 
 class FrameSourceError(InputError):
@@ -283,11 +306,8 @@ class PersonDetector:
             self.model = config
         else:
             from mmdet.apis import init_detector
-            from mmengine.config import Config
-            if not isinstance(config, Config):
-                config = Config.fromfile(resolve_config(config))
-            self.model = init_detector(config, checkpoint, device=device,
-                                       cfg_options=cfg_options)
+            self.model = init_upstream(init_detector, config, checkpoint,
+                                       device=device, cfg_options=cfg_options)
         self.model.eval()
         # A deep copy: Config.copy() is shallow, and editing the loader in place
         # would break later file-path calls of inference_detector on this model.
@@ -423,8 +443,8 @@ class BatchTopdownPose:
             self.model = config
         else:
             from mmpose.apis import init_model
-            self.model = init_model(resolve_config(config), checkpoint, device=device,
-                                    cfg_options=cfg_options)
+            self.model = init_upstream(init_model, config, checkpoint,
+                                       device=device, cfg_options=cfg_options)
         self.model.eval()
         if flip_test is not None:
             self.model.test_cfg = dict(self.model.test_cfg or {}, flip_test=bool(flip_test))

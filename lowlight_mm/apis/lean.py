@@ -395,7 +395,7 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
     """
     import os.path as osp
 
-    from .inference import resolve_config
+    from .inference import init_upstream
     if kind not in ('pose', 'det'):
         raise InputError(f"kind must be 'pose' or 'det', got {kind!r}")
     for path in [config if isinstance(config, str) else None, checkpoint]:
@@ -404,7 +404,7 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
     rng = np.random.default_rng(0)
     if kind == 'pose':
         from mmpose.apis import init_model
-        model = init_model(resolve_config(config), checkpoint, device='cpu').eval()
+        model = init_upstream(init_model, config, checkpoint, device='cpu').eval()
         why = lean_pose_support(model)
         if why is not None:
             raise InputError(f'{config}: the lean pose path cannot run it: {why}')
@@ -415,7 +415,7 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
         module, names, dyn = PoseNetwork(model), ['logits'], False
     else:
         from mmdet.apis import init_detector
-        model = init_detector(resolve_config(config), checkpoint, device='cpu').eval()
+        model = init_upstream(init_detector, config, checkpoint, device='cpu').eval()
         lean = LeanDetector(model)  # checks the pipeline, and knows the input size
         example, _ = lean._prepare([np.zeros((480, 640, 3), np.uint8)])
         example = example + rng.standard_normal(example.shape).astype(np.float32)

@@ -44,7 +44,7 @@ from ..bridge.detections import keypoint_boxes, sanitize, xyxy_to_xywh
 from ..bridge.tracking import OnlineTracker
 from ..datasets.arid import ARID5_NAMES, ARID5_NTU60
 from ..utils.pipelines import find_pipeline
-from .inference import BatchTopdownPose, Frame, PersonDetector, iter_frames, resolve_config
+from .inference import BatchTopdownPose, Frame, PersonDetector, init_upstream, iter_frames
 
 __all__ = ['ActionStream', 'StreamSession', 'ActionModel', 'ARID5_NTU60_SUBSET',
            'ARID5_NAMES', 'STAGES', 'boxes_from_keypoints', 'nms']
@@ -156,7 +156,7 @@ class ActionModel:
             from mmaction.apis import init_recognizer
             config, checkpoint = model
             source = str(config)
-            model = init_recognizer(resolve_config(config), checkpoint, device=device)
+            model = init_upstream(init_recognizer, config, checkpoint, device=device)
         self.model = model.eval()
         pipeline = copy.deepcopy(list(_find_pipeline(self.model.cfg.test_dataloader.dataset)))
         at = next((i for i, t in enumerate(pipeline) if t.get('type') == 'KeypointScoreFilter'),

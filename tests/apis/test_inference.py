@@ -147,3 +147,23 @@ def test_batched_detector_equals_inference_detector(rtmdet_ckpt, toy, pose):
     assert [len(p) for p in preds] == [len(b) for b in got]
     for p, b in zip(preds, got):
         np.testing.assert_array_equal(p.bboxes, b[:, :4])
+
+
+def test_building_models_leaves_the_callers_config(rtmdet_ckpt, tmp_path):
+    """mmdet's and mmpose's init functions merge cfg_options into a Config they are given;
+    the caller's Config must be as it was, and the options still apply to the model."""
+    import copy
+    from mmengine.config import Config
+    from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector
+    det_cfg = rtmdet_tiny_config()
+    pose_cfg = Config.fromfile(TOY_POSE_CONFIG)
+    det_before, pose_before = copy.deepcopy(det_cfg.to_dict()), copy.deepcopy(pose_cfg.to_dict())
+    assert det_before['model']['test_cfg']['max_per_img'] != 7  # what the options edit
+    assert pose_before['model']['test_cfg'].get('flip_test') is not False
+    det = PersonDetector(det_cfg, rtmdet_ckpt, cfg_options={'model.test_cfg.max_per_img': 7})
+    pose = BatchTopdownPose(pose_cfg, save_random_pose_checkpoint(tmp_path / 'p.pth'),
+                            cfg_options={'model.test_cfg.flip_test': False})
+    assert det_cfg.to_dict() == det_before
+    assert pose_cfg.to_dict() == pose_before
+    assert det.model.cfg.model.test_cfg.max_per_img == 7
+    assert pose.model.cfg.model.test_cfg.flip_test is False
