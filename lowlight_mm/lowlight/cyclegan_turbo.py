@@ -94,7 +94,9 @@ def _redirect_hub_loads(src, local_dir):
         if not path or not osp.realpath(path).startswith(root):
             continue
         for name, obj in list(vars(mod).items()):
-            if isinstance(obj, _LocalPretrained) or not isinstance(obj, type):
+            if isinstance(obj, _LocalPretrained):  # an earlier load's: this load's dir now
+                obj = obj._cls
+            elif not isinstance(obj, type):
                 continue
             if callable(getattr(obj, 'from_pretrained', None)):
                 setattr(mod, name, _LocalPretrained(obj, local_dir))
@@ -151,6 +153,11 @@ def load_official_model(repo, sd_turbo, checkpoint, device='cuda'):
     _require(not str(device).startswith('cuda') or torch.cuda.is_available(),
              'CycleGAN-Turbo: CUDA is not available; img2img-turbo runs only '
              'on a CUDA GPU')
+    loaded = getattr(sys.modules.get('cyclegan_turbo'), '__file__', None)
+    _require(loaded is None or osp.realpath(osp.dirname(loaded)) == osp.realpath(src),
+             f'CycleGAN-Turbo: this process already imported img2img-turbo from '
+             f'{osp.dirname(str(loaded))}; a second checkout ({src}) cannot be loaded '
+             'beside it (their modules share names): use one checkout per process')
     os.environ.setdefault('HF_HUB_OFFLINE', '1')  # never reach the hub
     if src not in sys.path:
         sys.path.insert(0, src)

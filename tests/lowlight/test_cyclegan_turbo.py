@@ -189,6 +189,33 @@ def test_loads_a_checkout_with_local_weights_only(tmp_path, monkeypatch):
             sys.modules.pop(mod, None)
 
 
+def test_a_second_load_uses_its_own_snapshot_and_refuses_another_checkout(tmp_path,
+                                                                          monkeypatch):
+    import shutil
+    repo, sd, ckpt = _fake_checkout(tmp_path / 'a')
+    sd2 = str(tmp_path / 'sd-turbo-2')
+    shutil.copytree(sd, sd2)
+    other_repo, _, _ = _fake_checkout(tmp_path / 'b')
+    monkeypatch.setattr(ct, '_have_package', lambda name: True)
+    monkeypatch.setattr(sys, 'path', list(sys.path))
+    for mod in _STAND_IN_MODULES:
+        monkeypatch.delitem(sys.modules, mod, raising=False)
+    try:
+        for snapshot in (sd, sd2):
+            CycleGANTurboTranslator(repo=repo, sd_turbo=snapshot, checkpoint=ckpt,
+                                    device='cpu', size=16)
+        # the second translator's three loads came from its own snapshot
+        assert [name for _, name, _ in sys.modules['hub'].LOADED] == [sd] * 3 + [sd2] * 3
+        with pytest.raises(MissingCycleGANTurboError, match='already imported img2img-turbo'
+                           ) as e:
+            CycleGANTurboTranslator(repo=other_repo, sd_turbo=sd, checkpoint=ckpt,
+                                    device='cpu', size=16)
+        assert osp.join(other_repo, 'src') in str(e.value) and '\n' not in str(e.value)
+    finally:
+        for mod in _STAND_IN_MODULES:
+            sys.modules.pop(mod, None)
+
+
 def test_missing_pieces_fail_with_one_clear_line(tmp_path, monkeypatch):
     repo, sd, ckpt = _fake_checkout(tmp_path)
 
