@@ -45,12 +45,15 @@ class PerClassAccMetric(BaseMetric):
             dataset's ``metainfo['classes']``, else '0'..'K-1'.
         collect_device (str): see ``BaseMetric``.
         prefix (str, optional): key prefix; default ``acc``.
+        collect_dir (str, optional): where ranks gather their results in a
+            distributed CPU run (``BaseMetric``; mmengine's default is
+            ``./.dist_test`` in the working directory, which it leaves there).
     """
     default_prefix: Optional[str] = 'acc'
 
     def __init__(self, classes: Optional[Sequence[str]] = None, collect_device: str = 'cpu',
-                 prefix: Optional[str] = None) -> None:
-        super().__init__(collect_device=collect_device, prefix=prefix)
+                 prefix: Optional[str] = None, collect_dir: Optional[str] = None) -> None:
+        super().__init__(collect_device=collect_device, prefix=prefix, collect_dir=collect_dir)
         self.classes = None if classes is None else [str(c) for c in classes]
 
     def process(self, data_batch, data_samples: Sequence[dict]) -> None:

@@ -68,3 +68,12 @@ def test_confusion_hook_draws_each_confusion_metric(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['confusion_day_test.png',
                                                           'confusion_night_test.png']
     assert cv2.imread(str(tmp_path / 'confusion_day_test.png')) is not None
+
+
+def test_collect_dir_is_a_config_key():
+    """Where ranks gather results (mmengine's default: ./.dist_test, left in the cwd)."""
+    from mmaction.registry import METRICS
+    m = METRICS.build(dict(type='PerClassAccMetric', collect_dir='/somewhere/else'))
+    assert m.collect_dir == '/somewhere/else'
+    with pytest.raises(ValueError, match='collec'):  # mmengine: CPU collection only
+        METRICS.build(dict(type='PerClassAccMetric', collect_dir='x', collect_device='gpu'))
