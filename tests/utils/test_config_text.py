@@ -44,9 +44,11 @@ def test_anything_but_data_is_refused_and_nothing_runs(text, where, tmp_path):
     assert not mark.exists()
 
 
-def test_custom_imports_are_read_not_imported():
+def test_custom_imports_are_read_not_imported(tmp_path, monkeypatch):
     # mmengine imports custom_imports while reading; a missing module fails there
+    import tempfile
     from mmengine.config import Config
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))  # fromstring leaves its file then
     text = "custom_imports = dict(imports=['no_such_module_here'], allow_failed_imports=False)\n"
     with pytest.raises(ImportError):
         Config.fromstring(text, '.py')
