@@ -25,8 +25,8 @@ upstream behaviour:
    ``torch.cuda.set_device(local_rank)`` unconditionally, and its default DDP
    wrapper passes ``device_ids=[local_rank]``, so a torchrun job on a machine
    without CUDA dies ("Found no NVIDIA driver", then "device_ids ... only work
-   with GPU modules"). :func:`init_cpu_distributed` (called by tools/train.py
-   and tools/test.py) initialises the gloo process group from torchrun's
+   with GPU modules"). :func:`init_cpu_distributed` (called by
+   :func:`lowlight_mm.engine.runner_utils.build_runner`) initialises the gloo process group from torchrun's
    environment first, and sets ``device_ids=None`` for the DDP wrapper unless
    the config chose one. Nothing changes where CUDA exists.
 4. ``mmengine 0.10.7``'s ``load_from_http`` calls ``load_url`` without
@@ -53,8 +53,8 @@ upstream behaviour:
    1.3.2``'s ``default_runtime.py`` fixes the visualizer's to ``'visualizer'``:
    a second Runner in one process wrote its ``vis_data`` (config, scalars)
    into the first run's work dir, and its log as well when it started within
-   the same second. :func:`own_run_names` (called by tools/train.py and
-   :func:`lowlight_mm.evaluation.testing.run_test`) names each run uniquely.
+   the same second. :func:`own_run_names` (called by
+   :func:`lowlight_mm.engine.runner_utils.build_runner`) names each run uniquely.
 """
 import importlib
 import importlib.util
@@ -67,8 +67,8 @@ import types
 
 __all__ = ['MissingUpstreamModuleError', 'install_drn_placeholder',
            'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS', 'init_cpu_distributed',
-           'add_registry_location', 'checkpoint_scheme_loader', 'MMENGINE_PRIVATES',
-           'mmengine_privates_problems']
+           'own_run_names', 'add_registry_location', 'checkpoint_scheme_loader',
+           'MMENGINE_PRIVATES', 'mmengine_privates_problems']
 
 
 class MissingUpstreamModuleError(ImportError):

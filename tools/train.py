@@ -6,13 +6,11 @@ One script serves both: the config's ``default_scope`` ('mmpose' or
 import argparse
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
-from lowlight_mm.compat import init_cpu_distributed, own_run_names
 from lowlight_mm.engine.runner_utils import (add_launcher_args, apply_amp,  # noqa: F401
-                                             require_file, set_local_rank,
+                                             build_runner, require_file, set_local_rank,
                                              set_visualization, set_work_dir)
 from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
-from mmengine.runner import Runner
 
 
 def parse_args(argv=None):
@@ -75,9 +73,7 @@ def main(argv=None):
     cfg = merge_args(Config.fromfile(args.config), args)
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))
-    init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(own_run_names(cfg))
-    runner.train()
+    build_runner(cfg).train()
     return 0
 
 

@@ -217,7 +217,7 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
         if live:
             live = [t for t in live if cur - last_f[t] <= limit]
         if live:
-            pairs, rows = [], None
+            pairs, rows = [], []
             for t in live:
                 i = last_det[t]
                 d = g - group_of[i]
@@ -227,8 +227,6 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
                 elif d <= _GROUPS_AHEAD:
                     base = near_base[i]
                     pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
-                elif rows is None:
-                    rows = [t]
                 else:
                     rows.append(t)
             if rows:  # tracks after a longer gap: scored on demand

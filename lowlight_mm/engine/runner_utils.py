@@ -14,7 +14,8 @@ from ..checkpoint import file_sha256
 from ..utils.cli import CLIError
 
 __all__ = ['require_file', 'set_work_dir', 'set_visualization', 'apply_amp',
-           'add_launcher_args', 'set_local_rank', 'SaveMetricsHook', 'test_run_meta']
+           'add_launcher_args', 'set_local_rank', 'build_runner', 'SaveMetricsHook',
+           'test_run_meta']
 
 
 def require_file(path, what):
@@ -35,6 +36,20 @@ def set_local_rank(args):
     """Export ``LOCAL_RANK`` from ``--local-rank`` unless a launcher did."""
     if 'LOCAL_RANK' not in os.environ:
         os.environ['LOCAL_RANK'] = str(args.local_rank)
+
+
+def build_runner(cfg):
+    """``Runner.from_cfg(cfg)`` with the work-arounds every run needs.
+
+    :func:`lowlight_mm.compat.init_cpu_distributed` (``--launcher pytorch``
+    without CUDA) and :func:`lowlight_mm.compat.own_run_names` (a second
+    Runner in one process logs into its own work dir) first.
+    """
+    from mmengine.runner import Runner
+
+    from ..compat import init_cpu_distributed, own_run_names
+    init_cpu_distributed(cfg)
+    return Runner.from_cfg(own_run_names(cfg))
 
 
 def set_work_dir(cfg, work_dir, config_path):

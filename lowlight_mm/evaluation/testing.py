@@ -61,12 +61,8 @@ def run_test(cfg, out: Optional[str] = None, meta: Optional[dict] = None) -> dic
     Returns:
         dict: the metrics.
     """
-    from mmengine.runner import Runner
-
-    from ..compat import init_cpu_distributed, own_run_names
-    from ..engine.runner_utils import SaveMetricsHook
-    init_cpu_distributed(cfg)
-    runner = Runner.from_cfg(own_run_names(cfg))
+    from ..engine.runner_utils import SaveMetricsHook, build_runner
+    runner = build_runner(cfg)
     if out:
         runner.register_hook(SaveMetricsHook(out, meta), 'LOWEST')
     return runner.test()
