@@ -16,12 +16,9 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from ..utils.cli import InputError
+from ..utils.coco_skeleton import COCO_BONES as COCO_SKELETON
 
 __all__ = ['COCO_SKELETON', 'draw_scale', 'draw_event', 'source_rate', 'EventOutputs']
-
-COCO_SKELETON = [(15, 13), (13, 11), (16, 14), (14, 12), (11, 12), (5, 11), (6, 12), (5, 6),
-                 (5, 7), (6, 8), (7, 9), (8, 10), (1, 2), (0, 1), (0, 2), (1, 3), (2, 4),
-                 (3, 5), (4, 6)]
 
 # Bright, saturated BGR colours (Tableau-like): visible on dark frames, and on
 # bright ones thanks to the black outline drawn under every stroke.

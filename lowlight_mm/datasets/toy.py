@@ -22,16 +22,8 @@ import cv2
 import numpy as np
 
 from ..fileio import atomic_dump_json, atomic_write_bytes
+from ..utils.coco_skeleton import COCO_KEYPOINTS, COCO_SKELETON
 
-COCO_KEYPOINTS = (
-    'nose', 'left_eye', 'right_eye', 'left_ear', 'right_ear',
-    'left_shoulder', 'right_shoulder', 'left_elbow', 'right_elbow',
-    'left_wrist', 'right_wrist', 'left_hip', 'right_hip',
-    'left_knee', 'right_knee', 'left_ankle', 'right_ankle')
-# COCO's 1-based skeleton, as in person_keypoints_*.json.
-COCO_SKELETON = [[16, 14], [14, 12], [17, 15], [15, 13], [12, 13], [6, 12],
-                 [7, 13], [6, 7], [6, 8], [7, 9], [8, 10], [9, 11], [2, 3],
-                 [1, 2], [1, 3], [2, 4], [3, 5], [4, 6], [5, 7]]
 PERSON_CATEGORY = dict(id=1, name='person', supercategory='person',
                        keypoints=list(COCO_KEYPOINTS), skeleton=COCO_SKELETON)
 
@@ -143,7 +135,7 @@ def sample_pose(rng, height, center, facing=1):
     return articulate(height, center, tilt, arms, legs, rng.normal(0, 0.15), facing)
 
 
-def _draw_figure(canvas, mask, kp, head, hr, height, colors, facing):
+def draw_figure(canvas, mask, kp, head, hr, height, colors, facing):
     """Draw one figure on ``canvas`` (BGR) and ``mask`` (uint8) in place."""
     shirt, pants, skin, hair = colors
     H = height
@@ -166,7 +158,8 @@ def _draw_figure(canvas, mask, kp, head, hr, height, colors, facing):
         cv2.circle(canvas, tuple(p[0]), r, (90, 110, 170), -1, cv2.LINE_AA)
 
 
-def _background(rng, w, h):
+def draw_background(rng, w, h):
+    """A ``(h, w, 3)`` uint8 BGR room: a colour gradient, blocks and texture noise."""
     c0, c1 = rng.uniform(30, 230, 3), rng.uniform(30, 230, 3)
     vertical = rng.random() < 0.5
     t = np.linspace(0, 1, h if vertical else w)[:, None]
@@ -199,7 +192,7 @@ def render_image(seed, index, max_people=3):
     """
     rng = np.random.default_rng([int(seed), int(index)])
     w, h = IMAGE_SIZES[rng.integers(len(IMAGE_SIZES))]
-    img = _background(rng, w, h)
+    img = draw_background(rng, w, h)
     n = int(rng.integers(1, max_people + 1))
     people = []
     for _ in range(n):
@@ -212,7 +205,7 @@ def render_image(seed, index, max_people=3):
                   tuple(int(v) for v in np.array([80, 120, 180]) * rng.uniform(0.4, 1.3)),
                   tuple(int(v) for v in rng.uniform(0, 80, 3)))
         mask = np.zeros((h, w), np.uint8)
-        _draw_figure(img, mask, kp, head, hr, height, colors, facing)
+        draw_figure(img, mask, kp, head, hr, height, colors, facing)
         people.append((kp, facing, mask > 127))
     # Foreground occluders (posts, boxes) hide parts of everyone.
     cover = np.zeros((h, w), np.uint8)

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .toy import _background, _draw_figure, articulate
+from .toy import articulate, draw_background, draw_figure
 from .toy_actions import ACTIONS, action_angles
 
 FRAME_SIZE = (320, 240)  # (w, h), as ARID
@@ -250,7 +250,7 @@ def _draw_scene(bg, people, motion, occluders, f, ox, oy):
         kp, head, hr = articulate(p['height'], pelvis, p['tilt'], arms[f], legs[f],
                                   0.0, p['facing'])
         mask = np.zeros(canvas.shape[:2], np.uint8)
-        _draw_figure(canvas, mask, kp, head, hr, p['height'], p['colors'], p['facing'])
+        draw_figure(canvas, mask, kp, head, hr, p['height'], p['colors'], p['facing'])
         drawn.append((kp, mask > 127, p['facing']))
     cover = np.zeros(canvas.shape[:2], np.uint8)
     for (x0, y0, x1, y1), col in occluders:
@@ -311,7 +311,7 @@ def render_clip(seed, index, label, num_frames=32, dark=False, two_people_prob=0
     pad = int(4 * jitter_px) + 2
     # The scene is larger than the frame by the shake's margin; each frame
     # is a window into it.
-    bg = _background(rng, w + 2 * pad, h + 2 * pad)
+    bg = draw_background(rng, w + 2 * pad, h + 2 * pad)
     t = np.linspace(0, 1, num_frames)
     people = _cast(rng, label, w, h, two_people_prob)
     occluders = _occluders(rng, w, h, pad)

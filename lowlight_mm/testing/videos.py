@@ -14,7 +14,7 @@ from typing import List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from ..datasets.toy import _background, _draw_figure, articulate
+from ..datasets.toy import articulate, draw_background, draw_figure
 from ..datasets.toy_actions import ACTIONS, action_angles
 
 __all__ = ['ToyActor', 'ToyVideo', 'render_toy_frames', 'write_video', 'write_toy_video',
@@ -71,7 +71,7 @@ def render_toy_frames(actors: Sequence[ToyActor], num_frames: int = 32,
     """
     rng = np.random.default_rng([int(seed), 7919])
     h, w = img_shape
-    bg = _background(rng, w, h)
+    bg = draw_background(rng, w, h)
     t = np.linspace(0, 1, num_frames)
     tracks = []
     for a in actors:
@@ -96,7 +96,7 @@ def render_toy_frames(actors: Sequence[ToyActor], num_frames: int = 32,
             pelvis = (x, 0.62 * h + dy[i] * height)
             kp, head, hr = articulate(height, pelvis, 0.0, arms[i], legs[i])
             mask = np.zeros((h, w), np.uint8)
-            _draw_figure(img, mask, kp, head, hr, height, colors, 1)
+            draw_figure(img, mask, kp, head, hr, height, colors, 1)
             ys, xs = np.nonzero(mask)
             if len(xs):
                 boxes[p, i] = (xs.min(), ys.min(), xs.max() - xs.min() + 1,
