@@ -51,7 +51,7 @@ def test_hashes_are_those_of_the_data_and_weights(tmp_path, monkeypatch, capsys)
 
 def test_the_callers_threads_random_state_and_scope_are_kept():
     from mmengine.registry import DefaultScope
-    from lowlight_mm.utils.repro import model_hashes
+    from lowlight_mm.evaluation.repro import model_hashes
     threads = torch.get_num_threads()
     torch.set_num_threads(2)
     try:

@@ -53,7 +53,7 @@ def main(argv=None):
         raise CLIError(f'{args.config}: no such file or folder')
     if args.steps < 0 or args.images < 1:
         raise CLIError('--steps must be >= 0 and --images >= 1')
-    from lowlight_mm.utils.repro import fingerprint
+    from lowlight_mm.evaluation.repro import fingerprint
     doc = fingerprint(args.config, args.steps, args.images, args.preset)
     text = json.dumps(doc, indent=1)
     print(text)

@@ -10,6 +10,10 @@ import platform
 
 import numpy as np
 
+from ..datasets import toy
+from ..datasets import toy_videos as tv
+from ..lowlight import isp
+
 __all__ = ['digest', 'cpu_model', 'data_hashes', 'model_hashes', 'fingerprint']
 
 
@@ -34,9 +38,6 @@ def cpu_model():
 
 def data_hashes(n, preset):
     """Hashes of the toy world's first ``n`` images, their twins and a clip."""
-    from lowlight_mm.datasets import toy
-    from lowlight_mm.datasets import toy_videos as tv
-    from lowlight_mm.lowlight import isp
     imgs = [toy.render_image(0, i).image for i in range(n)]
     night = [isp.synthesize(im, 0, i, preset=preset, channel_order='bgr')[0]
              for i, im in enumerate(imgs)]
