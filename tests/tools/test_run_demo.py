@@ -234,7 +234,7 @@ def test_seed_reaches_every_training_run_and_only_those(tmp_path, quick):
                      *(['--quick'] if quick else []), *extra)
         d = demo.Demo(args)
         d.train_mb(), d.train_ma(), d.train_action(), d.videos()
-        return d.commands
+        return d.tools.commands
 
     seeded = commands('--seed', '3')
     for stage in ('train_mb', 'train_ma', 'train_action'):
@@ -288,7 +288,7 @@ def test_the_default_run_uses_the_zoo_and_trains_nothing(tmp_path, monkeypatch, 
     assert out.count('extract_poses.py') == 5
     zoo = [s for s in demo.STAGES if s not in demo.TRAIN_STAGES + ('publish',)]
     assert f'[{len(zoo)}/{len(zoo)}] report' in out
-    models = demo.Demo(_args('--work-dir', str(wd))).models()
+    models = demo.Demo(_args('--work-dir', str(wd))).models.describe()
     assert {k: (m['source'], m['sha256']) for k, m in models.items()} == {
         k: ('model zoo', v) for k, v in shas.items()}
 

@@ -43,17 +43,17 @@ import glob
 import json
 import os
 import os.path as osp
-import queue
-import subprocess
 import sys
-import threading
 import time
+import traceback
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-from lowlight_mm.fileio import atomic_write_text  # noqa: E402
+from demo_context import DemoModels, ToolRunner, latest_checkpoint, say  # noqa: E402
+from lowlight_mm.fileio import atomic_dump_json, atomic_write_text  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
+from lowlight_mm.utils.stage_runner import run_stages  # noqa: E402
 
 STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract_lit',
           'extract_dark', 'train_action', 'test_action', 'fig3', 'table1', 'fig4', 'publish',
@@ -182,30 +182,22 @@ def zoo_models(index=None, names=None):
     return out
 
 
-_SAY = threading.Lock()
-
-
-def say(text):
-    """Print one whole line: stages running at once must not interleave."""
-    with _SAY:
-        sys.stdout.write(text + '\n')
-        sys.stdout.flush()
-
-
 class Demo:
-    """The stage runner: paths, commands, timings."""
+    """The stages: each a method of the stage's name, running project tools.
+
+    ``self.tools`` runs them (:class:`demo_context.ToolRunner`), ``self.models``
+    says which config and checkpoint each role uses
+    (:class:`demo_context.DemoModels`).
+    """
 
     def __init__(self, args):
         self.args = args
         self.wd = args.work_dir
         self.sizes = dict(QUICK if args.quick else SIZES)
-        self.py = sys.executable
-        self.env = dict(os.environ, OMP_NUM_THREADS=str(args.threads),
-                        MKL_NUM_THREADS=str(args.threads),
-                        PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', ''))
+        self.tools = ToolRunner(self.wd, args.threads, args.dry_run)
+        self.models = DemoModels(self.wd, None if args.train else zoo_models(),
+                                 RECIPES[args.recipe], ACTION_CONFIG)
         self.timings = {}
-        self.commands = {}
-        self.zoo = None if args.train else zoo_models()  # role -> zoo entry
         # The default data live where the configs look; a --quick run keeps
         # its own under the work dir.
         self.data = osp.join(self.wd, 'data', 'toy_coco') if args.quick else DATA
@@ -215,54 +207,20 @@ class Demo:
     def p(self, *parts):
         return osp.join(self.wd, *parts)
 
-    def run(self, stage, cmd):
-        cmd = [str(c) for c in cmd]
-        self.commands.setdefault(stage, []).append(' '.join(
-            ['python' if c == self.py else c for c in cmd]))
-        say(f'  {stage} + ' + ' '.join(cmd[1:]))
-        if self.args.dry_run:
-            return
-        log = self.p('logs', f'{stage}.log')
-        os.makedirs(osp.dirname(osp.join(ROOT, log)), exist_ok=True)
-        with open(osp.join(ROOT, log), 'a') as f:
-            f.write('+ ' + ' '.join(cmd) + '\n')
-            f.flush()
-            r = subprocess.run(cmd, cwd=ROOT, env=self.env, stdout=f, stderr=subprocess.STDOUT)
-        if r.returncode != 0:
-            tail = open(osp.join(ROOT, log)).read().splitlines()[-15:]
-            raise RuntimeError(f'stage {stage}: {cmd[1]} exited {r.returncode}; log {log}:\n'
-                               + '\n'.join(tail))
-
     def tool(self, stage, script, *args):
-        self.run(stage, [self.py, script, *args])
-
-    def checkpoint(self, work_dir):
-        cks = glob.glob(osp.join(ROOT, work_dir, '*.pth'))
-        cks = [c for c in cks if not osp.basename(c).startswith('best')] or cks
-        if not cks:
-            return None
-        return osp.relpath(max(cks, key=lambda c: (osp.getmtime(c), c)), ROOT)
+        self.tools.tool(stage, script, *args)
 
     def pose_config(self, model):
-        if self.zoo:
-            return self.zoo[model]['config']
-        return RECIPES[self.args.recipe][model]
-
-    def models(self):
-        """role -> what the report says of each model: the zoo entry, or trained here."""
-        if self.zoo:
-            return {k: dict(v, source='model zoo') for k, v in self.zoo.items()}
-        cfg = dict(M_b=self.pose_config('M_b'), M_a=self.pose_config('M_a'), stgcn=ACTION_CONFIG)
-        return {k: dict(config=c, source='trained in this run') for k, c in cfg.items()}
+        return self.models.pose_config(model)
 
     def pose_ckpt(self, model):
-        if self.zoo:
-            return self.zoo[model]['weights']
-        ck = self.checkpoint(self.p('pose', model))
-        if ck is None:
-            raise RuntimeError(f'no checkpoint of {model} in {self.p("pose", model)}: run '
-                               f'its train stage first')
-        return ck
+        return self.models.pose_ckpt(model)
+
+    def action_config(self):
+        return self.models.action_config()
+
+    def action_ckpt(self):
+        return self.models.action_ckpt()
 
     def poses(self, set_name, model):
         return self.p('poses', f'{set_name}_{model}.pkl')
@@ -335,7 +293,7 @@ class Demo:
 
     def extract_lit(self):
         # lit_train is the ST-GCN's training data: a zoo run trains nothing.
-        sets = ('lit_val',) if self.zoo else ('lit_train', 'lit_val')
+        sets = ('lit_val',) if self.models.zoo else ('lit_train', 'lit_val')
         self._extract('extract_lit', [('M_b', s) for s in sets])
 
     def extract_dark(self):
@@ -364,17 +322,6 @@ class Demo:
         self.tool('test_action', 'tools/test.py', self.action_config(), self.action_ckpt(),
                   '--work-dir', d, '--out', osp.join(d, 'metrics.json'),
                   '--cfg-options', f'test_dataloader.dataset.ann_file={self.poses("lit_val", "M_b")}')
-
-    def action_config(self):
-        return self.zoo['stgcn']['config'] if self.zoo else ACTION_CONFIG
-
-    def action_ckpt(self):
-        if self.zoo:
-            return self.zoo['stgcn']['weights']
-        ck = self.checkpoint(self.p('action'))
-        if ck is None:
-            raise RuntimeError(f'no action checkpoint in {self.p("action")}: run train_action')
-        return ck
 
     def fig3(self):
         for m in MODELS:
@@ -456,8 +403,9 @@ class Demo:
         figs = dict(night_pairs='figures/night_pairs.png', fig3_M_b='figures/fig3_M_b.png',
                     fig3_M_a='figures/fig3_M_a.png', fig4='compare/confusion.png')
         figs = {k: v for k, v in figs.items() if osp.isfile(osp.join(ROOT, self.wd, v))}
-        meta = dict(timings=self.timings, commands=self.commands, threads=self.args.threads,
-                    jobs=self.args.jobs, seed=self.args.seed, models=self.models(),
+        meta = dict(timings=self.timings, commands=self.tools.commands,
+                    threads=self.args.threads, jobs=self.args.jobs, seed=self.args.seed,
+                    models=self.models.describe(),
                     load=getattr(self, 'load', None), figures=figs, sizes=self.sizes)
         if self.args.dry_run:
             return
@@ -494,15 +442,74 @@ def selected_stages(args, demo=None):
     if not args.train:  # the zoo's models: nothing to train or publish
         stages = [s for s in stages if s not in TRAIN_STAGES + ('publish',)]
     if args.skip_train and demo is not None:
-        have = dict(train_mb=demo.checkpoint(demo.p('pose', 'M_b')),
-                    train_ma=demo.checkpoint(demo.p('pose', 'M_a')),
-                    train_action=demo.checkpoint(demo.p('action')))
+        have = dict(train_mb=latest_checkpoint(demo.p('pose', 'M_b')),
+                    train_ma=latest_checkpoint(demo.p('pose', 'M_a')),
+                    train_action=latest_checkpoint(demo.p('action')))
         missing = [s for s in TRAIN_STAGES if s in stages and not have[s]]
         if missing:
             raise CLIError(f'--skip-train: no checkpoint for {", ".join(missing)} under '
                            f'{demo.wd}; run without --skip-train first')
         stages = [s for s in stages if s not in TRAIN_STAGES]
     return stages
+
+
+class StageBook:
+    """What the run keeps of its stages: start and end lines, ``stages.json``.
+
+    ``stages.json`` (timings, commands, load averages) is rewritten after
+    every stage, so that a ``--stage`` rerun reports the whole pipeline's
+    timings, not only its own.
+    """
+
+    def __init__(self, demo, stages, jobs):
+        self.demo, self.stages, self.jobs = demo, stages, jobs
+        self.args = demo.args
+        self.path = osp.join(ROOT, demo.p('stages.json'))
+        self.t0 = time.perf_counter()
+        self.started = 0
+        if osp.isfile(self.path) and not self.args.dry_run:
+            with open(self.path) as f:
+                saved = json.load(f)
+            demo.timings = saved.get('timings', {})
+            demo.tools.commands = saved.get('commands', {})
+            demo.load_start = saved.get('load_start')
+        self.load0 = os.getloadavg()
+        if stages[0] == 'world' or getattr(demo, 'load_start', None) is None:
+            demo.load_start = self.load0  # the load when the whole pipeline began
+
+    def save(self):
+        if self.args.dry_run:
+            return
+        d = self.demo
+        atomic_dump_json(dict(timings=d.timings, commands=d.tools.commands,
+                              load_average=os.getloadavg(), load_start=d.load_start,
+                              threads=self.args.threads, jobs=self.jobs),
+                         self.path, indent=2)
+
+    def start(self, s):
+        self.started += 1
+        say(f'[{self.started}/{len(self.stages)}] {s}: {STAGE_DOC[s]}')
+        self.demo.tools.commands[s] = []
+        if s == 'report':  # the report tells the run's wall time and load
+            wall = time.perf_counter() - self.t0
+            self.demo.timings['_total_this_run'] = wall
+            if not self.args.stage:  # a whole run: its wall time is the demo's
+                self.demo.timings['_wall'] = wall
+            self.demo.load = (self.demo.load_start, os.getloadavg())
+            self.save()
+
+    def done(self, s, seconds):
+        if s != 'report':
+            self.demo.timings[s] = seconds
+            self.save()
+        say(f'    {s} done in {seconds:.0f}s')
+
+
+def failure_text(stage, error):
+    """A failed stage's message: a tool's log tail, or the whole traceback of a defect."""
+    if isinstance(error, RuntimeError):  # a tool exited non-zero: its log tail says why
+        return str(error)
+    return f'stage {stage}:\n' + ''.join(traceback.format_exception(error))
 
 
 @cli_main
@@ -512,93 +519,17 @@ def main(argv=None):
         raise CLIError(f'--jobs must be >= 1, got {args.jobs}')
     demo = Demo(args)
     stages = selected_stages(args, demo)
-    t0 = time.perf_counter()
-    timings_path = osp.join(ROOT, demo.p('stages.json'))
-    if osp.isfile(timings_path) and not args.dry_run:
-        with open(timings_path) as f:
-            saved = json.load(f)
-        demo.timings = saved.get('timings', {})
-        demo.commands = saved.get('commands', {})
-        demo.load_start = saved.get('load_start')
-    load0 = os.getloadavg()
-    if stages[0] == 'world' or getattr(demo, 'load_start', None) is None:
-        demo.load_start = load0  # the load when the whole pipeline began
     jobs = 1 if args.dry_run else args.jobs
+    book = StageBook(demo, stages, jobs)
     print(f'lowlight_mm demo: {len(stages)} stage(s), {jobs} at once, {args.threads} '
-          f'thread(s) each, load average {load0[0]:.1f} on {os.cpu_count()} cores')
-    lock = threading.Lock()
-    done, failed, running, started = set(), [], {}, []
-
-    def save():
-        from lowlight_mm.fileio import atomic_dump_json
-        atomic_dump_json(dict(timings=demo.timings, commands=demo.commands,
-                              load_average=os.getloadavg(), load_start=demo.load_start,
-                              threads=args.threads, jobs=jobs),
-                         timings_path, indent=2)
-
-    ended = queue.Queue()  # stages that ended, as they end: the loop wakes at once
-
-    def work(s):
-        try:
-            _work(s)
-        finally:
-            ended.put(s)
-
-    def _work(s):
-        ts = time.perf_counter()
-        try:
-            getattr(demo, s)()
-        except RuntimeError as e:  # a tool exited non-zero: its log tail says why
-            with lock:
-                failed.append((s, e))
-            return
-        except Exception:  # a defect here: keep the whole traceback
-            import traceback
-            with lock:
-                failed.append((s, f'stage {s}:\n{traceback.format_exc()}'))
-            return
-        dt = time.perf_counter() - ts
-        with lock:
-            if s != 'report':
-                demo.timings[s] = dt
-                if not args.dry_run:
-                    save()
-            say(f'    {s} done in {dt:.0f}s')
-
-    def start(s):
-        started.append(s)
-        say(f'[{len(started)}/{len(stages)}] {s}: {STAGE_DOC[s]}')
-        demo.commands[s] = []
-        if s == 'report':
-            wall = time.perf_counter() - t0
-            demo.timings['_total_this_run'] = wall
-            if not args.stage:  # a whole run: its wall time is the demo's
-                demo.timings['_wall'] = wall
-            demo.load = (demo.load_start, os.getloadavg())
-            if not args.dry_run:
-                with lock:
-                    save()
-        t = threading.Thread(target=work, args=(s,), name=s, daemon=True)
-        running[s] = t
-        t.start()
-
-    while len(done) < len(stages) and not failed:
-        ready = [s for s in PRIORITY if s in stages and s not in started
-                 and all(n in done or n not in stages for n in NEEDS[s])]
-        for s in ready[:jobs - len(running)]:
-            start(s)
-        if not running:  # NEEDS names a stage that never runs: a defect here
-            raise RuntimeError(f'no stage can start; waiting: {sorted(set(stages) - done)}')
-        s = ended.get()  # the first running stage to end
-        running.pop(s).join()
-        done.add(s)
-    for t in running.values():  # after a failure: let the others end
-        t.join()
-    if failed:
-        for s, e in failed:
-            print(f'demo: error: {e}', file=sys.stderr)
+          f'thread(s) each, load average {book.load0[0]:.1f} on {os.cpu_count()} cores')
+    failures = run_stages(stages, NEEDS, lambda s: getattr(demo, s)(), jobs=jobs,
+                          priority=PRIORITY, on_start=book.start, on_done=book.done)
+    for s, e in failures:
+        print(f'demo: error: {failure_text(s, e)}', file=sys.stderr)
+    if failures:
         return 1
-    print(f'demo: {len(stages)} stage(s) in {time.perf_counter() - t0:.0f}s')
+    print(f'demo: {len(stages)} stage(s) in {time.perf_counter() - book.t0:.0f}s')
     return 0
 
 
