@@ -20,6 +20,14 @@ Other names load unchecked: digits are hex, so ``stgcn-20240501.pth`` or
   without ``check_hash`` (and torch only checks at download time, never a
   cached file); ``mim download`` carries ``# TODO: check checkpoint hash``.
 
+Strict loading (:func:`check_checkpoint_fits`): ``tools/test.py``, extraction
+and online use (``apis.inference.init_upstream``) refuse a checkpoint whose
+keys or shapes do not fit the model, in one line with the counts and the first
+names; fine-tuning keeps mmengine's partial loading unless ``tools/train.py
+--strict-load``. :func:`read_checkpoint` is the one "is this a checkpoint at
+all" check (empty, truncated, text), shared by ``publish_model.py`` and
+``tools/test.py``.
+
 Importing this module costs only the standard library: torch and mmengine are
 imported inside the functions that need them, so :mod:`lowlight_mm` can call
 the installer from an mmengine post-import hook. mmengine's scheme table is
@@ -40,7 +48,9 @@ from .utils.cli import InputError
 __all__ = ['CheckpointHashError', 'CheckpointDownloadError', 'HASH_SUFFIX', 'expected_hash_prefix', 'file_sha256',
            'verify_checkpoint_file', 'install_checkpoint_verification',
            'load_checkpoint_file', 'published_name', 'publish_checkpoint', 'DEFAULT_SAVE_KEYS',
-           'PublishResult']
+           'PublishResult', 'read_checkpoint', 'CheckpointMismatchError',
+           'checkpoint_state_dict', 'state_dict_mismatch', 'check_checkpoint_fits',
+           'load_mode_line']
 
 #: The end of a published file name: ``_<YYYYMMDD>-<8 or more lowercase hex>.pth``
 #: (publish_model.py's and OpenMMLab's). Group 1 is the date, group 2 the hash.
@@ -205,6 +215,152 @@ def install_checkpoint_verification():
     return wrapped
 
 
+def _unloadable_cause(path, err):
+    """What a file that torch cannot load is, in a few words (for a one-line error)."""
+    try:
+        with open(path, 'rb') as f:
+            head = f.read(4)
+    except OSError:
+        head = None
+    if head == b'':
+        return 'the file is empty (0 bytes)'
+    if head is not None and head.startswith(b'PK'):  # torch >= 1.6 saves zip archives
+        text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        if 'central directory' in text or 'failed reading zip archive' in text:
+            return f'a truncated or corrupt zip archive ({text.split(". ")[0]})'
+        return f'a zip archive torch cannot read ({text})'
+    if head is not None and not head.startswith(b'\x80'):  # every torch pickle starts so
+        return f'neither a zip archive nor a pickle (it starts with {head!r})'
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return f'a truncated or corrupt pickle ({type(err).__name__}: {text})'
+
+
+def read_checkpoint(path, map_location='cpu'):
+    """Load a checkpoint (hash check included); a file that is none fails in one line.
+
+    The one check of every tool that takes a checkpoint: ``publish_model.py``
+    and ``tools/test.py`` (before any Runner prints its config) report a
+    truncated, empty or text file the same way.
+
+    Args:
+        path (str): a local file or an ``http(s)://`` URL.
+        map_location: as for :func:`torch.load`.
+
+    Returns:
+        The unpickled object.
+
+    Raises:
+        InputError: no such file, or not a loadable torch checkpoint (the
+            message says what it is: empty, truncated, not a zip nor a pickle).
+        CheckpointHashError: see :func:`verify_checkpoint_file`.
+    """
+    if '://' not in str(path) and not osp.isfile(path):
+        raise InputError(f'{path}: no such checkpoint file')
+    try:
+        return load_checkpoint_file(path, map_location)
+    except (CheckpointHashError, CheckpointDownloadError):
+        raise
+    except Exception as e:  # a pickle error, a zip error, a refused global ...
+        raise InputError(f'{path}: not a loadable torch checkpoint: '
+                         f'{_unloadable_cause(path, e)}') from None
+
+
+class CheckpointMismatchError(InputError):
+    """A checkpoint whose state dict does not fit the model it is loaded into."""
+
+
+def checkpoint_state_dict(ckpt, path='checkpoint'):
+    """The state dict of a loaded checkpoint, keys revised as mmengine revises them.
+
+    mmengine's ``_load_checkpoint_to_model``: ``ckpt['state_dict']`` when
+    present, else the whole object, and a DataParallel ``module.`` prefix
+    stripped (its default ``revise_keys``).
+    """
+    sd = ckpt.get('state_dict', ckpt) if isinstance(ckpt, dict) else ckpt
+    if not isinstance(sd, dict):
+        raise InputError(f'{path}: not a state dict (got {type(sd).__name__})')
+    return {re.sub(r'^module\.', '', k): v for k, v in sd.items()}
+
+
+def state_dict_mismatch(model, state_dict):
+    """How a state dict differs from a model's own, as a strict load sees it.
+
+    Args:
+        model (nn.Module): the model (a model wrapper is unwrapped).
+        state_dict (dict): name -> tensor, keys already revised.
+
+    Returns:
+        tuple: ``(missing, unexpected, shapes)``: sorted names the model has
+        and the file lacks (BatchNorm's ``num_batches_tracked`` ignored, as
+        mmengine ignores it), sorted names the file has and the model lacks,
+        and ``[(name, file shape, model shape)]`` of common names whose shapes
+        differ.
+    """
+    from mmengine.model import is_model_wrapper
+    if is_model_wrapper(model):
+        model = model.module
+    own = model.state_dict()
+    missing = sorted(k for k in own if k not in state_dict and 'num_batches_tracked' not in k)
+    unexpected = sorted(k for k in state_dict if k not in own)
+    shapes = [(k, tuple(v.shape), tuple(own[k].shape)) for k, v in state_dict.items()
+              if k in own and hasattr(v, 'shape') and tuple(v.shape) != tuple(own[k].shape)]
+    return missing, unexpected, sorted(shapes)
+
+
+def _first(names, n=3):
+    more = f', ... ({len(names) - n} more)' if len(names) > n else ''
+    return ', '.join(names[:n]) + more
+
+
+def check_checkpoint_fits(model, checkpoint, what='the model', name=None):
+    """Strict loading: refuse a checkpoint that does not fit ``model`` exactly.
+
+    What a leaderboard run (``tools/test.py``), a zoo entry, an extraction and
+    online use load. Fine-tuning keeps mmengine's partial loading unless
+    ``tools/train.py --strict-load`` asks for this check.
+
+    Args:
+        model (nn.Module): the built model.
+        checkpoint (str | dict): a checkpoint path (read with
+            :func:`read_checkpoint`) or an already loaded checkpoint.
+        what (str): how the message names the model, e.g. ``'the model of x.py'``.
+        name (str, optional): how it names an already loaded checkpoint (its path).
+
+    Returns:
+        int: the number of tensors that matched (all of the file's).
+
+    Raises:
+        CheckpointMismatchError: missing or unexpected keys or a shape
+            mismatch; one line with the counts and the first few names.
+    """
+    name = checkpoint if isinstance(checkpoint, str) else (name or 'the checkpoint')
+    ckpt = read_checkpoint(checkpoint) if isinstance(checkpoint, str) else checkpoint
+    sd = checkpoint_state_dict(ckpt, name)
+    missing, unexpected, shapes = state_dict_mismatch(model, sd)
+    if missing or unexpected or shapes:
+        parts = []
+        if missing:
+            parts.append(f'{len(missing)} missing key(s) ({_first(missing)})')
+        if unexpected:
+            parts.append(f'{len(unexpected)} unexpected key(s) ({_first(unexpected)})')
+        if shapes:
+            parts.append(f'{len(shapes)} with a shape mismatch (' + _first(
+                [f'{k}: checkpoint {a}, model {b}' for k, a, b in shapes]) + ')')
+        raise CheckpointMismatchError(
+            f'{name}: does not fit {what}: {"; ".join(parts)}; is it the checkpoint of '
+            'another model? (strict loading)')
+    return len(sd)
+
+
+def load_mode_line(checkpoint, strict):
+    """The line a tool prints to say how ``checkpoint`` is loaded (strict or partial)."""
+    if strict:
+        return (f'load_from {checkpoint}: strict loading (a missing or unexpected key, or a '
+                'shape mismatch, is an error)')
+    return (f'load_from {checkpoint}: partial loading (keys that do not fit are skipped and '
+            'listed by mmengine; --strict-load refuses them)')
+
+
 def load_checkpoint_file(path, map_location='cpu'):
     """Load a local checkpoint the way every mmengine load does, hash check included.
 
@@ -294,15 +450,7 @@ def publish_checkpoint(in_path, out_prefix, save_keys=None, date=None):
 
     from .fileio import atomic_path
 
-    if not osp.isfile(in_path):
-        raise InputError(f'{in_path}: no such checkpoint file')
-    try:
-        ckpt = load_checkpoint_file(in_path)
-    except CheckpointHashError:
-        raise
-    except Exception as e:  # a pickle error, a zip error, a refused global ...
-        cause = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise InputError(f'{in_path}: not a loadable torch checkpoint ({cause})') from None
+    ckpt = read_checkpoint(in_path)
     if not isinstance(ckpt, dict) or not isinstance(ckpt.get('state_dict'), dict):
         what = type(ckpt).__name__ if not isinstance(ckpt, dict) else f'keys {sorted(ckpt)}'
         raise InputError(f"{in_path}: not an mmengine checkpoint (expected a dict with a "

@@ -4,7 +4,9 @@ One script serves both: the config's ``default_scope`` picks the registries.
 ``--out`` writes the metrics as JSON, with a ``meta`` entry naming the run
 (config, checkpoint and its sha256, date, --cfg-options) for
 tools/analysis/leaderboard.py and tools/misc/update_metafile.py; ``--dump``
-pickles every prediction.
+pickles every prediction. The checkpoint loads strictly: a file that is no
+checkpoint, or one whose keys or shapes do not fit the config's model, is
+refused in one line (exit 2) before any metric is written.
 The run itself is :func:`lowlight_mm.evaluation.testing.run_test`, shared with
 ``tools/analysis/threshold_sweep.py``.
 """

@@ -2,10 +2,13 @@
 
 One script serves both: the config's ``default_scope`` ('mmpose' or
 'mmaction') picks the registries. The command line is mmpose's.
+``load_from`` loads partially (fine-tuning) unless ``--strict-load``; the run
+prints which mode is in force.
 """
 import argparse
 
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
+from lowlight_mm.checkpoint import check_checkpoint_fits, load_mode_line
 from lowlight_mm.engine.runner_utils import (add_launcher_args, apply_amp,  # noqa: F401
                                              build_runner, require_file, set_local_rank,
                                              set_visualization, set_work_dir)
@@ -33,6 +36,12 @@ def parse_args(argv=None):
     parser.add_argument(
         '--cfg-options', nargs='+', action=DictAction,
         help='override config settings, xxx=yyy (see mmengine DictAction)')
+    parser.add_argument(
+        '--strict-load', action='store_true',
+        help='load_from (or --resume CKPT) must fit the model exactly: a missing or '
+        'unexpected key or a shape mismatch is an error. Default: mmengine\'s partial '
+        'loading, for fine-tuning into a changed model (the keys that do not fit are '
+        'listed and skipped); init_cfg=Pretrained always loads partially')
     add_launcher_args(parser)
     args = parser.parse_args(argv)
     set_local_rank(args)
@@ -73,7 +82,13 @@ def main(argv=None):
     cfg = merge_args(Config.fromfile(args.config), args)
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))
-    build_runner(cfg).train()
+    runner = build_runner(cfg)
+    if cfg.get('load_from'):
+        print(f'train: {load_mode_line(cfg.load_from, args.strict_load)}', flush=True)
+        if args.strict_load:
+            check_checkpoint_fits(runner.model, cfg.load_from,
+                                  f'the model of {args.config}')
+    runner.train()
     return 0
 
 

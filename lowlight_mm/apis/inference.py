@@ -25,6 +25,7 @@ from typing import Iterable, Iterator, List, Optional, Sequence, Union
 
 import numpy as np
 
+from ..checkpoint import check_checkpoint_fits, read_checkpoint
 from ..utils.cli import InputError
 from ..utils.pipelines import model_test_pipeline
 
@@ -72,11 +73,23 @@ def init_upstream(init, config, checkpoint, **kwargs):
         config (str | mmengine.Config): a path (``pkg::`` names resolved), or a Config.
         checkpoint (str, optional): passed on.
         **kwargs: passed on (``device``, ``cfg_options``).
+
+    Raises:
+        lowlight_mm.checkpoint.CheckpointMismatchError: the checkpoint does not
+            fit the model exactly (strict loading,
+            :func:`lowlight_mm.checkpoint.check_checkpoint_fits`).
     """
     from mmengine.config import Config
     if isinstance(config, Config):
         config = copy.deepcopy(config)
-    return init(resolve_config(config), checkpoint, **kwargs)
+    # extraction and online use load strictly (issue #34): a checkpoint of another
+    # model is refused with its key counts, and a file that is none in one line
+    ckpt = read_checkpoint(checkpoint) if checkpoint is not None else None
+    model = init(resolve_config(config), checkpoint, **kwargs)
+    if ckpt is not None:
+        check_checkpoint_fits(model, ckpt, f'the model of {getattr(config, "filename", config)}',
+                              name=checkpoint)
+    return model
 
 
 class FrameSourceError(InputError):

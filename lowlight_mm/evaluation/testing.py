@@ -8,6 +8,7 @@ package's ``__init__`` does not import it.
 """
 from typing import Optional
 
+from ..checkpoint import check_checkpoint_fits, read_checkpoint
 from ..engine.runner_utils import set_work_dir
 from ..utils.cli import CLIError
 
@@ -50,7 +51,7 @@ def apply_test_args(cfg, checkpoint: str, config_path: Optional[str] = None,
 
 
 def run_test(cfg, out: Optional[str] = None, meta: Optional[dict] = None) -> dict:
-    """Build the Runner from ``cfg`` and run its test loop.
+    """Build the Runner from ``cfg`` and run its test loop, loading ``load_from`` strictly.
 
     Args:
         cfg (mmengine.Config): after :func:`apply_test_args`.
@@ -60,9 +61,23 @@ def run_test(cfg, out: Optional[str] = None, meta: Optional[dict] = None) -> dic
 
     Returns:
         dict: the metrics.
+
+    Raises:
+        InputError: ``load_from`` is not a loadable checkpoint.
+        lowlight_mm.checkpoint.CheckpointMismatchError: it does not fit the model.
     """
     from ..engine.runner_utils import SaveMetricsHook, build_runner
+    # Strict loading (issue #34): the file is read (a truncated or text file fails in
+    # one line) before the Runner prints the config, and must fit the model exactly
+    # before any metric carries its sha256 towards the zoo or the leaderboard.
+    ckpt = read_checkpoint(cfg.load_from) if cfg.get('load_from') else None
     runner = build_runner(cfg)
+    if ckpt is not None:
+        n = check_checkpoint_fits(runner.model, ckpt,
+                                  f'the model of {cfg.filename or "the config"}',
+                                  name=cfg.load_from)
+        print(f'test: {cfg.load_from}: strict loading, all {n} tensors fit the model',
+              flush=True)
     if out:
         runner.register_hook(SaveMetricsHook(out, meta), 'LOWEST')
     return runner.test()
