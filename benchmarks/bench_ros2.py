@@ -104,7 +104,7 @@ def rosbags_grid(cost, stamp):
 def listener(topic, domain, count, timeout, out):
     env = dict(os.environ, CYCLONEDDS_URI=loopback_config(), OMP_NUM_THREADS='1')
     return subprocess.Popen(
-        [sys.executable, '-m', 'lowlight_mm.social.dds', topic, '--domain', str(domain),
+        [sys.executable, '-m', 'lowlight_mm.social.listen', topic, '--domain', str(domain),
          '--loopback', '--count', str(count), '--timeout', str(timeout), '--out', out],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

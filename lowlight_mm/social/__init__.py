@@ -13,7 +13,13 @@
 * :mod:`.ros2`: costmap and people -> OccupancyGrid, OccupancyGridUpdate,
   MarkerArray; :class:`Ros2Sink` records and/or publishes them.
 * :mod:`.bag`: rosbag2 MCAP writer (needs ``mcap``); :mod:`.dds`: live on
-  Cyclone DDS as rmw_cyclonedds does it (needs ``cyclonedds``).
+  Cyclone DDS as rmw_cyclonedds does it (needs ``cyclonedds``);
+  :mod:`.listen`: the command-line DDS subscriber of the tests.
+* The input side of the ROS 2 node: :mod:`.images` (Image, CompressedImage
+  -> BGR; CameraInfo -> intrinsics), :mod:`.bag_reader` (rosbag2 MCAP and
+  sqlite3, frames in stamp order), :mod:`.subscriber` (camera topics on DDS,
+  newest frame, drops counted). The node itself composes ActionStream with
+  these, so it sits above: :mod:`lowlight_mm.apis.ros2_node`.
 
 Pure numpy (OpenCV for pictures and video, PyYAML for reading maps); no ROS,
 no torch, no mm* package. ``mcap`` and ``cyclonedds`` are imported only when
@@ -28,8 +34,12 @@ from .nav2 import (Nav2Map, cost_to_occupancy, load_map, occupancy_to_cost, rend
 from .profiles import (DEFAULT_PROFILES, ROS_PROXEMIC_DEFAULT, ActionProfiles, ProxemicProfile,
                        blend_profiles)
 from .bag import BagWriter
+from .bag_reader import BagReader, StampOrder, stamp_ordered
 from .dds import DdsPublisher, DdsReceiver, loopback_config
-from .ros2 import Ros2Sink, TrackedPerson, grid_update, occupancy_grid, people_markers
+from .images import decode_compressed, decode_image, intrinsics_from_camera_info
+from .ros2 import (Ros2Sink, TrackedPerson, grid_update, occupancy_grid, people_markers,
+                   people_message)
+from .subscriber import ImageSubscriber
 from .stream import CostmapWriter
 
 __all__ = ['GroundCamera', 'foot_point', 'foot_points', 'heading_from_velocity',
@@ -40,4 +50,6 @@ __all__ = ['GroundCamera', 'foot_point', 'foot_points', 'heading_from_velocity',
            'save_costmap_png', 'save_map', 'save_occupancy_map', 'DEFAULT_PROFILES',
            'ROS_PROXEMIC_DEFAULT', 'ActionProfiles', 'ProxemicProfile', 'blend_profiles',
            'CostmapWriter', 'BagWriter', 'DdsPublisher', 'DdsReceiver', 'loopback_config',
-           'Ros2Sink', 'TrackedPerson', 'grid_update', 'occupancy_grid', 'people_markers']
+           'Ros2Sink', 'TrackedPerson', 'grid_update', 'occupancy_grid', 'people_markers',
+           'people_message', 'BagReader', 'StampOrder', 'stamp_ordered', 'decode_compressed',
+           'decode_image', 'intrinsics_from_camera_info', 'ImageSubscriber']

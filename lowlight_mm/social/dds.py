@@ -23,15 +23,13 @@ packet on 127.0.0.1: multicast off, unicast discovery of peers at
 127.0.0.1 only. Tests and CI use it.
 
 Needs the ``cyclonedds`` package (imported when a publisher is made).
-``python -m lowlight_mm.social.dds TOPIC ...`` listens to a sink's three
-topics for a bounded count and time and saves the raw samples (the tests'
-and the benchmark's subscriber).
+:mod:`.listen` (``python -m lowlight_mm.social.listen``) is the command-line
+subscriber of the tests and benchmarks; :mod:`.subscriber` takes camera images
+with the sensor-data QoS.
 """
-import argparse
 import time
 from typing import Dict, List, Tuple
 
-from ..fileio import atomic_dump_pickle
 from ..utils.cli import InputError
 from .ros2_msgs import idl_type
 
@@ -239,37 +237,3 @@ class DdsReceiver:
     def close(self):
         if self._dom.participant is not None:
             self._dom.close()
-
-
-def main(argv=None):
-    """Listen to a sink's topics (``T``, ``T_updates``, ``T_people``) and save what arrives."""
-    from .ros2 import GRID_TYPE, MARKERS_TYPE, UPDATE_TYPE
-    p = argparse.ArgumentParser(prog='python -m lowlight_mm.social.dds', description=main.__doc__)
-    p.add_argument('topic', help='the grid topic, e.g. /social_costmap')
-    p.add_argument('--domain', type=int, default=0)
-    p.add_argument('--loopback', action='store_true', help='traffic on 127.0.0.1 only')
-    p.add_argument('--count', type=int, required=True, help='stop after this many samples')
-    p.add_argument('--timeout', type=float, required=True, help='stop after this many seconds')
-    p.add_argument('--out', help="pickle of {'samples': [(topic, bytes)], 'publications': "
-                                 "[(DDS topic, DDS type)]}")
-    p.add_argument('--ready', help='file to create once subscribed')
-    a = p.parse_args(argv)
-    topics = {GRID_TYPE: a.topic, UPDATE_TYPE: a.topic + '_updates',
-              MARKERS_TYPE: a.topic + '_people'}
-    rx = DdsReceiver(topics, a.domain, a.loopback)
-    try:
-        if a.ready:
-            open(a.ready, 'w').close()
-        got = rx.receive(a.count, a.timeout)
-        pubs = rx.publications()
-    finally:
-        rx.close()
-    if a.out:
-        atomic_dump_pickle({'samples': got, 'publications': pubs}, a.out)
-    counts = {t: sum(1 for n, _ in got if n == t) for t in topics.values()}
-    print(' '.join(f'{t}={c}' for t, c in counts.items()), f'total={len(got)}', flush=True)
-    return 0
-
-
-if __name__ == '__main__':
-    raise SystemExit(main())

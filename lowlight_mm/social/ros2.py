@@ -8,6 +8,12 @@ Builders (pure numpy, messages of :mod:`.ros2_msgs`):
 * :func:`grid_update`: two occupancy grids -> the ``map_msgs/OccupancyGridUpdate``
   of the window that changed (what nav2's StaticLayer applies with
   ``subscribe_to_updates: true``), None when nothing changed;
+* :func:`people_message`: people on the floor -> ``people_msgs/People`` (what
+  social_navigation_layers' ProxemicLayer and nav2_social_costmap_plugin
+  read): ``name`` the track id, ``position`` and ``velocity`` on the floor
+  (``z`` 0), ``reliability`` the track's score, and ``tagnames``/``tags``
+  ``action`` and ``action_prob`` when the track has an action (the way
+  spencer_people_tracking's bridge to people_msgs carries extra fields);
 * :func:`people_markers`: people on the floor -> ``visualization_msgs/MarkerArray``.
   Per track id, one marker in each namespace: ``person`` (a cylinder at the
   position), ``heading`` (an arrow along the heading, longer when faster),
@@ -32,11 +38,16 @@ MCAP file (:mod:`.bag`) and/or live on Cyclone DDS (:mod:`.dds`):
   planner gets the last full grid);
 * ``<topic>_updates`` ``map_msgs/msg/OccupancyGridUpdate``: the changed window
   on the maps between (nav2's update topic name for ``map_topic``);
-* ``<topic>_people`` ``visualization_msgs/msg/MarkerArray``.
+* ``<topic>_people`` ``visualization_msgs/msg/MarkerArray``;
+* ``people_topic`` (when given; ProxemicLayer reads ``/people``)
+  ``people_msgs/msg/People``, one per map.
 
-Header stamps are ``stamp_origin + event time``; by default ``stamp_origin``
-is the wall clock at the first map minus that frame's time, so stamps are
-ROS (epoch) times that advance with the video.
+Header stamps: an event that carries its image's ``stamp`` (``{'sec',
+'nanosec'}``, as the ROS 2 node adds it) is stamped with exactly that;
+otherwise ``stamp_origin + event time``, by default ``stamp_origin`` the wall
+clock at the first map minus that frame's time, so stamps are ROS (epoch)
+times that advance with the video. The topic names and types are those of
+:mod:`.ros2_msgs` (:func:`.ros2_msgs.sink_topics`).
 """
 import dataclasses
 import math
@@ -46,25 +57,18 @@ from typing import Iterable, Optional
 import numpy as np
 
 from ..utils.cli import InputError
+from ..utils.coco_skeleton import COCO_BONES
 from .camera import FloorTracks, GroundCamera, foot_point
-from .costmap import GridSpec, Person, SocialCostmap
+from .costmap import GridSpec, SocialCostmap
+from .costmap import Person as FloorPerson
 from .nav2 import cost_to_occupancy
-from .ros2_msgs import (ColorRGBA, Header, MapMetaData, Marker, MarkerArray, OccupancyGrid,
-                        OccupancyGridUpdate, Point, Pose, Quaternion, Vector3, serialize,
-                        stamp_from_seconds)
+from .ros2_msgs import (DEFAULT_GRID_TOPIC, GRID_TYPE, MARKERS_TYPE, PEOPLE_TYPE, UPDATE_TYPE,
+                        ColorRGBA, Header, MapMetaData, Marker, MarkerArray, OccupancyGrid,
+                        OccupancyGridUpdate, People, Person, Point, Pose, Quaternion, Time,
+                        Vector3, serialize, sink_topics, stamp_from_seconds, stamp_ns)
 
-__all__ = ['occupancy_grid', 'grid_update', 'people_markers', 'TrackedPerson', 'Ros2Sink',
-           'COCO_BONES', 'GRID_TYPE', 'UPDATE_TYPE', 'MARKERS_TYPE']
-
-GRID_TYPE = 'nav_msgs/msg/OccupancyGrid'
-UPDATE_TYPE = 'map_msgs/msg/OccupancyGridUpdate'
-MARKERS_TYPE = 'visualization_msgs/msg/MarkerArray'
-
-# COCO-17 bones, 0-based: datasets/toy.py's COCO_SKELETON (1-based). Repeated
-# here because toy.py imports OpenCV; a test keeps the two equal.
-COCO_BONES = ((15, 13), (13, 11), (16, 14), (14, 12), (11, 12), (5, 11), (6, 12), (5, 6),
-              (5, 7), (6, 8), (7, 9), (8, 10), (1, 2), (0, 1), (0, 2), (1, 3), (2, 4), (3, 5),
-              (4, 6))
+__all__ = ['occupancy_grid', 'grid_update', 'people_markers', 'people_message', 'TrackedPerson',
+           'Ros2Sink', 'COCO_BONES']
 
 NAMESPACES = ('person', 'heading', 'action', 'skeleton')
 _COLOURS = {'person': ColorRGBA(0.2, 0.6, 1.0, 0.8), 'heading': ColorRGBA(1.0, 0.5, 0.0, 1.0),
@@ -142,6 +146,9 @@ class TrackedPerson:
         action (str, optional), prob (float, optional): the recognised action.
         skeleton (np.ndarray, optional): ``(17, 3)`` COCO keypoints in the
             floor frame, metres (``z`` up; NaN rows: unknown keypoints).
+        vx, vy (float, optional): floor velocity, m/s (default: ``speed``
+            along ``heading``).
+        score (float): the track's score, 0..1 (People ``reliability``).
     """
 
     id: int
@@ -152,6 +159,16 @@ class TrackedPerson:
     action: Optional[str] = None
     prob: Optional[float] = None
     skeleton: Optional[np.ndarray] = None
+    vx: Optional[float] = None
+    vy: Optional[float] = None
+    score: float = 1.0
+
+    def velocity(self):
+        """``(vx, vy)`` in m/s."""
+        if self.vx is not None and self.vy is not None:
+            return float(self.vx), float(self.vy)
+        return (float(self.speed) * math.cos(float(self.heading)),
+                float(self.speed) * math.sin(float(self.heading)))
 
 
 def _yaw(theta):
@@ -167,6 +184,31 @@ def _bones(skeleton):
         if max(a, b) < len(s) and np.isfinite(s[[a, b]]).all():
             pts += [Point(*(float(v) for v in s[a, :3])), Point(*(float(v) for v in s[b, :3]))]
     return pts
+
+
+def people_message(people: Iterable[TrackedPerson], stamp=0.0, frame_id: str = 'map'
+                   ) -> 'People':
+    """People as ``people_msgs/People`` (module doc for the fields).
+
+    Args:
+        people (iterable of TrackedPerson): the people now.
+        stamp (float or Time): header stamp, s.
+        frame_id (str): the floor frame.
+    """
+    out = []
+    for p in people:
+        vx, vy = p.velocity()
+        names, tags = [], []
+        if p.action is not None:
+            names.append('action')
+            tags.append(str(p.action))
+            if p.prob is not None:
+                names.append('action_prob')
+                tags.append(format(float(p.prob), '.6g'))
+        out.append(Person(name=str(int(p.id)), position=Point(float(p.x), float(p.y), 0.0),
+                          velocity=Point(vx, vy, 0.0), reliability=float(p.score),
+                          tagnames=names, tags=tags))
+    return People(header=_header(stamp, frame_id), people=out)
 
 
 def people_markers(people: Iterable[TrackedPerson], stamp=0.0, frame_id: str = 'map',
@@ -211,6 +253,22 @@ def people_markers(people: Iterable[TrackedPerson], stamp=0.0, frame_id: str = '
     return MarkerArray(markers=markers), shown
 
 
+def _costmap_person(p):
+    return FloorPerson(p.x, p.y, p.heading, p.speed, p.action, p.prob)
+
+
+def _event_stamp(event):
+    """The exact ``Time`` of an event that carries its image's ``stamp``, else None."""
+    st = event.get('stamp')
+    if st is None:
+        return None
+    try:
+        return Time(sec=int(st['sec']), nanosec=int(st['nanosec']))
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"Ros2Sink: event stamp must be {{'sec': int, 'nanosec': int}}, got "
+                         f'{st!r}') from None
+
+
 class Ros2Sink:
     """Send the costmap and the people to a rosbag2 file and/or live on DDS (module doc).
 
@@ -222,6 +280,8 @@ class Ros2Sink:
         publish (bool): publish live with Cyclone DDS (:class:`.dds.DdsPublisher`).
         topic (str): the grid's topic; updates and markers go on
             ``<topic>_updates`` and ``<topic>_people``.
+        people_topic (str, optional): also send ``people_msgs/People`` here
+            (ProxemicLayer's default is ``/people``).
         domain_id (int): the DDS domain (ROS_DOMAIN_ID).
         loopback (bool): keep the DDS traffic on this machine (:func:`.dds.loopback_config`).
         frame_id (str): frame of the grid and the markers.
@@ -241,7 +301,8 @@ class Ros2Sink:
 
     def __init__(self, grid: GridSpec, camera: Optional[GroundCamera] = None, *,
                  bag: Optional[str] = None, publish: bool = False,
-                 topic: str = '/social_costmap', domain_id: int = 0, loopback: bool = False,
+                 topic: str = DEFAULT_GRID_TOPIC, people_topic: Optional[str] = None,
+                 domain_id: int = 0, loopback: bool = False,
                  frame_id: str = 'map', layer: Optional[SocialCostmap] = None, static_map=None,
                  every: int = 1, full_every: int = 10, stamp_origin: Optional[float] = None,
                  ankle_thr: float = 0.3, kp_thr: float = 0.3, velocity_window_s: float = 1.0,
@@ -253,13 +314,14 @@ class Ros2Sink:
                              f'{full_every}')
         if not topic.startswith('/'):
             topic = '/' + topic
+        if people_topic and not people_topic.startswith('/'):
+            people_topic = '/' + people_topic
         self.grid, self.camera, self.frame_id = grid, camera, frame_id
         self.layer = layer if layer is not None else SocialCostmap(speed_threshold=0.1)
         self.static_map, self.every, self.full_every = static_map, int(every), int(full_every)
         self.stamp_origin = stamp_origin
         self.ankle_thr, self.kp_thr = ankle_thr, kp_thr
-        self.topics = {GRID_TYPE: topic, UPDATE_TYPE: topic + '_updates',
-                       MARKERS_TYPE: topic + '_people'}
+        self.topics = sink_topics(topic, people_topic)
         self.floor = FloorTracks(velocity_window_s, forget_s, self.layer.speed_threshold)
         self.sent = {t: 0 for t in self.topics}   # messages sent, per type
         self.people = []                          # TrackedPerson of the last event
@@ -299,18 +361,23 @@ class Ros2Sink:
             self.publisher.write(self.topics[typename], data)
         self.sent[typename] += 1
 
-    def write(self, cost: np.ndarray, people: Iterable[TrackedPerson] = (), t: float = 0.0):
-        """Send one map: the grid (full or its changed window) and the people's markers.
+    def write(self, cost: np.ndarray, people: Iterable[TrackedPerson] = (), t: float = 0.0,
+              stamp: Optional['Time'] = None):
+        """Send one map: the grid (full or its changed window), the people's markers and
+        (with ``people_topic``) the People.
 
         Args:
             cost (np.ndarray): ``(height, width)`` uint8 nav2 costs on the grid.
             people (iterable of TrackedPerson): the people on the floor.
             t (float): the frame's time, s (stamp = ``stamp_origin + t``).
+            stamp (Time, optional): the exact stamp instead (the image's).
         """
-        if self.stamp_origin is None:
-            self.stamp_origin = _time.time() - float(t)
-        stamp = stamp_from_seconds(self.stamp_origin + float(t))
-        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        people = list(people)
+        if stamp is None:
+            if self.stamp_origin is None:
+                self.stamp_origin = _time.time() - float(t)
+            stamp = stamp_from_seconds(self.stamp_origin + float(t))
+        t_ns = stamp_ns(stamp)
         msg = occupancy_grid(cost, self.grid, stamp, self.frame_id)
         occ = msg.data.reshape(self.grid.shape)
         if self._occ is None or self._maps % self.full_every == 0:
@@ -323,6 +390,9 @@ class Ros2Sink:
         markers, self._shown = people_markers(people, stamp, self.frame_id, self._shown)
         if markers.markers:
             self._send(MARKERS_TYPE, markers, t_ns)
+        if PEOPLE_TYPE in self.topics:
+            # sent with every map, empty too: ProxemicLayer clears people who left
+            self._send(PEOPLE_TYPE, people_message(people, stamp, self.frame_id), t_ns)
 
     def _track(self, event):
         try:
@@ -345,9 +415,13 @@ class Ros2Sink:
                 continue
             v, heading = self.floor.step(tid, t, xy)
             skeleton = None if kp is None or sc is None else self._stand_up(uv, xy, kp, sc)
+            # the track's score: its pose's mean keypoint score (mmpose's
+            # instance score; the event carries no box score)
+            score = float(np.mean(sc)) if sc is not None and len(sc) else 1.0
             people.append(TrackedPerson(tid, float(xy[0]), float(xy[1]), heading,
                                         float(math.hypot(v[0], v[1])), tr.get('action'),
-                                        tr.get('action_prob'), skeleton))
+                                        tr.get('action_prob'), skeleton, float(v[0]),
+                                        float(v[1]), score))
         self.floor.forget(t)
         return frame, t, people
 
@@ -379,9 +453,8 @@ class Ros2Sink:
         if self._last_map is not None and frame - self._last_map < self.every:
             return None
         self._last_map = frame
-        cost = self.layer([Person(p.x, p.y, p.heading, p.speed, p.action, p.prob)
-                           for p in people], self.grid, self.static_map)
-        self.write(cost, people, t)
+        cost = self.layer([_costmap_person(p) for p in people], self.grid, self.static_map)
+        self.write(cost, people, t, _event_stamp(event))
         return cost
 
     def close(self):

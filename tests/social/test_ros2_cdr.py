@@ -28,8 +28,22 @@ uint32 width
 uint32 height
 int8[] data
 """
+# people_msgs is not in rosbags' stores either: wg-perception/people, branch
+# ros2, people_msgs/msg/Person.msg and People.msg, comments dropped.
+PEOPLE_PERSON = """string name
+geometry_msgs/Point position
+geometry_msgs/Point velocity
+float64 reliability
+string[] tagnames
+string[] tags
+"""
+PEOPLE_PEOPLE = """std_msgs/Header header
+people_msgs/Person[] people
+"""
 TS = get_typestore(Stores.ROS2_HUMBLE)
 TS.register(get_types_from_msg(MAP_MSGS_UPDATE, 'map_msgs/msg/OccupancyGridUpdate'))
+TS.register(get_types_from_msg(PEOPLE_PERSON, 'people_msgs/msg/Person'))
+TS.register(get_types_from_msg(PEOPLE_PEOPLE, 'people_msgs/msg/People'))
 
 
 def to_rosbags(msg):
@@ -39,10 +53,10 @@ def to_rosbags(msg):
     kw = {}
     for name, (kind, spec) in TS.fielddefs[t][1]:
         v = getattr(msg, name)
-        if kind.name == 'SEQUENCE' and spec[0][0].name == 'BASE':
-            dtype = {'int8': np.int8, 'uint8': np.uint8}[spec[0][1][0]]
-            v = np.asarray(v, dtype=dtype)
-        elif kind.name == 'SEQUENCE':
+        if kind.name in ('SEQUENCE', 'ARRAY') and spec[0][0].name == 'BASE':
+            base = spec[0][1][0]
+            v = list(v) if base == 'string' else np.asarray(v, dtype=base)
+        elif kind.name in ('SEQUENCE', 'ARRAY'):
             v = [to_rosbags(x) for x in v]
         elif kind.name == 'NAME':
             v = to_rosbags(v)

@@ -47,7 +47,7 @@ def _loopback_only():
 def _listen(topic, count, timeout, out):
     env = dict(os.environ, CYCLONEDDS_URI=loopback_config(), OMP_NUM_THREADS='1')
     return subprocess.Popen(
-        [sys.executable, '-m', 'lowlight_mm.social.dds', topic, '--domain', str(DOMAIN),
+        [sys.executable, '-m', 'lowlight_mm.social.listen', topic, '--domain', str(DOMAIN),
          '--loopback', '--count', str(count), '--timeout', str(timeout), '--out', out],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

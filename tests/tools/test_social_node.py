@@ -1,0 +1,304 @@
+"""tools/ros2/social_node.py: image bags in, People / grids / markers out, checked with rosbags.
+
+The input bags are written by rosbags (its own CDR and its own rosbag2
+writer, not the node's), the output bags are read back and decoded by
+rosbags. The models are the zoo's trained toy pose model and toy ST-GCN
+(checkpoints/); the boxes are the rendered ones (the zoo has no detector).
+The clip is a rendered toy video, not camera footage.
+"""
+import json
+import pathlib
+import os.path as osp
+
+import cv2
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from helpers import ROOT, load_tool
+from lowlight_mm.testing.videos import ToyActor, boxes_records, render_toy_frames
+
+POSE_CFG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
+POSE_CKPT = osp.join(ROOT, 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
+                     '20261221-f5aba87f.pth')
+ACT_CFG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
+ACT_CKPT = osp.join(ROOT, 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth')
+# the floor-facing camera of the toy video (320 x 240): f 320 px, 1.2 m up, 0.3 rad down
+K = (320.0, 320.0, 160.0, 120.0)
+BASE_NS = 1_700_000_000_123_456_789   # an epoch stamp that float seconds cannot hold exactly
+FPS = 30
+N = 16
+
+# wg-perception/people, branch ros2 (comments dropped): rosbags has no people_msgs
+TS = get_typestore(Stores.ROS2_HUMBLE)
+TS.register(get_types_from_msg('string name\ngeometry_msgs/Point position\n'
+                               'geometry_msgs/Point velocity\nfloat64 reliability\n'
+                               'string[] tagnames\nstring[] tags\n', 'people_msgs/msg/Person'))
+TS.register(get_types_from_msg('std_msgs/Header header\npeople_msgs/Person[] people\n',
+                               'people_msgs/msg/People'))
+TS.register(get_types_from_msg('std_msgs/Header header\nint32 x\nint32 y\nuint32 width\n'
+                               'uint32 height\nint8[] data\n', 'map_msgs/msg/OccupancyGridUpdate'))
+T = TS.types
+
+
+def _stamp(ns):
+    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def _header(ns, frame='camera'):
+    return T['std_msgs/msg/Header'](stamp=_stamp(ns), frame_id=frame)
+
+
+def _info(ns):
+    fx, fy, cx, cy = K
+    return T['sensor_msgs/msg/CameraInfo'](
+        header=_header(ns), height=240, width=320, distortion_model='plumb_bob',
+        d=np.zeros(5), k=np.array([fx, 0, cx, 0, fy, cy, 0, 0, 1.0]), r=np.eye(3).reshape(-1),
+        p=np.array([fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1.0, 0]), binning_x=0, binning_y=0,
+        roi=T['sensor_msgs/msg/RegionOfInterest'](x_offset=0, y_offset=0, height=0, width=0,
+                                                  do_rectify=False))
+
+
+def write_image_bag(path, images, stamps, kind='jpeg', storage=StoragePlugin.MCAP,
+                    topic='/camera/image_raw/compressed', info_topic='/camera/camera_info',
+                    encoding='bgr8'):
+    """A rosbag2 written by rosbags: images (BGR) as CompressedImage (kind jpeg/png) or
+    Image (kind 'raw', ``encoding``), in the order given, and one CameraInfo."""
+    with Writer(path, version=8, storage_plugin=storage) as w:
+        ty = 'sensor_msgs/msg/Image' if kind == 'raw' else 'sensor_msgs/msg/CompressedImage'
+        conn = w.add_connection(topic, ty, typestore=TS)
+        if info_topic:
+            ic = w.add_connection(info_topic, 'sensor_msgs/msg/CameraInfo', typestore=TS)
+            w.write(ic, int(stamps[0]), TS.serialize_cdr(_info(int(stamps[0])),
+                                                         'sensor_msgs/msg/CameraInfo'))
+        for img, ns in zip(images, stamps):
+            ns = int(ns)
+            if kind == 'raw':
+                data = np.ascontiguousarray(img).reshape(-1)
+                msg = T[ty](header=_header(ns), height=img.shape[0], width=img.shape[1],
+                            encoding=encoding, is_bigendian=0,
+                            step=img.shape[1] * (img.shape[2] if img.ndim == 3 else 1),
+                            data=data)
+            else:
+                ok, buf = cv2.imencode('.' + kind, img)
+                assert ok
+                msg = T[ty](header=_header(ns), format=kind, data=buf.reshape(-1))
+            w.write(conn, ns, TS.serialize_cdr(msg, ty))
+    return str(path)
+
+
+@pytest.fixture(scope='module')
+def clip(tmp_path_factory):
+    d = tmp_path_factory.mktemp('social_node')
+    vid = render_toy_frames([ToyActor('jump', (0.3, 0.6)), ToyActor('drink', (0.8, 0.7),
+                                                                    height=0.5)], N, seed=3)
+    # the frames as the bag will hold them: JPEG bytes, also written as a folder of
+    # frames for video_actions.py (same bytes, so both decode the same pixels)
+    frames_dir = d / 'clip'
+    frames_dir.mkdir()
+    jpegs = []
+    for i, img in enumerate(vid.frames):
+        ok, buf = cv2.imencode('.jpeg', img)
+        (frames_dir / f'{i:04d}.jpg').write_bytes(buf.tobytes())
+        jpegs.append(cv2.imdecode(buf, cv2.IMREAD_COLOR))
+    (d / 'clip.json').write_text(json.dumps(boxes_records('clip', vid.boxes)))
+    stamps = [BASE_NS + round(i * 1e9 / FPS) for i in range(N)]
+    bag = write_image_bag(d / 'in_bag', vid.frames, stamps)
+    return dict(dir=d, frames=vid.frames, jpegs=jpegs, stamps=stamps, bag=bag,
+                boxes=str(d / 'clip.json'), frames_dir=str(frames_dir),
+                tool=load_tool('ros2/social_node.py'))
+
+
+def _params(tmp_path, clip, **extra):
+    p = dict(image_topic='/camera/image_raw/compressed', camera_info_topic='/camera/camera_info',
+             camera_height=1.2, camera_pitch=0.3, boxes=clip['boxes'], video_id='clip',
+             pose_config=POSE_CFG, pose_checkpoint=POSE_CKPT, action_config=ACT_CFG,
+             action_checkpoint=ACT_CKPT, labels='toy', window=8, stride=4, threads=1,
+             backend='torch', grid=[0.0, -4.0, 8.0, 8.0, 0.1], costmap_every=2, full_every=3)
+    p.update(extra)
+    f = tmp_path / 'params.yaml'
+    import yaml
+    f.write_text(yaml.safe_dump({'/robot/social_node': {'ros__parameters': p}}))
+    return str(f)
+
+
+def _read_bag(path):
+    with AnyReader([pathlib.Path(path)], default_typestore=TS) as r:
+        topics = {c.topic: c.msgtype for c in r.connections}
+        msgs = [(c.topic, t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()]
+    return topics, msgs
+
+
+def _ns(stamp):
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def _msg_stamps(m):
+    """Header stamps of a message (each marker's for a MarkerArray)."""
+    if hasattr(m, 'markers'):
+        return [_ns(mk.header.stamp) for mk in m.markers]
+    return [_ns(m.header.stamp)]
+
+
+def _strip(e):
+    return {k: v for k, v in e.items() if k not in ('timing', 'stamp', 'time')}
+
+
+def test_bag_in_bag_out_people_grids_and_stamps(clip, tmp_path, capsys):
+    out, ev = tmp_path / 'out.mcap', tmp_path / 'ev.jsonl'
+    rc = clip['tool'].main(['--params-file', _params(tmp_path, clip),
+                            '--input-bag', clip['bag'], '--output-bag', str(out),
+                            '--out-jsonl', str(ev)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    # every topic with its type and QoS, at start
+    assert 'reads /camera/image_raw/compressed [sensor_msgs/msg/CompressedImage]' in text
+    assert f'records into {out}: /people [people_msgs/msg/People] QoS: reliable, volatile' in text
+    assert '/social_costmap [nav_msgs/msg/OccupancyGrid] QoS: reliable, transient local' in text
+    assert f'{N} of {N} frames processed in stamp order; 0 with non-monotonic stamps' in text
+    events = [json.loads(ln) for ln in ev.read_text().splitlines()]
+    assert [e['frame'] for e in events] == list(range(N))
+    assert [e['stamp']['sec'] * 10**9 + e['stamp']['nanosec'] for e in events] == clip['stamps']
+    topics, msgs = _read_bag(out)
+    assert topics == {'/social_costmap': 'nav_msgs/msg/OccupancyGrid',
+                      '/social_costmap_updates': 'map_msgs/msg/OccupancyGridUpdate',
+                      '/social_costmap_people': 'visualization_msgs/msg/MarkerArray',
+                      '/people': 'people_msgs/msg/People'}
+    # a map every 2 frames: frames 0, 2, ..., each message stamped with its image's stamp
+    map_stamps = [clip['stamps'][i] for i in range(0, N, 2)]
+    people = [m for t, _, m in msgs if t == '/people']
+    assert [_ns(m.header.stamp) for m in people] == map_stamps
+    stamps = [(log_t, _msg_stamps(m)) for _, log_t, m in msgs]
+    assert all(set(ss) == {log_t} for log_t, ss in stamps)   # log time = header stamps
+    assert {log_t for log_t, _ in stamps} == set(map_stamps)
+    grids = [m for t, _, m in msgs if t in ('/social_costmap', '/social_costmap_updates')]
+    assert len(grids) == len(map_stamps)   # one grid or update per map (toy people move)
+    assert (grids[0].info.width, grids[0].info.height) == (80, 80)
+    # People: name = track id, tags = action / action_prob, reliability = mean keypoint score
+    for m in people:
+        i = clip['stamps'].index(_ns(m.header.stamp))
+        tracks = {str(t['id']): t for t in events[i]['tracks']}
+        assert m.header.frame_id == 'map'
+        assert {p.name for p in m.people} <= set(tracks) and m.people
+        for p in m.people:
+            tr = tracks[p.name]
+            assert p.reliability == pytest.approx(np.mean(tr['scores']), abs=1e-12)
+            if tr['action'] is None:
+                assert list(p.tagnames) == [] and list(p.tags) == []
+            else:
+                assert list(p.tagnames) == ['action', 'action_prob']
+                assert p.tags[0] == tr['action']
+                assert float(p.tags[1]) == pytest.approx(tr['action_prob'], rel=1e-5)
+            assert p.position.z == 0.0 and p.velocity.z == 0.0
+    assert any(p.tagnames for m in people for p in m.people)  # actions reached the People
+
+
+def _floor(u, v, height=1.2, pitch=0.3):
+    """The floor point of pixel (u, v), by intersecting its ray with z = 0 (closed form;
+    REP-103: x forward, y left), the camera of K at ``height`` m looking ``pitch`` down."""
+    fx, fy, cx, cy = K
+    d_cam = np.array([(u - cx) / fx, (v - cy) / fy, 1.0])      # right, down, forward
+    s, c = np.sin(pitch), np.cos(pitch)
+    right, down, fwd = np.array([0, -1, 0.0]), np.array([-s, 0, -c]), np.array([c, 0, -s])
+    d = d_cam[0] * right + d_cam[1] * down + d_cam[2] * fwd
+    t = -height / d[2]
+    return t * d[:2]
+
+
+def test_people_positions_are_the_foot_points_on_the_floor(clip, tmp_path, capsys):
+    """The People position of a track whose ankles are confident is the ankle midpoint's ray
+    through the CameraInfo camera, meeting the floor."""
+    out, ev = tmp_path / 'out', tmp_path / 'ev.jsonl'
+    assert clip['tool'].main(['--params-file', _params(tmp_path, clip), '--input-bag',
+                              clip['bag'], '--output-bag', str(out), '--out-jsonl', str(ev),
+                              '--max-frames', '5', '--costmap-every', '1']) == 0
+    assert 'metadata.yaml' in {p.name for p in out.iterdir()}  # a rosbag2 folder
+    events = [json.loads(ln) for ln in ev.read_text().splitlines()]
+    _, msgs = _read_bag(out)
+    checked = 0
+    for m in (m for t, _, m in msgs if t == '/people'):
+        e = events[clip['stamps'].index(_ns(m.header.stamp))]
+        for p in m.people:
+            tr = next(t for t in e['tracks'] if str(t['id']) == p.name)
+            sc, kp = tr['scores'], tr['keypoints']
+            if min(sc[15], sc[16]) < 0.3:
+                continue
+            u, v = (kp[15][0] + kp[16][0]) / 2, (kp[15][1] + kp[16][1]) / 2
+            assert (p.position.x, p.position.y) == pytest.approx(tuple(_floor(u, v)), abs=1e-9)
+            checked += 1
+    assert checked >= 3
+
+
+def test_events_equal_video_actions_on_the_same_frames(clip, tmp_path, capsys):
+    """The bag's JPEG frames through the node and, as a folder of the same JPEG files,
+    through video_actions.py with the same models and settings: the same events."""
+    ev, ref = tmp_path / 'node.jsonl', tmp_path / 'video_actions.jsonl'
+    assert clip['tool'].main(['--params-file', _params(tmp_path, clip), '--input-bag',
+                              clip['bag'], '--output-bag', str(tmp_path / 'o.mcap'),
+                              '--out-jsonl', str(ev)]) == 0
+    va = load_tool('demo/video_actions.py')
+    assert va.main([clip['frames_dir'], '--boxes', clip['boxes'], '--video-id', 'clip',
+                    '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
+                    '--action-config', ACT_CFG, '--action-checkpoint', ACT_CKPT,
+                    '--labels', 'toy', '--window', '8', '--stride', '4', '--threads', '1',
+                    '--backend', 'torch', '--fps', str(FPS), '--print-every', '0',
+                    '--out-jsonl', str(ref)]) == 0
+    capsys.readouterr()
+    ours = [json.loads(ln) for ln in ev.read_text().splitlines()]
+    theirs = [json.loads(ln) for ln in ref.read_text().splitlines()]
+    assert len(ours) == len(theirs) == N
+    assert [_strip(e) for e in ours] == [_strip(e) for e in theirs]
+    assert [e['time'] for e in ours] == pytest.approx([e['time'] for e in theirs], abs=1e-9)
+    assert any(t['action'] for e in ours for t in e['tracks'])
+
+
+def test_non_monotonic_stamps_sqlite3_bag_and_a_raw_topic(clip, tmp_path, capsys):
+    """A sqlite3 bag of raw rgb8 Images recorded out of stamp order: processed in stamp
+    order, the count reported."""
+    order = [0, 1, 3, 2, 4, 6, 5, 7]   # 2 messages stamped before an earlier one
+    imgs = [cv2.cvtColor(clip['frames'][i], cv2.COLOR_BGR2RGB) for i in order]
+    stamps = [clip['stamps'][i] for i in order]
+    bag = write_image_bag(tmp_path / 'raw_bag', imgs, stamps, kind='raw', encoding='rgb8',
+                          storage=StoragePlugin.SQLITE3, topic='/camera/image_raw')
+    ev = tmp_path / 'ev.jsonl'
+    rc = clip['tool'].main(['--params-file', _params(tmp_path, clip), '--input-bag', bag,
+                            '--image-topic', '/camera/image_raw', '--output-bag',
+                            str(tmp_path / 'o.mcap'), '--out-jsonl', str(ev)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert '2 of 8 messages on /camera/image_raw have non-monotonic stamps' in text
+    assert '8 of 8 frames processed in stamp order; 2 with non-monotonic stamps' in text
+    events = [json.loads(ln) for ln in ev.read_text().splitlines()]
+    assert [e['stamp']['sec'] * 10**9 + e['stamp']['nanosec'] for e in events] == \
+        sorted(stamps)
+
+
+def test_bad_input_is_one_line(clip, tmp_path, capsys):
+    tool = clip['tool']
+    params = _params(tmp_path, clip)
+    # a bag without the topic: the error lists the bag's topics
+    assert tool.main(['--params-file', params, '--input-bag', clip['bag'], '--image-topic',
+                      '/front/image', '--output-bag', str(tmp_path / 'a.mcap')]) == 2
+    err = capsys.readouterr().err
+    assert 'no topic /front/image in the bag; its topics: /camera/camera_info ' \
+           '(sensor_msgs/msg/CameraInfo), /camera/image_raw/compressed ' \
+           '(sensor_msgs/msg/CompressedImage)' in err and len(err.strip().splitlines()) == 1
+    # an unsupported encoding: named
+    bag = write_image_bag(tmp_path / 'b16', [np.zeros((4, 4), np.uint16)] * 2,
+                          clip['stamps'][:2], kind='raw', encoding='mono16',
+                          topic='/camera/image_raw')
+    assert tool.main(['--params-file', params, '--input-bag', bag, '--image-topic',
+                      '/camera/image_raw', '--output-bag', str(tmp_path / 'b.mcap')]) == 2
+    assert "encoding 'mono16' is not supported" in capsys.readouterr().err
+    assert not (tmp_path / 'b.mcap').exists()
+    # an output bag that exists; a params file for another node; an unknown parameter
+    assert tool.main(['--params-file', params, '--input-bag', clip['bag'], '--output-bag',
+                      clip['bag']]) == 2
+    assert 'the output bag exists already' in capsys.readouterr().err
+    assert tool.main(['--params-file', params, '--node-name', 'other']) == 2
+    assert "no entry for node 'other'" in capsys.readouterr().err
+    bad = _params(tmp_path, clip, camera_heigth=1.0)
+    assert tool.main(['--params-file', bad]) == 2
+    assert "unknown parameter 'camera_heigth'" in capsys.readouterr().err
