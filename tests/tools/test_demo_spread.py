@@ -27,7 +27,7 @@ def _report(*, ap, gain, ci, lit, test, p, diff, wall, none, otsu, gmm, wmm, bc=
                 wall_s=wall)
 
 
-# By hand, from the values below (claims: demo_report.claims' rules; goals: issue #13's):
+# By hand, from the values below (claims: demo_report.claims' rules; goals: demo_report.goals' rules):
 # A holds every claim and goal. B: gain 0.03 with a CI through 0 (claim 1 and the gain
 # goal fail; claim 2 needs claim 1), no threshold beats none, WMM gave no threshold for
 # either model (claim 4 untestable), p 0.5; 700 s, AP 0.3, 85 %. C: gain 0.06 [0.01, 0.11]

@@ -6,9 +6,9 @@ import os.path as osp
 import pytest
 
 from helpers import load_tool
+from lowlight_mm.evaluation import demo_report
 
 demo = load_tool('demo/run_demo.py')
-demo_report = load_tool('demo/demo_report.py')
 
 
 def _args(*argv):

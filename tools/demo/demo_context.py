@@ -7,8 +7,8 @@
 * :class:`DemoModels`: each role's config and checkpoint (``M_b``, ``M_a``,
   ``stgcn``): the model zoo's published ones, or those trained in the work dir.
 
-Like ``demo_report``, it is imported from ``tools/demo/`` (the folder is on
-``sys.path`` when a script there runs).
+``run_demo.py`` imports it as a sibling (the folder is on ``sys.path`` when
+a script there runs).
 """
 import glob
 import os

@@ -6,9 +6,9 @@
 
 Each argument is a demo work directory with its ``report.json``. The output
 has one row per run (its seed read from the training commands in
-``stages.json``), then each of the paper's five claims and each of issue
-#13's goals with the runs in which it holds. The runs are not pooled into
-one test (tools/demo/spread_report.py says why).
+``stages.json``), then each of the paper's five claims and each of the
+demo's goals with the runs in which it holds. The runs are not pooled into
+one test (lowlight_mm/evaluation/demo_spread.py says why).
 """
 import argparse
 import sys
@@ -29,8 +29,8 @@ def main(argv=None):
     args = parse_args(argv)
     if len(set(args.runs)) != len(args.runs):
         raise CLIError('a work directory is given twice; each run counts once')
+    from lowlight_mm.evaluation.demo_spread import load_run, spread, spread_markdown
     from lowlight_mm.fileio import atomic_dump_json, atomic_write_text
-    from spread_report import load_run, spread, spread_markdown
     sp = spread([load_run(r) for r in args.runs])
     text = spread_markdown(sp)
     if args.out:

@@ -399,7 +399,7 @@ class Demo:
         return osp.relpath(found[-1], ROOT)
 
     def report(self):
-        from demo_report import summary_lines, write_report
+        from lowlight_mm.evaluation.demo_report import summary_lines, write_report
         figs = dict(night_pairs='figures/night_pairs.png', fig3_M_b='figures/fig3_M_b.png',
                     fig3_M_a='figures/fig3_M_a.png', fig4='compare/confusion.png')
         figs = {k: v for k, v in figs.items() if osp.isfile(osp.join(ROOT, self.wd, v))}

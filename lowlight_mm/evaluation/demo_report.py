@@ -1,6 +1,6 @@
-"""The demo's report: ``report.json`` (issue #13's schema) and ``REPORT.md``.
+"""The demo's report: ``report.json`` (the demo's schema, :func:`collect`) and ``REPORT.md``.
 
-Pure stdlib: it reads what the demo's tools wrote (metrics JSON of
+Behind ``tools/demo/run_demo.py``'s report stage. Pure stdlib: it reads what the demo's tools wrote (metrics JSON of
 tools/test.py, the sweep's ``table1.json``, ``compare.json``, the pose
 bootstrap) and says plainly which of the paper's five claims the miniature
 reproduces.
@@ -9,7 +9,9 @@ import json
 import os.path as osp
 import re
 
-__all__ = ['collect', 'claims', 'goals', 'write_report', 'summary_lines']
+from ..fileio import atomic_dump_json, atomic_write_text
+
+__all__ = ['collect', 'claims', 'goals', 'write_report', 'summary_lines', 'fmt_num', 'fmt_p']
 
 CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
 METHODS = ('none', 'otsu', 'gmm', 'wmm')
@@ -52,7 +54,7 @@ def collect(wd, timings=None, models=None):
             ``sha256``) or ``config`` and ``source: 'trained in this run'``.
 
     Returns:
-        dict: exactly the keys of issue #13's schema (values None where a
+        dict: exactly the keys of the demo's schema (values None where a
         stage did not run).
     """
     j = lambda *p: osp.join(wd, *p)  # noqa: E731
@@ -163,7 +165,7 @@ def claims(doc):
     return out
 
 
-# Issue #13's goals for one run.
+# The demo's goals for one run.
 GOAL_WALL_S, GOAL_DAY_AP, GOAL_NIGHT_GAIN, GOAL_WELL_LIT = 600, 0.5, 0.05, 0.9
 
 
@@ -173,7 +175,7 @@ def _night_gain_met(g):
 
 
 def goals(doc):
-    """Issue #13's measurable goals for one run.
+    """The demo's measurable goals for one run.
 
     Args:
         doc (dict): from :func:`collect`.
@@ -196,7 +198,7 @@ def goals(doc):
 
 
 def caveats(doc):
-    """Plain statements of the goals this run missed (issue #13's targets)."""
+    """Plain statements of the goals this run missed (the demo's targets)."""
     p, a, s = doc['pose'], doc['action'], doc['significance']
     out = []
     ap = p['M_b']['day']['AP']
@@ -247,11 +249,12 @@ def _pct(v):
     return '-' if v is None else f'{100 * v:.2f}'
 
 
-def _num(v, nd=3):
+def fmt_num(v, nd=3):
+    """``v`` with ``nd`` decimals, or ``-`` for None."""
     return '-' if v is None else f'{v:.{nd}f}'
 
 
-def _p(v):
+def fmt_p(v):
     """A p-value in two significant digits: 6.9e-08 is not "0.000"."""
     return '-' if v is None else f'{v:.2g}'
 
@@ -262,13 +265,13 @@ def summary_lines(doc):
     g = p['night_gain']
     ci = g['ci95'] or [None, None]
     lines = [
-        f"pose AP day   M_b {_num(p['M_b']['day']['AP'])}  M_a {_num(p['M_a']['day']['AP'])}",
-        f"pose AP night M_b {_num(p['M_b']['night']['AP'])}  M_a {_num(p['M_a']['night']['AP'])}"
-        f"  gain {_num(g['AP'])} [{_num(ci[0])}, {_num(ci[1])}]",
+        f"pose AP day   M_b {fmt_num(p['M_b']['day']['AP'])}  M_a {fmt_num(p['M_a']['day']['AP'])}",
+        f"pose AP night M_b {fmt_num(p['M_b']['night']['AP'])}  M_a {fmt_num(p['M_a']['night']['AP'])}"
+        f"  gain {fmt_num(g['AP'])} [{fmt_num(ci[0])}, {fmt_num(ci[1])}]",
         f"ST-GCN well-lit top-1 {_pct(a['well_lit_top1'])}%",
         f"dark test top-1 M_b {_pct(a['M_b']['test_top1'])}% ({a['M_b']['method']}), "
         f"M_a {_pct(a['M_a']['test_top1'])}% ({a['M_a']['method']}); paper 42.63% / 44.05%",
-        f"M_a - M_b {_pct(s['diff'])} points, McNemar p {_p(s['mcnemar_p'])}",
+        f"M_a - M_b {_pct(s['diff'])} points, McNemar p {fmt_p(s['mcnemar_p'])}",
     ]
     for c, ok, _ in claims(doc):
         lines.append(f"{'yes' if ok else ('n/a' if ok is None else 'NO ')}  {c}")
@@ -317,8 +320,8 @@ def _pose_section(doc, meta):
          '`tools/test.py` run per model (DomainCocoMetric: `coco/` and `coco-night/`).', '',
          '| model | day AP | night AP |', '|---|---|---|']
     for m in MODELS:
-        L.append(f"| {m} | {_num(p[m]['day']['AP'])} | {_num(p[m]['night']['AP'])} |")
-    L += ['', f"Night gain M_a - M_b: {_num(g['AP'])} AP, 95% CI "
+        L.append(f"| {m} | {fmt_num(p[m]['day']['AP'])} | {fmt_num(p[m]['night']['AP'])} |")
+    L += ['', f"Night gain M_a - M_b: {fmt_num(g['AP'])} AP, 95% CI "
           f"{[round(v, 4) for v in g['ci95']] if g['ci95'] else '-'} (paired bootstrap over "
           'val images: AP recomputed on each resample, the same draw for both models, 1000 '
           'resamples, seed 0).', '']
@@ -350,7 +353,7 @@ def _table1_section(doc, wd):
         for meth in METHODS:
             r = t[m][meth]
             chosen = a[m]['method'] == meth
-            thr = _num(r['threshold'])
+            thr = fmt_num(r['threshold'])
             if (m, meth) in notes:
                 thr = f'none: {notes[m, meth]}'
             L.append(f"| {m} | {meth}{' (chosen)' if chosen else ''} | {thr} | "
@@ -377,7 +380,7 @@ def _significance_section(doc, figs):
     L = ['### Section 4.4 / Fig. 4 analogue: M_a vs M_b on dark test', '',
          f"n = {s['n']} clips; M_a - M_b = {_pct(s['diff'])} points, 95% paired bootstrap CI "
          f"{[round(100 * v, 2) for v in s['ci95']] if s['ci95'] else '-'}; McNemar exact p = "
-         f"{_num(s['mcnemar_p'], 4)} (b = {s['b']} clips right under M_b only, c = {s['c']} "
+         f"{fmt_num(s['mcnemar_p'], 4)} (b = {s['b']} clips right under M_b only, c = {s['c']} "
          'under M_a only).', '']
     if figs.get('fig4'):
         L += [f"![fig4]({figs['fig4']})", '']
@@ -431,7 +434,6 @@ def markdown(doc, wd, meta):
 
 def write_report(wd, meta):
     """Write ``report.json`` and ``REPORT.md`` into ``wd``; return the document."""
-    from lowlight_mm.fileio import atomic_dump_json, atomic_write_text
     doc = collect(wd, meta.get('timings'), meta.get('models'))
     atomic_dump_json(doc, osp.join(wd, 'report.json'), indent=2)
     atomic_write_text(osp.join(wd, 'REPORT.md'), markdown(doc, wd, meta))

@@ -5,20 +5,18 @@ ST-GCN (docs/demo.md, "The spread over training runs"). This module reads the
 ``report.json`` of several runs (``run_demo.py --seed N --work-dir ...``) and
 puts them side by side: one row per run, and for each of the paper's five
 claims (judged per run by ``demo_report.claims``, beside this module)
-and each of issue #13's goals (``demo_report.goals``)
+and each of the demo's goals (``demo_report.goals``)
 the number of runs in which it holds, with the range of the measured value.
 It does not pool the runs into one test: they score the same clips with
 different models, so they are not independent samples. Pure stdlib.
-``tools/demo/demo_spread.py`` is its command line; like ``demo_report``, it
-imports its siblings in ``tools/demo/`` (the folder is on ``sys.path`` when a
-script there runs).
+``tools/demo/demo_spread.py`` is its command line.
 """
 import json
 import os.path as osp
 import re
 
-from demo_report import _num, _p, claims, goals
-from lowlight_mm.utils.cli import InputError
+from ..utils.cli import InputError
+from .demo_report import claims, fmt_num, fmt_p, goals
 
 __all__ = ['load_run', 'spread', 'spread_markdown']
 
@@ -139,12 +137,12 @@ def spread_markdown(sp):
         gain = '-' if r['gain'] is None else f"{r['gain']:+.3f}"
         seed = "configs' own" if r['seed'] is None else str(r['seed'])
         out.append(
-            f"| {r['name']} | {seed} | {_num(r['day'][0])} / {_num(r['day'][1])} "
-            f"| {_num(r['night'][0])} / {_num(r['night'][1])} "
+            f"| {r['name']} | {seed} | {fmt_num(r['day'][0])} / {fmt_num(r['day'][1])} "
+            f"| {fmt_num(r['night'][0])} / {fmt_num(r['night'][1])} "
             f"| {gain} "
-            f"[{_num(ci[0])}, {_num(ci[1])}] | {_pct(r['well_lit'])} "
+            f"[{fmt_num(ci[0])}, {fmt_num(ci[1])}] | {_pct(r['well_lit'])} "
             f"| {_pct(r['test'][0])} / {_pct(r['test'][1])} "
-            f"| {diff}, {_p(r['p'])} ({r['bc'][0]}, {r['bc'][1]}) | {r['wall']:.0f} |")
+            f"| {diff}, {fmt_p(r['p'])} ({r['bc'][0]}, {r['bc'][1]}) | {r['wall']:.0f} |")
     n = len(sp['runs'])
 
     def held(c):
