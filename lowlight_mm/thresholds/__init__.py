@@ -4,7 +4,9 @@ Pure numpy/scipy: no torch, no mm* (a test holds it so). Modules, each
 importing only those before it: ``common`` (errors, histograms, the Otsu
 split), ``mixtures`` (GMM, WMM, the bimodality criterion), ``otsu``, ``api``
 (one entry for every method, thresholds files), ``filter`` (dropping
-low-score keypoints), ``io`` (score files, read through the bridge). The entry is :func:`fit_threshold`::
+low-score keypoints), ``io`` (score files, read through the bridge), ``figure``
+(the score histogram with its thresholds, matplotlib when drawing; imported on
+use). The entry is :func:`fit_threshold`::
 
     from lowlight_mm.thresholds import fit_threshold, load_keypoint_scores
     scores = load_keypoint_scores(['ann.pkl', 'alphapose-results.json'])

@@ -7,7 +7,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy.stats import norm  # noqa: E402
 
-from lowlight_mm.thresholds import fit_threshold, save_thresholds  # noqa: E402
+from lowlight_mm.thresholds import figure, fit_threshold, save_thresholds  # noqa: E402
 
 from helpers import load_tool
 
@@ -25,7 +25,7 @@ def scores():
 
 def test_figure_has_counts_title_lines_and_densities(tool, scores):
     results = {m: fit_threshold(scores, m) for m in ('otsu', 'gmm', 'wmm')}
-    fig = tool.draw_histogram(scores, results, n_videos=12, bins=50)
+    fig = figure.draw_histogram(scores, results, n_videos=12, bins=50)
     ax = fig.axes[0]
     assert ax.get_title() == '10,000 points from 12 videos'
     heights = [p.get_height() for p in ax.patches]
@@ -47,8 +47,8 @@ def test_figure_has_counts_title_lines_and_densities(tool, scores):
         area = np.sum(0.5 * (ys[1:] + ys[:-1]) * np.diff(xs))
         assert area == pytest.approx(10000 / 50 * mass[name], rel=2e-3)
     assert 'Otsu fit' not in labels  # Otsu fits no density
-    assert tool.title_text(5, None) == '5 points'
-    assert tool.title_text(1, 1) == '1 point from 1 video'
+    assert figure.title_text(5, None) == '5 points'
+    assert figure.title_text(1, 1) == '1 point from 1 video'
 
 
 def test_log_axis_spans_the_bars_not_the_density_tails(tool):
@@ -57,7 +57,7 @@ def test_log_axis_spans_the_bars_not_the_density_tails(tool):
     scores = np.concatenate([rng.beta(1, 80, 9000), rng.beta(4, 30, 1000)])
     results = {m: fit_threshold(scores, m) for m in ('otsu', 'gmm', 'wmm')}
     assert all(r.found for r in results.values())
-    fig = tool.draw_histogram(scores, results, bins=50, log=True)
+    fig = figure.draw_histogram(scores, results, bins=50, log=True)
     ax = fig.axes[0]
     top = np.histogram(scores, 50, (0, 1))[0].max()
     # The GMM's Gaussian tails fall to ~1e-300 near 0 and 1; the axis stops at half a count.
