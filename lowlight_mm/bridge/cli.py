@@ -19,6 +19,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from ..utils.cli import EXIT_OK, EXIT_PARTIAL, CLIError
 from ..utils.labels import LabelEntry
+from ..utils.pipelines import find_transform
 from .skeleton import VideoJob, convert_videos, write_annotations
 
 __all__ = ['STGCN_CONFIG', 'RESULT_EXTS', 'add_conversion_args', 'check_conversion_args',
@@ -90,11 +91,9 @@ def check_annotations(ann_file: str, split: Optional[str], num_person: int,
 
     cfg_path = osp.join(osp.dirname(mmaction.__file__), '.mim', STGCN_CONFIG)
     pipeline = [dict(t) for t in Config.fromfile(cfg_path).test_pipeline]
-    for t in pipeline:
-        if t['type'] == 'FormatGCNInput':
-            t['num_person'] = num_person
-        if t['type'] == 'UniformSampleFrames':
-            t['clip_len'], t['num_clips'] = clip_len, num_clips
+    pipeline[find_transform(pipeline, 'FormatGCNInput')]['num_person'] = num_person
+    sample = pipeline[find_transform(pipeline, 'UniformSampleFrames')]
+    sample['clip_len'], sample['num_clips'] = clip_len, num_clips
     out = []
     with DefaultScope.overwrite_default_scope('mmaction'):
         ds = PoseDataset(ann_file=ann_file, pipeline=pipeline, split=split, test_mode=True)

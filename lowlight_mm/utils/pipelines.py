@@ -56,9 +56,13 @@ def find_pipeline(dataset_cfg) -> Tuple[Path, Any]:
 
 
 def find_transform(pipeline, name: str) -> Optional[int]:
-    """Index of the first transform of type ``name`` in ``pipeline``, or None."""
+    """Index of the first transform of type ``name`` in ``pipeline``, or None.
+
+    A registry scope in the type (``'mmpose.TopdownAffine'``) names the same
+    transform as the bare name.
+    """
     for i, t in enumerate(pipeline or []):
-        if t.get('type') == name:
+        if str(t.get('type', '')).split('.')[-1] == name:
             return i
     return None
 

@@ -57,6 +57,8 @@ def test_find_transform():
     assert find_transform(PIPE_A, 'FormatGCNInput') is None
     assert find_transform(None, 'PreNormalize2D') is None
     assert find_transform([dict(type='X'), dict(type='X')], 'X') == 0
+    assert find_transform([dict(type='Y'), dict(type='mmpose.X')], 'X') == 1  # scoped name
+    assert find_transform([dict(type='mmpose.XX')], 'X') is None
 
 
 def test_model_test_pipeline_reads_through_a_wrapped_test_set():
