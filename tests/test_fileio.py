@@ -48,3 +48,77 @@ def test_one_hasher_behind_every_name(tmp_path):
     assert fileio.file_sha256(str(p)) == hashlib.sha256(b'abc').hexdigest()
     assert checkpoint.file_sha256 is fileio.file_sha256
     assert sweep.file_sha256 is fileio.file_sha256
+
+
+# -- owned temporaries and output checks (issue #34, defects 3 and 8) -------------------
+def _dead_pid():
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, '-c', 'pass'])
+    p.wait()
+    return p.pid
+
+
+def test_owned_temp_names_its_writer_and_sweeps_only_dead_ones(tmp_path):
+    import socket
+    host = socket.gethostname().replace('~', '_')
+    stale_file = tmp_path / f'.tmp-{_dead_pid()}@{host}~a.avi'
+    stale_dir = tmp_path / f'.tmp-{_dead_pid()}@{host}~b'
+    live = tmp_path / f'.tmp-1@{host}~c.avi'  # pid 1 always runs
+    foreign = tmp_path / f'.tmp-{_dead_pid()}@another-host~d.avi'
+    below = tmp_path / 'sub' / f'.tmp-{_dead_pid()}@{host}~e.avi'  # not this folder's
+    for p in (stale_file, live, foreign):
+        p.write_bytes(b'x')
+    stale_dir.mkdir()
+    (stale_dir / 'costmap_000000.yaml').write_text('x')
+    below.parent.mkdir()
+    below.write_bytes(b'x')
+    tmp = fileio.owned_temp(str(tmp_path), suffix='.avi')
+    name = os.path.basename(tmp)
+    assert name.startswith(f'.tmp-{os.getpid()}@{host}~') and name.endswith('.avi')
+    assert os.path.getsize(tmp) == 0
+    assert not stale_file.exists() and not stale_dir.exists()
+    assert live.exists() and foreign.exists() and below.exists()
+    mode = os.stat(tmp).st_mode & 0o777
+    assert mode == 0o666 & ~fileio._UMASK  # what a plain open() gives, not mkstemp's 0600
+    d = fileio.owned_temp(str(tmp_path / 'new'), directory=True)
+    assert os.path.isdir(d) and os.path.basename(d).startswith(fileio.owned_prefix())
+
+
+def test_a_killed_writer_leaves_a_temporary_that_the_rerun_sweeps(tmp_path):
+    # a real kill -9 in the middle of a write, not a planted name
+    import signal
+    import subprocess
+    import sys
+    code = ('import sys, time; from lowlight_mm.fileio import owned_temp; '
+            't = owned_temp(sys.argv[1], suffix=".mcap"); open(t, "wb").write(b"half"); '
+            'print(t, flush=True); time.sleep(60)')
+    p = subprocess.Popen([sys.executable, '-c', code, str(tmp_path)], stdout=subprocess.PIPE,
+                         text=True)
+    left = p.stdout.readline().strip()
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert os.path.exists(left)
+    fileio.owned_temp(str(tmp_path), suffix='.mcap')
+    assert not os.path.exists(left)
+
+
+@pytest.mark.parametrize('case', ['proc', 'under_a_file', 'a_folder', 'file_as_folder'])
+def test_check_output_location_refuses_in_one_line(tmp_path, case):
+    from lowlight_mm.utils.cli import InputError
+    (tmp_path / 'afile').write_text('x')
+    path, folder = {'proc': ('/proc/x.json', False),
+                    'under_a_file': (str(tmp_path / 'afile' / 'sub' / 'x.json'), False),
+                    'a_folder': (str(tmp_path), False),
+                    'file_as_folder': (str(tmp_path / 'afile'), True)}[case]
+    with pytest.raises(InputError) as e:
+        fileio.check_output_location(path, '--out', folder=folder)
+    msg = str(e.value)
+    assert msg.startswith(f'--out {path}: cannot write there: ') and '\n' not in msg
+
+
+def test_check_output_location_accepts_a_folder_to_be_made_and_makes_nothing(tmp_path):
+    target = tmp_path / 'missing' / 'sub' / 'e.jsonl'
+    fileio.check_output_location(str(target), '--out-jsonl')
+    fileio.check_output_location(str(tmp_path / 'cm'), '--costmap', folder=True)
+    assert os.listdir(tmp_path) == []  # the probe is gone, nothing made
