@@ -8,13 +8,10 @@
 #       --out-img-dir data/toy_coco/images/val_night \
 #       --out-ann data/toy_coco/annotations/toy_val_night.json --seed 0
 #   python tools/test.py configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py CKPT
-_base_ = ['./sikr_fastpose-r18w12_toy-online-128x96.py']
+_base_ = ['./sikr_fastpose-r18w12_toy-online-128x96.py', '../_base_/day_night_test.py']
 
-pack_keys = ('id', 'img_id', 'img_path', 'category_id', 'crowd_index', 'ori_shape',
-             'img_shape', 'input_size', 'input_center', 'input_scale', 'flip',
-             'flip_direction', 'flip_indices', 'raw_ann_info', 'dataset_name', 'domain')
 test_pipeline = [
-    dict(t, meta_keys=pack_keys) if t['type'] == 'PackPoseInputs' else t
+    dict(t, meta_keys=_base_.pack_keys) if t['type'] == 'PackPoseInputs' else t
     for t in _base_.val_pipeline
 ]
 test_dataloader = dict(
@@ -28,8 +25,6 @@ test_dataloader = dict(
 #   --cfg-options test_evaluator.0.outfile_prefix=DIR/day test_evaluator.1.outfile_prefix=DIR/night
 score_prefix = 'work_dirs/toy_day_night/scores/'
 test_evaluator = [
-    dict(type='DomainCocoMetric', domain='day', ann_file=_base_.val_evaluator.ann_file,
-         outfile_prefix=score_prefix + 'day'),
-    dict(type='DomainCocoMetric', domain='night', ann_file=_base_.val_evaluator.ann_file,
-         outfile_prefix=score_prefix + 'night'),
+    dict(type='DomainCocoMetric', domain=d, ann_file=_base_.val_evaluator.ann_file,
+         outfile_prefix=score_prefix + d) for d in ('day', 'night')
 ]

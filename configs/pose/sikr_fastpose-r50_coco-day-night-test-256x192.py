@@ -12,14 +12,10 @@
 #   python tools/analysis/score_histogram.py work_dirs/coco_day_night/scores/night.keypoints.json --out fig3.png
 # The model is M_b's (sikr_fastpose-r50_1xb76-120e_coco-256x192.py); M_a has
 # the same architecture, so this config scores its checkpoints too.
-_base_ = ['./sikr_fastpose-r50_1xb76-120e_coco-256x192.py']
+_base_ = ['./sikr_fastpose-r50_1xb76-120e_coco-256x192.py', '../_base_/day_night_test.py']
 
-# `domain` must reach the metric: PackPoseInputs' default keys plus it.
-pack_keys = ('id', 'img_id', 'img_path', 'category_id', 'crowd_index', 'ori_shape',
-             'img_shape', 'input_size', 'input_center', 'input_scale', 'flip',
-             'flip_direction', 'flip_indices', 'raw_ann_info', 'dataset_name', 'domain')
 test_pipeline = [
-    dict(t, meta_keys=pack_keys) if t['type'] == 'PackPoseInputs' else t
+    dict(t, meta_keys=_base_.pack_keys) if t['type'] == 'PackPoseInputs' else t
     for t in _base_.val_pipeline
 ]
 test_dataloader = dict(
@@ -33,8 +29,6 @@ test_dataloader = dict(
 #   --cfg-options test_evaluator.0.outfile_prefix=DIR/day test_evaluator.1.outfile_prefix=DIR/night
 score_prefix = 'work_dirs/coco_day_night/scores/'
 test_evaluator = [
-    dict(type='DomainCocoMetric', domain='day', ann_file=_base_.val_evaluator.ann_file,
-         outfile_prefix=score_prefix + 'day'),
-    dict(type='DomainCocoMetric', domain='night', ann_file=_base_.val_evaluator.ann_file,
-         outfile_prefix=score_prefix + 'night'),
+    dict(type='DomainCocoMetric', domain=d, ann_file=_base_.val_evaluator.ann_file,
+         outfile_prefix=score_prefix + d) for d in ('day', 'night')
 ]
