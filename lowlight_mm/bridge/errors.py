@@ -146,8 +146,16 @@ def _locate_syntax_error(path, text: str, err: json.JSONDecodeError):
         record, field) from None
 
 
+def _empty(path, data):
+    # A torn write (a kill between open and the first byte) leaves 0 bytes; AlphaPose
+    # and MMPose write "[]" for a video without a person, so empty is never valid.
+    what = 'empty (0 bytes)' if not data else 'only whitespace'
+    return BridgeInputError(path, f'the file is {what}: a torn write, not a results file '
+                            '(a video without people is written as [])')
+
+
 def _load_json(path):
-    """The parsed file, or None when it is empty (or only whitespace).
+    """The parsed file; an empty (or all-whitespace) one is an error, as a torn write.
 
     orjson when installed; the stdlib parser otherwise, and for any file
     orjson refuses: ``NaN``/``Infinity`` literals (which Python's ``json``
@@ -160,14 +168,14 @@ def _load_json(path):
         except OSError as e:
             raise BridgeInputError(path, f'cannot read: {e}') from None
         if not data.strip():
-            return None
+            raise _empty(path, data)
         try:
             return orjson.loads(data)
         except orjson.JSONDecodeError:
             pass  # the stdlib decides, and locates a real syntax error
     text = _read_text(path)
     if not text.strip():
-        return None
+        raise _empty(path, text)
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:

@@ -177,10 +177,10 @@ def test_mmpose_scores_above_one_are_kept(tmp_path, tracks):
     assert (det.keypoints == -7.0).sum() == 1
 
 
-@pytest.mark.parametrize('text', ['', '  \n', '[]'])
-def test_empty_file(tmp_path, text):
+def test_empty_file(tmp_path):
+    # a video without a person is "[]"; 0 bytes is a torn write (tests/bridge/test_torn_files.py)
     p = tmp_path / 'e.json'
-    p.write_text(text)
+    p.write_text('[]')
     det = read_alphapose(str(p))
     assert len(det) == 0 and det.keypoints.shape == (0, 17, 2)
 

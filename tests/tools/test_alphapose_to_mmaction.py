@@ -110,7 +110,7 @@ def test_bad_files_are_reported_together_and_the_rest_converted(tmp_path, result
 
 def test_empty_results_are_kept_or_dropped_and_reported(tmp_path, results, capsys):
     root, _ = results
-    (root / 'z.json').write_text('')
+    (root / 'z.json').write_text('[]')  # a video without a person; 0 bytes is a torn write
     out = str(tmp_path / 'ann.pkl')
     args = ['--results', str(root), '--label', '0', '--img-shape', '240', '320', '--out', out,
             '--no-progress']
