@@ -1,4 +1,4 @@
-"""Model-zoo metafiles (OpenMMLab's schema) written from measurements, and tables rendered from them.
+"""Model-zoo metafiles (OpenMMLab's schema): reading and writing them, and one entry written from measurements.
 
 A metafile (``configs/<pose|action>/metafile.yml``) holds ``Collections``
 (Name, README, Paper) and ``Models``, each with Name, Config, In Collection,
@@ -15,38 +15,29 @@ where ``mim search`` looks. Two fields of our own:
   the renderer shows them only in their own column.
 
 :func:`update_model_entry` fills an entry from a ``tools/test.py --out``
-metrics JSON, the config (parameters and FLOPs counted on the built model)
-and the published checkpoint (its sha256 and training meta): no number is
-typed by hand. :func:`render_readme_block` and :func:`render_model_zoo`
-produce README's results table and ``docs/model_zoo.md`` from the metafiles.
+metrics JSON (:func:`read_metrics`), the config and the published checkpoint
+(:mod:`.model_facts`: parameters and FLOPs counted on the built model, the
+checkpoint's sha256 and training meta): no number is typed by hand.
+:mod:`.model_zoo` renders README's results table and ``docs/model_zoo.md``
+from the metafiles.
 """
 import copy
 import json
 import math
 import os.path as osp
-import re
 import warnings
 
 import yaml
 
 from ..utils.cli import InputError
-from ..utils.pipelines import find_pipeline, find_transform, iter_datasets
+from .model_facts import checkpoint_facts, config_metadata
 
-__all__ = ['TASKS', 'read_metrics', 'results_from_metrics', 'config_metadata',
-           'update_model_entry', 'load_metafile', 'dump_metafile', 'load_index',
-           'render_readme_block', 'render_model_zoo', 'replace_block', 'MARK_START',
-           'MARK_END', 'repo_root_of']
+__all__ = ['TASKS', 'read_metrics', 'results_from_metrics', 'update_model_entry',
+           'load_metafile', 'dump_metafile', 'load_index', 'repo_root_of']
 
 #: OpenMMLab's task names, by the config's default_scope.
 TASKS = {'mmpose': 'Body 2D Keypoint', 'mmaction': 'Skeleton-based Action Recognition'}
-MARK_START = '<!-- model-zoo:start -->'
-MARK_END = '<!-- model-zoo:end -->'
-_GENERATED = ('<!-- generated from configs/*/metafile.yml by '
-              '`tools/misc/update_metafile.py --render`; edit the metafiles, not this -->')
-# Significant decimals kept from a metric (the evaluators' own floats carry noise digits).
 _DECIMALS = 4
-# V (joints) of mmaction2's skeleton graph layouts, for the FLOPs input.
-_GRAPH_JOINTS = {'coco': 17, 'openpose': 18, 'nturgb+d': 25}
 
 
 # ---------------------------------------------------------------------------
@@ -91,6 +82,18 @@ def dump_metafile(data, path):
 def repo_root_of(metafile):
     """The repository (or ``.mim``) root above ``<root>/configs/<x>/metafile.yml``."""
     return osp.dirname(osp.dirname(osp.dirname(osp.abspath(metafile))))
+
+
+def load_index(index_path):
+    """The metafiles a ``model-index.yml`` imports.
+
+    Returns:
+        list[tuple[str, dict]]: (path relative to the index, metafile data).
+    """
+    with open(index_path) as f:
+        index = yaml.safe_load(f) or {}
+    base = osp.dirname(osp.abspath(index_path))
+    return [(rel, load_metafile(osp.join(base, rel))) for rel in index.get('Import', [])]
 
 
 # ---------------------------------------------------------------------------
@@ -158,211 +161,9 @@ def results_from_metrics(metrics, task, datasets=None):
             for p, m in by_prefix.items()]
 
 
-def _build_model(cfg):
-    import importlib
-
-    from mmengine.registry import DefaultScope
-    scope = cfg.get('default_scope', 'mmpose')
-    registry = importlib.import_module(f'{scope}.registry')
-    with DefaultScope.overwrite_default_scope(scope):
-        return registry.MODELS.build(cfg.model).eval()
-
-
-def _find_transform(pipeline, name):
-    i = find_transform(pipeline, name)
-    return None if i is None else pipeline[i]
-
-
-def _test_pipeline(cfg):
-    """The test dataset's pipeline (through dataset wrappers), else ``val/test_pipeline``."""
-    test_ds = cfg.get('test_dataloader', {}).get('dataset', {})
-    try:
-        pipeline = find_pipeline(test_ds)[1]
-    except KeyError:
-        pipeline = None
-    return pipeline or cfg.get('val_pipeline') or cfg.get('test_pipeline')
-
-
-def _flops_input(cfg):
-    """The one-sample input that FLOPs are counted on, or (None, reason)."""
-    import torch
-    scope = cfg.get('default_scope')
-    pipeline = _test_pipeline(cfg)
-    if scope == 'mmpose':
-        affine = _find_transform(pipeline, 'TopdownAffine')
-        if affine is None:
-            return None, 'no TopdownAffine in the test pipeline to take the input size from'
-        w, h = affine['input_size']
-        return (torch.zeros(1, 3, h, w), None), None
-    if scope == 'mmaction':
-        frames = _find_transform(pipeline, 'UniformSampleFrames')
-        fmt = _find_transform(pipeline, 'FormatGCNInput')
-        layout = cfg.model.get('backbone', {}).get('graph_cfg', {}).get('layout')
-        if frames is None or fmt is None or layout not in _GRAPH_JOINTS:
-            return None, ('the test pipeline lacks UniformSampleFrames/FormatGCNInput or the '
-                          'graph layout is unknown')
-        c = cfg.model.backbone.get('in_channels', 3)
-        x = torch.zeros(1, frames.get('num_clips', 1), fmt.get('num_person', 2),
-                        frames['clip_len'], _GRAPH_JOINTS[layout], c)
-        return (x, None), None
-    return None, f'no FLOPs input rule for default_scope {scope!r}'
-
-
-def _measure_flops(model, cfg):
-    """FLOPs (multiply-accumulates, mmengine's/fvcore's convention) of one sample."""
-    inputs, reason = _flops_input(cfg)
-    if inputs is None:
-        return None, None, reason
-    try:
-        import torch
-        from mmengine.analysis import FlopAnalyzer
-        analyzer = FlopAnalyzer(model, inputs)
-        analyzer.unsupported_ops_warnings(False)
-        analyzer.uncalled_modules_warnings(False)
-        with torch.no_grad():
-            flops = int(analyzer.total())
-    except Exception as e:  # tracing fails on some ops; the entry goes without FLOPs
-        return None, None, f'mmengine.analysis failed: {type(e).__name__}: {e}'
-    return flops, 'x'.join(str(d) for d in inputs[0].shape), None
-
-
-def _training_cfg(config, checkpoint_meta, checkpoint=None, config_fallback=False):
-    """The config training actually ran with: the checkpoint's ``meta.cfg``.
-
-    Returns:
-        tuple[Config, str | None]: the config, and a note when the config
-        file stands in for a named checkpoint's (a URL, or ``config_fallback``).
-
-    Raises:
-        InputError: the checkpoint's meta has no usable ``cfg`` and
-            ``config_fallback`` is off; the config file may differ from what
-            training ran (command-line overrides, a later edit).
-    """
-    from mmengine.config import Config
-
-    from ..utils.config_text import literal_config
-    if checkpoint_meta is None:  # no checkpoint, or a URL that is not read here
-        return config, None if checkpoint is None else (
-            f'training facts read from the config file ({checkpoint} is not read here)')
-    text = checkpoint_meta.get('cfg')
-    if not text:
-        why = "its meta has no 'cfg'"
-    else:
-        try:
-            # read as data, never run: a checkpoint is someone else's file
-            return Config(literal_config(text)), None
-        except ValueError as e:
-            why = f"its meta.cfg cannot be parsed as plain config data ({e})"
-    if not config_fallback:
-        raise InputError(f'checkpoint {checkpoint or "(meta given)"}: {why}, so the config '
-                         'training ran with is unknown; pass config_fallback=True '
-                         '(--config-fallback) to describe it by the config file')
-    return config, f'training facts read from the config file: the checkpoint {why}'
-
-
-def _dataset_name(ds):
-    """'<type> <data_root><ann_file>' of one dataset config, or None."""
-    where = (ds.get('data_root') or '') + (ds.get('ann_file') or '')
-    mode = f"(mode={ds['mode']!r})" if isinstance(ds.get('mode'), str) else None
-    return ' '.join(filter(None, (ds.get('type'), where, mode))) or None
-
-
-def _dataset_names(ds):
-    """The names of a (possibly wrapped) training dataset's datasets, joined by ' + '."""
-    if ds is None:
-        return None
-    return ' + '.join(filter(None, (_dataset_name(d) for _, d in iter_datasets(ds)))) or None
-
-
-def config_metadata(config, checkpoint_meta=None, flops=True, checkpoint=None,
-                    config_fallback=False):
-    """Metadata measured from a config: architecture, schedule, parameters, FLOPs.
-
-    Args:
-        config (str | mmengine.Config): the model's config.
-        checkpoint_meta (dict, optional): the published checkpoint's ``meta``;
-            its ``epoch`` and ``cfg`` (the config training ran with, command
-            line overrides included) take precedence over the config file.
-        flops (bool): count FLOPs with mmengine.analysis.
-        checkpoint (str, optional): the checkpoint's name, for messages.
-        config_fallback (bool): when ``checkpoint_meta`` has no usable
-            ``cfg``, read the training facts from ``config`` (with a note)
-            instead of raising.
-
-    Returns:
-        tuple[dict, list[str]]: the Metadata fields and notes on what was
-        omitted and why.
-
-    Raises:
-        InputError: ``checkpoint_meta`` has no usable ``cfg`` and
-            ``config_fallback`` is off.
-    """
-    from mmengine.config import Config
-    cfg = Config.fromfile(config) if isinstance(config, str) else config
-    train_cfg, note = _training_cfg(cfg, checkpoint_meta, checkpoint, config_fallback)
-    notes = [note] if note else []
-    model_cfg = cfg.model
-    arch = [model_cfg.get(part, {}).get('type') for part in ('backbone', 'neck', 'head',
-                                                              'cls_head')]
-    md = {'Architecture': [a for a in arch if a]}
-    loader = train_cfg.get('train_dataloader') or {}
-    data = _dataset_names(loader.get('dataset'))
-    if data:
-        md['Training Data'] = data
-    loop = train_cfg.get('train_cfg') or {}
-    meta = checkpoint_meta or {}
-    if loop.get('type') == 'IterBasedTrainLoop' or 'max_iters' in loop:
-        # An iteration-based run has no epochs (mmengine still saves epoch=0).
-        iters = meta.get('iter', loop.get('max_iters'))
-        if iters is not None:
-            md['Iterations'] = int(iters)
-    else:
-        epochs = meta.get('epoch', loop.get('max_epochs'))
-        if epochs is not None:
-            md['Epochs'] = int(epochs)
-    if loader.get('batch_size') is not None:
-        md['Batch Size'] = int(loader['batch_size'])
-
-    model = _build_model(cfg)
-    md['Parameters'] = int(sum(p.numel() for p in model.parameters()))
-    if flops:
-        n, shape, reason = _measure_flops(model, cfg)
-        if n is None:
-            notes.append(f'FLOPs omitted: {reason}')
-        else:
-            md['FLOPs'] = n
-            md['FLOPs Input'] = shape
-    return md, notes
-
-
-def _checkpoint_facts(checkpoint, sha256):
-    """(Weights, sha256, meta) of a published checkpoint path or URL."""
-    from ..checkpoint import expected_hash_prefix, file_sha256, load_checkpoint_file
-    if '://' in checkpoint:
-        if not sha256:
-            raise InputError(f'{checkpoint}: a URL needs --sha256 (the full digest '
-                             'publish_model.py printed)')
-        meta = None
-    else:
-        if not osp.isfile(checkpoint):
-            raise InputError(f'{checkpoint}: no such checkpoint file')
-        ckpt = load_checkpoint_file(checkpoint)  # verifies the name's hash first
-        actual = file_sha256(checkpoint)
-        if sha256 and sha256 != actual:
-            raise InputError(f'{checkpoint}: sha256 is {actual}, not the given {sha256}')
-        sha256 = actual
-        meta = ckpt.get('meta') if isinstance(ckpt, dict) else None
-    if not re.fullmatch(r'[0-9a-f]{64}', sha256 or ''):
-        raise InputError(f'{checkpoint}: {sha256!r} is not a full sha256 hex digest')
-    promised = expected_hash_prefix(checkpoint)
-    if promised is None:
-        raise InputError(f'{checkpoint}: not a published name (..._<date>-<sha8>.pth); '
-                         'publish it with tools/model_converters/publish_model.py')
-    if not sha256.startswith(promised):
-        raise InputError(f'{checkpoint}: name promises sha256 {promised}..., given {sha256}')
-    return checkpoint, sha256, meta
-
-
+# ---------------------------------------------------------------------------
+# One entry
+# ---------------------------------------------------------------------------
 def _relative(path, root):
     a = osp.abspath(path)
     return osp.relpath(a, root) if a.startswith(root + osp.sep) else path
@@ -464,7 +265,7 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
 
     weights, ckpt_meta = entry.get('Weights'), None
     if checkpoint:
-        weights, sha256, ckpt_meta = _checkpoint_facts(checkpoint, sha256)
+        weights, sha256, ckpt_meta = checkpoint_facts(checkpoint, sha256)
         weights = _relative(weights, root) if '://' not in weights else weights
 
     md, notes = config_metadata(cfg, ckpt_meta, flops=flops, checkpoint=checkpoint,
@@ -488,150 +289,3 @@ def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=Non
     for n in notes:
         warnings.warn(f'{name}: {n}')
     return new, notes
-
-
-# ---------------------------------------------------------------------------
-# Rendering
-# ---------------------------------------------------------------------------
-def load_index(index_path):
-    """The metafiles a ``model-index.yml`` imports.
-
-    Returns:
-        list[tuple[str, dict]]: (path relative to the index, metafile data).
-    """
-    with open(index_path) as f:
-        index = yaml.safe_load(f) or {}
-    base = osp.dirname(osp.abspath(index_path))
-    return [(rel, load_metafile(osp.join(base, rel))) for rel in index.get('Import', [])]
-
-
-def _fmt_count(n, unit):
-    if n is None:
-        return ''
-    for scale, suffix in ((1e9, 'G'), (1e6, 'M'), (1e3, 'k')):
-        if n >= scale:
-            return f'{n / scale:.2f}{suffix}'
-    return f'{n}{unit}'
-
-
-def _fmt_metrics(metrics, first_only=False):
-    items = list(metrics.items())[:1] if first_only else metrics.items()
-    return ', '.join(f'{k} {v}' for k, v in items)
-
-
-def _results_cell(results, first_only):
-    return '<br>'.join(f'{r["Dataset"]}: {_fmt_metrics(r["Metrics"], first_only)}'
-                       for r in results or [])
-
-
-def _paper_cell(results):
-    return '<br>'.join(f'{r["Dataset"]}: {_fmt_metrics(r["Metrics"])}'
-                       + (f' ({r["Source"]})' if r.get('Source') else '')
-                       for r in results or [])
-
-
-def _weights_cell(m, link_prefix=''):
-    w = m.get('Weights')
-    if not w:
-        return 'not published'
-    sha = m.get('Weights SHA256') or ''
-    label = osp.basename(w)
-    target = w if '://' in w else link_prefix + w
-    return f'[{label}]({target})' + (f' sha256 `{sha[:16]}…`' if sha else '')
-
-
-def _models(index_path):
-    for rel, data in load_index(index_path):
-        for m in data['Models']:
-            yield rel, data, m
-
-
-def render_readme_block(index_path='model-index.yml'):
-    """README's results table, between the model-zoo markers.
-
-    One row a model: its measured headline (first) metric per dataset, and
-    in a separate column what the paper reports.
-    """
-    rows = ['| Model | Trained on | Measured here | Reported by the paper '
-            '(not measured here) | Weights |', '|---|---|---|---|---|']
-    for _, _, m in _models(index_path):
-        rows.append('| ' + ' | '.join([
-            f'[{m["Name"]}]({m["Config"]})',
-            m.get('Metadata', {}).get('Training Data', ''),
-            _results_cell(m.get('Results'), True) or 'not trained here',
-            _paper_cell(m.get('Paper Results')),
-            _weights_cell(m)]) + ' |')
-    return '\n'.join([MARK_START, _GENERATED, '', *rows, '',
-                      'All metrics: [docs/model_zoo.md](docs/model_zoo.md).', MARK_END])
-
-
-def render_model_zoo(index_path='model-index.yml'):
-    """The whole of ``docs/model_zoo.md``, generated from the metafiles."""
-    out = ['# Model zoo', '', _GENERATED, '',
-           'Every number here was measured by `tools/test.py` and written into the '
-           'metafiles by `tools/misc/update_metafile.py`, except those in the column '
-           '"Reported by the paper", which the paper reports and which were not '
-           'reproduced here. Published checkpoints are named `<config>_<date>-<sha8>.pth`; '
-           'every load of a file so named checks its sha256 against the name, other '
-           'names load unchecked (`lowlight_mm/checkpoint.py`). Epochs, batch size and '
-           "training data come from the checkpoint's `meta.cfg`, the config training ran "
-           'with; a checkpoint without one is refused unless `--config-fallback` says to '
-           'read them from the config file. '
-           'Toy-world entries are trained and tested on the procedural toy world and say '
-           'nothing about real data. Params are counted on the built model; FLOPs are '
-           "mmengine.analysis's count (one per multiply-accumulate, as fvcore and upstream "
-           'metafiles count) for the one-sample input shown.', '',
-           'Adding a model (each number comes from a tool):', '', '```bash',
-           'python tools/test.py CONFIG CKPT --out metrics.json',
-           'python tools/model_converters/publish_model.py CKPT checkpoints/NAME',
-           'python tools/misc/update_metafile.py configs/pose/metafile.yml --config CONFIG \\',
-           "    --metrics metrics.json --dataset coco='COCO val2017' \\",
-           '    --checkpoint checkpoints/NAME_<YYYYMMDD>-<sha8>.pth --render',
-           '```', '']
-    for rel, data in load_index(index_path):
-        out += [f'## `{rel}`', '']
-        for c in data['Collections']:
-            paper = c.get('Paper') or {}
-            title = paper.get('Title', '') if isinstance(paper, dict) else paper
-            url = paper.get('URL') if isinstance(paper, dict) else None
-            out.append(f'- **{c["Name"]}**: ' + (f'[{title}]({url})' if url else title))
-        out += ['', '| Model | Collection | Trained on | Epochs / iterations | Batch | Params | '
-                'FLOPs (input) | Measured here | Reported by the paper (not measured here) | '
-                'Weights |', '|---|---|---|---|---|---|---|---|---|---|']
-        for m in data['Models']:
-            md = m.get('Metadata', {})
-            flops = _fmt_count(md.get('FLOPs'), '')
-            if flops and md.get('FLOPs Input'):
-                flops += f' ({md["FLOPs Input"]})'
-            out.append('| ' + ' | '.join([
-                f'[{m["Name"]}](../{m["Config"]})', m.get('In Collection', ''),
-                md.get('Training Data', ''), _schedule(md),
-                str(md.get('Batch Size', '')), _fmt_count(md.get('Parameters'), ''), flops,
-                _results_cell(m.get('Results'), False) or 'not trained here',
-                _paper_cell(m.get('Paper Results')), _weights_cell(m, '../')]) + ' |')
-        trained = [(m['Name'], m['Metadata']['Training Resources']) for m in data['Models']
-                   if (m.get('Metadata') or {}).get('Training Resources')]
-        if trained:
-            out += ['', 'How they were trained:', '']
-            out += [f'- **{name}**: {how}' for name, how in trained]
-        out.append('')
-    return '\n'.join(out)
-
-
-def _schedule(md):
-    """The Epochs / iterations cell: ``12`` (epochs) or ``1950 it``."""
-    if md.get('Epochs') is not None:
-        return str(md['Epochs'])
-    return f"{md['Iterations']} it" if md.get('Iterations') is not None else ''
-
-
-def replace_block(text, block):
-    """``text`` with its model-zoo block (markers included) replaced by ``block``.
-
-    Raises:
-        ValueError: ``text`` lacks the markers, or has them out of order.
-    """
-    i, j = text.find(MARK_START), text.find(MARK_END)
-    if i < 0 or j < i:
-        raise ValueError(f'no {MARK_START} ... {MARK_END} block')
-    return text[:i] + block + text[j + len(MARK_END):]

@@ -1,4 +1,4 @@
-"""lowlight_mm.evaluation.metafile: entries from measurements, openmim reading the index, rendering."""
+"""lowlight_mm.evaluation.metafile, .model_facts, .model_zoo: entries from measurements, openmim reading the index, rendering."""
 import hashlib
 import json
 import os.path as osp
@@ -12,6 +12,8 @@ import yaml
 
 from helpers import ROOT
 from lowlight_mm.evaluation import metafile as mf
+from lowlight_mm.evaluation import model_facts as facts
+from lowlight_mm.evaluation import model_zoo as zoo
 from lowlight_mm.utils.cli import InputError
 
 TOY_CFG = 'configs/pose/td-hm_res18_toy-128x96.py'
@@ -133,11 +135,11 @@ def test_a_checkpoint_without_its_training_config_is_an_error(meta, why, tmp_pat
     monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))  # mmengine's fromstring left files
     cfg = Config.fromfile(osp.join(ROOT, TOY_CFG))
     with pytest.raises(InputError, match=why) as e:
-        mf.config_metadata(cfg, meta, flops=False, checkpoint='w/m_20261215-0123abcd.pth')
+        facts.config_metadata(cfg, meta, flops=False, checkpoint='w/m_20261215-0123abcd.pth')
     msg = str(e.value)
     assert '\n' not in msg and 'w/m_20261215-0123abcd.pth' in msg and 'config_fallback' in msg
     assert list(tmp_path.iterdir()) == []
-    md, notes = mf.config_metadata(cfg, meta, flops=False, config_fallback=True)
+    md, notes = facts.config_metadata(cfg, meta, flops=False, config_fallback=True)
     assert md['Batch Size'] == cfg.train_dataloader.batch_size  # the file's own value
     assert any('config file' in n for n in notes)
 
@@ -209,9 +211,9 @@ def test_paper_results_render_only_in_their_column(tmp_path):
                            'Source': 'the paper'}]}])
     (root / 'configs/pose/metafile.yml').write_text(yaml.safe_dump(data))
     (root / 'model-index.yml').write_text('Import:\n- configs/pose/metafile.yml\n')
-    block = mf.render_readme_block(str(root / 'model-index.yml'))
+    block = zoo.render_readme_block(str(root / 'model-index.yml'))
     lines = block.splitlines()
-    assert lines[0] == mf.MARK_START and lines[-1] == mf.MARK_END
+    assert lines[0] == zoo.MARK_START and lines[-1] == zoo.MARK_END
     header = [c.strip() for c in lines[3].strip('|').split('|')]
     row = [c.strip() for c in lines[5].strip('|').split('|')]
     measured, paper = header.index('Measured here'), header.index(
@@ -219,7 +221,7 @@ def test_paper_results_render_only_in_their_column(tmp_path):
     assert row[measured] == 'D: AP 0.111'  # README: the headline metric only
     assert row[paper] == 'ARID-5: Top 1 42.63 (the paper)'
     assert sum('42.63' in c for c in row) == 1
-    doc = mf.render_model_zoo(str(root / 'model-index.yml')).splitlines()
+    doc = zoo.render_model_zoo(str(root / 'model-index.yml')).splitlines()
     head = next(i for i, ln in enumerate(doc) if ln.startswith('| Model |'))
     cols = [c.strip() for c in doc[head].strip('|').split('|')]
     cells = [c.strip() for c in doc[head + 2].strip('|').split('|')]
@@ -227,8 +229,8 @@ def test_paper_results_render_only_in_their_column(tmp_path):
     assert cells[cols.index('Params')] == '1.50M'
     assert sum('42.63' in c for c in cells) == 1 and '42.63' in cells[cols.index(
         'Reported by the paper (not measured here)')]
-    text = f'intro\n{mf.MARK_START}\nold\n{mf.MARK_END}\nrest\n'
-    assert mf.replace_block(text, block) == f'intro\n{block}\nrest\n'
+    text = f'intro\n{zoo.MARK_START}\nold\n{zoo.MARK_END}\nrest\n'
+    assert zoo.replace_block(text, block) == f'intro\n{block}\nrest\n'
 
 
 def test_the_zoo_doc_shows_iterations_and_how_each_model_was_trained(tmp_path):
@@ -242,7 +244,7 @@ def test_the_zoo_doc_shows_iterations_and_how_each_model_was_trained(tmp_path):
         dict(base, Name='none', Metadata={})])
     (root / 'configs/pose/metafile.yml').write_text(yaml.safe_dump(data))
     (root / 'model-index.yml').write_text('Import:\n- configs/pose/metafile.yml\n')
-    doc = mf.render_model_zoo(str(root / 'model-index.yml')).splitlines()
+    doc = zoo.render_model_zoo(str(root / 'model-index.yml')).splitlines()
     head = next(i for i, ln in enumerate(doc) if ln.startswith('| Model |'))
     col = [c.strip() for c in doc[head].strip('|').split('|')].index('Epochs / iterations')
     cells = [[c.strip() for c in doc[head + 2 + k].strip('|').split('|')][col] for k in range(3)]
@@ -254,11 +256,11 @@ def test_docs_and_readme_agree_with_the_metafiles():
     """docs/model_zoo.md and README's model-zoo block are what the metafiles render to."""
     index = osp.join(ROOT, 'model-index.yml')
     doc = open(osp.join(ROOT, 'docs', 'model_zoo.md')).read()
-    assert doc == mf.render_model_zoo(index) + '\n', \
+    assert doc == zoo.render_model_zoo(index) + '\n', \
         'docs/model_zoo.md is stale: run tools/misc/update_metafile.py --render'
     readme = open(osp.join(ROOT, 'README.md')).read()
-    if mf.MARK_START in readme:
-        assert mf.replace_block(readme, mf.render_readme_block(index)) == readme, \
+    if zoo.MARK_START in readme:
+        assert zoo.replace_block(readme, zoo.render_readme_block(index)) == readme, \
             "README's model-zoo block is stale: run tools/misc/update_metafile.py --render"
 
 
@@ -270,7 +272,7 @@ def test_docs_and_readme_agree_with_the_metafiles():
 ])
 def test_flops_input_follows_the_test_pipeline(config, shape):
     from mmengine.config import Config
-    (x, _), reason = mf._flops_input(Config.fromfile(osp.join(ROOT, config)))
+    (x, _), reason = facts._flops_input(Config.fromfile(osp.join(ROOT, config)))
     assert reason is None and tuple(x.shape) == shape
 
 
@@ -281,12 +283,12 @@ def test_test_pipeline_and_training_data_through_dataset_wrappers():
         test_dataloader=dict(dataset=dict(type='RepeatDataset', times=1,
                                           dataset=dict(type='PoseDataset', pipeline=pipe))),
         test_pipeline=[dict(type='Other')]))
-    assert mf._test_pipeline(cfg)[0]['clip_len'] == 8
-    assert mf._find_transform(mf._test_pipeline(cfg), 'FormatGCNInput') == pipe[1]
-    assert mf._test_pipeline(Config(dict(test_pipeline=pipe)))[1]['type'] == 'FormatGCNInput'
+    assert facts._test_pipeline(cfg)[0]['clip_len'] == 8
+    assert facts._find_transform(facts._test_pipeline(cfg), 'FormatGCNInput') == pipe[1]
+    assert facts._test_pipeline(Config(dict(test_pipeline=pipe)))[1]['type'] == 'FormatGCNInput'
     train = dict(type='ConcatDataset', datasets=[
         dict(type='RepeatDataset', times=2, dataset=dict(type='A', data_root='d/',
                                                          ann_file='a.json')),
         dict(type='B', ann_file='b.pkl', mode='val'), dict()])
-    assert mf._dataset_names(train) == "A d/a.json + B b.pkl (mode='val')"
-    assert mf._dataset_names(dict(type='ConcatDataset', datasets=[dict()])) is None
+    assert facts._dataset_names(train) == "A d/a.json + B b.pkl (mode='val')"
+    assert facts._dataset_names(dict(type='ConcatDataset', datasets=[dict()])) is None

@@ -76,8 +76,8 @@ def parse_args(argv=None):
 
 def render(args):
     """Render (or with --check compare); returns the list of stale files."""
-    from lowlight_mm.evaluation.metafile import (render_model_zoo, render_readme_block,
-                                                 replace_block)
+    from lowlight_mm.evaluation.model_zoo import (render_model_zoo, render_readme_block,
+                                                  replace_block)
     from lowlight_mm.fileio import atomic_write_text
     if not osp.isfile(args.index):
         raise CLIError(f'{args.index}: no such model index')
