@@ -160,49 +160,8 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
     order = np.argsort(frame, kind='stable')
     f = np.asarray(frame)[order]
     starts_np = np.r_[np.flatnonzero(np.r_[True, f[1:] != f[:-1]]), n]
-    # A live track's last detection is nearly always in one of the last
-    # _GROUPS_AHEAD frame groups: all those pairs are scored up front in one
-    # vectorised pass; pairs after longer gaps are scored on demand, a frame
-    # at a time, into a dict keyed i * n + j.
-    pi, pj, lo, hi = _near_pairs(starts_np, _GROUPS_AHEAD)
-    near = np.empty(len(pi))
-    for c in range(0, len(pi), _PAIR_CHUNK):  # chunks bound memory on crowded videos
-        a_, b_ = order[pi[c:c + _PAIR_CHUNK]], order[pj[c:c + _PAIR_CHUNK]]
-        near[c:c + _PAIR_CHUNK] = pair_similarity(
-            boxes[a_], keypoints[a_], scores[a_], boxes[b_], keypoints[b_], scores[b_],
-            iou_weight)
-    num_groups = len(starts_np) - 1
-    group_np = np.repeat(np.arange(num_groups), np.diff(starts_np))
-    ok = near >= min_similarity
-    # The usual lookup, a track continued from the frame group just before,
-    # without a Python pass over the pairs: each position's number of
-    # candidates in the next group and the first of them (similarity, j).
-    nxt = np.flatnonzero(ok & (group_np[pj] == group_np[pi] + 1))
-    n_next = np.bincount(pi[nxt], minlength=n).tolist()
-    first = np.zeros(n, np.int64)
-    first[pi[nxt[::-1]]] = nxt[::-1]  # the lowest pair index of each i wins
-    if len(pj):
-        nxt_j, nxt_s = pj[first].tolist(), near[first].tolist()
-    else:  # one frame group: nothing to continue
-        nxt_j = nxt_s = [0] * n
-    # Any other lookup within _GROUPS_AHEAD groups: i's partners are one run
-    # of positions, pair (i, j) at near_base[i] + j.
-    cnt = hi - lo
-    near_base = (np.cumsum(cnt) - cnt - lo).tolist()
-    near, ok = near.tolist(), ok.tolist()
-    group_of = group_np.tolist()
-    far = {}
-
-    def score_far(rows, js):
-        """Score the pairs of positions ``rows`` x ``js`` not scored yet."""
-        todo = [(i, j) for i in rows for j in js if i * n + j not in far]
-        if todo:
-            pi_, pj_ = np.array(todo, np.int64).T
-            a_, b_ = order[pi_], order[pj_]
-            far.update(zip((pi_ * n + pj_).tolist(), pair_similarity(
-                boxes[a_], keypoints[a_], scores[a_], boxes[b_], keypoints[b_], scores[b_],
-                iou_weight).tolist()))
-
+    sims = _PairSimilarities(order, starts_np, boxes, keypoints, scores, iou_weight,
+                             min_similarity)
     fl = f.tolist()
     starts = starts_np.tolist()
     tid = [-1] * n          # per sorted position
@@ -210,40 +169,15 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
     last_f = []             # per track: its frame
     live = []               # ids of tracks that may still be continued
     limit = max_gap + 1
-    for g in range(num_groups):
+    for g in range(len(starts) - 1):
         a, b = starts[g], starts[g + 1]
         cur = fl[a]
         matched = None
         if live:
             live = [t for t in live if cur - last_f[t] <= limit]
         if live:
-            pairs, rows = [], []
-            for t in live:
-                i = last_det[t]
-                d = g - group_of[i]
-                if d == 1 and n_next[i] < 2:  # the usual case: one candidate or none
-                    if n_next[i]:
-                        pairs.append((nxt_s[i], t, nxt_j[i]))
-                elif d <= _GROUPS_AHEAD:
-                    base = near_base[i]
-                    pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
-                else:
-                    rows.append(t)
-            if rows:  # tracks after a longer gap: scored on demand
-                js = range(a, b)
-                score_far([last_det[t] for t in rows], js)
-                for t in rows:
-                    i = last_det[t] * n
-                    pairs += [(s_, t, j) for j in js
-                              if (s_ := far[i + j]) >= min_similarity]
-            if len(pairs) == 1:
-                matched = {pairs[0][2]: pairs[0][1]}
-            elif (len(pairs) == 2 and pairs[0][1] != pairs[1][1]
-                  and pairs[0][2] != pairs[1][2]):
-                # two people apart, the usual frame: match_pairs' first case
-                matched = {pairs[0][2]: pairs[0][1], pairs[1][2]: pairs[1][1]}
-            elif pairs:
-                matched = match_pairs(pairs, method, len(live), b - a)
+            matched = _match_frame(sims.candidates(live, last_det, g, a, b), method,
+                                   len(live), b - a)
         for j in range(a, b):
             t = matched.get(j) if matched else None
             if t is None:
@@ -257,6 +191,100 @@ def link_tracks(frame: np.ndarray, boxes: np.ndarray, keypoints: np.ndarray,
             tid[j] = t
     out[order] = tid
     return out
+
+
+def _match_frame(pairs, method, num_tracks, num_dets):
+    """One frame's ``{detection: track}`` from its candidate pairs, or None for none.
+
+    One pair, and two pairs of distinct tracks and detections (two people
+    apart, the usual frame: :func:`match_pairs`' first case), are matched
+    without calling it.
+    """
+    if len(pairs) == 1:
+        return {pairs[0][2]: pairs[0][1]}
+    if len(pairs) == 2 and pairs[0][1] != pairs[1][1] and pairs[0][2] != pairs[1][2]:
+        return {pairs[0][2]: pairs[0][1], pairs[1][2]: pairs[1][1]}
+    return match_pairs(pairs, method, num_tracks, num_dets) if pairs else None
+
+
+class _PairSimilarities:
+    """The similarities :func:`link_tracks` looks up, over positions sorted by frame.
+
+    A live track's last detection is nearly always in one of the last
+    ``_GROUPS_AHEAD`` frame groups: all those pairs are scored up front in
+    one vectorised pass. Pairs after longer gaps are scored on demand, a
+    frame at a time, into a dict keyed ``i * n + j``.
+    """
+
+    def __init__(self, order, starts, boxes, keypoints, scores, iou_weight, min_similarity):
+        n = len(order)
+        self.order, self.n, self.min_similarity = order, n, min_similarity
+        self.boxes, self.keypoints, self.scores = boxes, keypoints, scores
+        self.iou_weight = iou_weight
+        pi, pj, lo, hi = _near_pairs(starts, _GROUPS_AHEAD)
+        near = np.empty(len(pi))
+        for c in range(0, len(pi), _PAIR_CHUNK):  # chunks bound memory on crowded videos
+            near[c:c + _PAIR_CHUNK] = self._score(pi[c:c + _PAIR_CHUNK], pj[c:c + _PAIR_CHUNK])
+        group_np = np.repeat(np.arange(len(starts) - 1), np.diff(starts))
+        ok = near >= min_similarity
+        # The usual lookup, a track continued from the frame group just before,
+        # without a Python pass over the pairs: each position's number of
+        # candidates in the next group and the first of them (similarity, j).
+        nxt = np.flatnonzero(ok & (group_np[pj] == group_np[pi] + 1))
+        self.n_next = np.bincount(pi[nxt], minlength=n).tolist()
+        first = np.zeros(n, np.int64)
+        first[pi[nxt[::-1]]] = nxt[::-1]  # the lowest pair index of each i wins
+        if len(pj):
+            self.nxt_j, self.nxt_s = pj[first].tolist(), near[first].tolist()
+        else:  # one frame group: nothing to continue
+            self.nxt_j = self.nxt_s = [0] * n
+        # Any other lookup within _GROUPS_AHEAD groups: i's partners are one run
+        # of positions, pair (i, j) at near_base[i] + j.
+        cnt = hi - lo
+        self.near_base = (np.cumsum(cnt) - cnt - lo).tolist()
+        self.near, self.ok = near.tolist(), ok.tolist()
+        self.group_of = group_np.tolist()
+        self.far = {}
+
+    def _score(self, pi, pj):
+        """Similarities of the pairs of sorted positions ``(pi[k], pj[k])``."""
+        a, b = self.order[pi], self.order[pj]
+        return pair_similarity(self.boxes[a], self.keypoints[a], self.scores[a],
+                               self.boxes[b], self.keypoints[b], self.scores[b],
+                               self.iou_weight)
+
+    def _score_far(self, rows, js):
+        """Score the pairs of positions ``rows`` x ``js`` not scored yet."""
+        n, far = self.n, self.far
+        todo = [(i, j) for i in rows for j in js if i * n + j not in far]
+        if todo:
+            pi, pj = np.array(todo, np.int64).T
+            far.update(zip((pi * n + pj).tolist(), self._score(pi, pj).tolist()))
+
+    def candidates(self, live, last_det, g, a, b):
+        """``[(similarity, track, j)]``: each live track's pairs with frame group ``g``
+        (positions ``a`` to ``b``) at ``min_similarity`` or more."""
+        n_next, group_of, near, ok = self.n_next, self.group_of, self.near, self.ok
+        pairs, rows = [], []
+        for t in live:
+            i = last_det[t]
+            d = g - group_of[i]
+            if d == 1 and n_next[i] < 2:  # the usual case: one candidate or none
+                if n_next[i]:
+                    pairs.append((self.nxt_s[i], t, self.nxt_j[i]))
+            elif d <= _GROUPS_AHEAD:
+                base = self.near_base[i]
+                pairs += [(near[base + j], t, j) for j in range(a, b) if ok[base + j]]
+            else:
+                rows.append(t)
+        if rows:  # tracks after a longer gap: scored on demand
+            js = range(a, b)
+            self._score_far([last_det[t] for t in rows], js)
+            n, far, least = self.n, self.far, self.min_similarity
+            for t in rows:
+                i = last_det[t] * n
+                pairs += [(s_, t, j) for j in js if (s_ := far[i + j]) >= least]
+        return pairs
 
 
 def match_pairs(pairs, method: str = 'hungarian', num_tracks: Optional[int] = None,
