@@ -27,6 +27,7 @@ Needs the ``cyclonedds`` package (imported when a publisher is made).
 subscriber of the tests and benchmarks; :mod:`.subscriber` takes camera images
 with the sensor-data QoS.
 """
+import threading
 import time
 from typing import Dict, List, Tuple
 
@@ -94,22 +95,57 @@ def with_padding(data: bytes) -> bytes:
 
 
 class _Domain:
-    """A participant in ``domain_id``, in a loopback-only domain when asked."""
+    """A participant in ``domain_id``, in a loopback-only domain when asked.
+
+    Cyclone DDS takes one explicit configuration per domain id in a process
+    (a second ``Domain(id, config)`` fails with PRECONDITION_NOT_MET), so the
+    loopback domain of an id is shared by every participant of this process
+    that asks for it (a sink and an image subscriber in one node), counted,
+    and deleted with the last of them.
+    """
+
+    _shared: Dict[int, list] = {}   # domain id -> [Domain, users]
+    _lock = threading.Lock()
 
     def __init__(self, domain_id, loopback):
         core, domain, _, _, _, _ = _dds()
         if not 0 <= int(domain_id) <= 232:
             raise InputError(f'DDS domain id must be 0..232 (ROS_DOMAIN_ID), got {domain_id}')
-        self.domain = domain.Domain(int(domain_id), loopback_config()) if loopback else None
-        self.participant = domain.DomainParticipant(int(domain_id))
+        self.id, self.domain = int(domain_id), None
+        if loopback:
+            with _Domain._lock:
+                entry = _Domain._shared.get(self.id)
+                if entry is None:
+                    entry = _Domain._shared[self.id] = [
+                        domain.Domain(self.id, loopback_config()), 0]
+                entry[1] += 1
+                self.domain = entry[0]
+        try:
+            self.participant = domain.DomainParticipant(self.id)
+        except BaseException:
+            self.participant = None
+            self._release()
+            raise
+
+    def _release(self):
+        if self.domain is None:
+            return
+        with _Domain._lock:
+            entry = _Domain._shared.get(self.id)
+            if entry is not None and entry[0] is self.domain:
+                entry[1] -= 1
+                if entry[1] <= 0:
+                    del _Domain._shared[self.id]
+                    self.domain.__del__()
+        self.domain = None
 
     def close(self):
         # cyclonedds-python deletes an entity when it is garbage collected;
         # delete now, so that the domain's sockets close at close()
-        for ent in (self.participant, self.domain):
-            if ent is not None:
-                ent.__del__()
-        self.participant = self.domain = None
+        if self.participant is not None:
+            self.participant.__del__()
+        self.participant = None
+        self._release()
 
 
 class DdsPublisher:
