@@ -1,4 +1,4 @@
-"""tools/analysis/show_night_pairs.py: the Fig. 2 grid."""
+"""tools/analysis/show_night_pairs.py and lowlight_mm.evaluation.night_pairs: the Fig. 2 grid."""
 import json
 import os.path as osp
 import shutil
@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from lowlight_mm.datasets import toy
+from lowlight_mm.evaluation.night_pairs import draw_keypoints, make_grid
 
 from helpers import load_tool
 
@@ -26,13 +27,13 @@ def world(tmp_path_factory):
 def test_draw_keypoints_marks_labelled_joints_only():
     img = np.zeros((50, 60, 3), np.uint8)
     kps = [10, 10, 2, 40, 30, 1, 25, 25, 0]
-    out = snp.draw_keypoints(img, [dict(keypoints=kps)], [[1, 2], [1, 3]], 1.0)
+    out = draw_keypoints(img, [dict(keypoints=kps)], [[1, 2], [1, 3]], 1.0)
     assert tuple(out[10, 10]) == (0, 255, 0)  # visible: green
     assert tuple(out[30, 40]) == (0, 165, 255)  # occluded: orange
     assert tuple(out[25, 25]) == (0, 0, 0)  # unlabelled: nothing
     mid = out[20, 25]  # on the 1-2 link
     assert mid.sum() > 0
-    half = snp.draw_keypoints(img, [dict(keypoints=kps)], [], 0.5)
+    half = draw_keypoints(img, [dict(keypoints=kps)], [], 0.5)
     assert tuple(half[5, 5]) == (0, 255, 0)  # scaled with the thumbnail
     assert np.array_equal(img, np.zeros_like(img))  # input untouched
 
@@ -88,7 +89,7 @@ def test_grid_packs_pairs_of_different_widths_without_padding_cells():
     h, pad = 5, 4
     img = lambda w, v: np.full((h, w, 3), v, np.uint8)  # noqa: E731
     pairs = [(img(10, 1), img(20, 2)), (img(30, 3), img(30, 4)), (img(6, 5), img(6, 6))]
-    grid = snp.make_grid(pairs, cols=2, thumb_height=h, pad=pad)
+    grid = make_grid(pairs, cols=2, thumb_height=h, pad=pad)
     # Row 1 by hand: 10 + 4 + 20, a 12-wide gap, 30 + 4 + 30, a 12-wide gap.
     assert grid.shape == (2 * (h + pad), 34 + 12 + 64 + 12, 3)
     assert (grid[:h, 46:76] == 3).all() and (grid[:h, 80:110] == 4).all()
