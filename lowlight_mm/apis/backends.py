@@ -7,6 +7,8 @@ two back-ends run the same arithmetic around the same graph:
 * :class:`TorchNet`: an ``nn.Module`` under ``torch.no_grad()``.
 * :class:`OnnxNet`: an ONNX file (``tools/deployment/export_onnx.py``) in an
   ``onnxruntime.InferenceSession`` on the CPU.
+* ``'onnxruntime-int8'``: the same with an INT8 graph, ONNX Runtime's static
+  QDQ quantisation (:func:`quantize_onnx`) calibrated on toy-world inputs.
 
 onnxruntime is optional (``requirements/optional.txt``); without it,
 ``backend='onnxruntime'`` fails with one line naming the package.
@@ -16,11 +18,14 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from ..fileio import owned_temp
 from ..utils.cli import InputError
 
-__all__ = ['BACKENDS', 'TorchNet', 'OnnxNet', 'export_onnx', 'check_backend']
+__all__ = ['BACKENDS', 'ONNX_BACKENDS', 'TorchNet', 'OnnxNet', 'export_onnx', 'quantize_onnx',
+           'is_int8_graph', 'check_backend']
 
-BACKENDS = ('torch', 'onnxruntime')
+BACKENDS = ('torch', 'onnxruntime', 'onnxruntime-int8')
+ONNX_BACKENDS = ('onnxruntime', 'onnxruntime-int8')  # the ones that run an ONNX graph
 
 
 def check_backend(backend: str) -> str:
@@ -121,17 +126,14 @@ def export_onnx(module, example: np.ndarray, path: str, output_names: Sequence[s
         str: ``path``.
     """
     import os
-    import tempfile
     import warnings
 
     import torch
     axes = {0: 'batch', 2: 'height', 3: 'width'} if dynamic_hw else {0: 'batch'}
     dynamic = {'input': axes}
     dynamic.update({n: {0: 'batch'} for n in output_names})
-    d = osp.dirname(osp.abspath(path))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix='.onnx', dir=d)
-    os.close(fd)
+    # named for this process: a rerun after kill -9 sweeps it (issue #34)
+    tmp = owned_temp(osp.dirname(osp.abspath(path)), suffix='.onnx')
     try:
         with warnings.catch_warnings():
             warnings.simplefilter('ignore')  # the exporter's deprecation notes
@@ -143,3 +145,73 @@ def export_onnx(module, example: np.ndarray, path: str, output_names: Sequence[s
         if osp.exists(tmp):
             os.remove(tmp)
     return path
+
+
+_QUANT_OPS = {'QuantizeLinear', 'DequantizeLinear', 'QLinearConv', 'QLinearMatMul',
+              'ConvInteger', 'MatMulInteger'}
+
+
+def is_int8_graph(path: str) -> bool:
+    """Whether the ONNX file at ``path`` holds quantised operators (QDQ or QOperator)."""
+    import onnx
+    graph = onnx.load(path, load_external_data=False).graph
+    return any(n.op_type in _QUANT_OPS for n in graph.node)
+
+
+def quantize_onnx(src: str, dst: str, inputs: Sequence[np.ndarray],
+                  per_channel: bool = True, reduce_range: bool = True) -> str:
+    """ONNX Runtime's static INT8 quantisation (QDQ) of a graph, calibrated on ``inputs``.
+
+    Weights are signed INT8 (per output channel), activations unsigned INT8
+    with MinMax ranges from the calibration inputs. ``reduce_range`` keeps
+    weights to 7 bits: on CPUs without VNNI (AVX2 only) ONNX Runtime's
+    u8 x s8 kernels add pairs of products in 16 bits, which full-range
+    weights can saturate (onnxruntime's quantization docs).
+
+    Args:
+        src (str): The float32 ``.onnx`` file (one input).
+        dst (str): The INT8 file; written to a temporary name and renamed.
+        inputs (list[np.ndarray]): Calibration batches ``(N, 3, H, W)`` float32,
+            as the network sees them (normalised).
+        per_channel (bool): One scale per output channel of each weight.
+        reduce_range (bool): 7-bit weights (see above).
+
+    Returns:
+        str: ``dst``.
+    """
+    import os
+    import tempfile
+    try:
+        from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod,
+                                              QuantFormat, QuantType, quantize_static)
+    except ImportError:
+        raise InputError("INT8 needs onnxruntime's quantization module and onnx "
+                         "(requirements/optional.txt)") from None
+    if not len(inputs):
+        raise ValueError('quantize_onnx needs at least one calibration batch')
+    import onnxruntime as ort
+    name = ort.InferenceSession(src, providers=['CPUExecutionProvider']).get_inputs()[0].name
+
+    class _Reader(CalibrationDataReader):
+        def __init__(self):
+            self.it = iter(inputs)
+
+        def get_next(self):
+            x = next(self.it, None)
+            return None if x is None else {name: np.ascontiguousarray(x, np.float32)}
+
+    d = osp.dirname(osp.abspath(dst))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix='.onnx', dir=d)
+    os.close(fd)
+    try:
+        quantize_static(src, tmp, _Reader(), quant_format=QuantFormat.QDQ,
+                        per_channel=per_channel, reduce_range=reduce_range,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        calibrate_method=CalibrationMethod.MinMax,
+                        calibration_providers=['CPUExecutionProvider'])
+        os.replace(tmp, dst)
+    finally:
+        if osp.exists(tmp):
+            os.remove(tmp)
+    return dst

@@ -28,6 +28,7 @@ import numpy as np
 from ..checkpoint import check_checkpoint_fits, read_checkpoint
 from ..utils.cli import InputError
 from ..utils.pipelines import model_test_pipeline
+from .backends import ONNX_BACKENDS, check_backend
 
 __all__ = ['resolve_config', 'init_upstream', 'IMAGE_EXTS', 'VIDEO_EXTS', 'FrameSourceError',
            'Frame', 'iter_frames', 'list_frame_files', 'chunked', 'PersonDetector',
@@ -258,15 +259,14 @@ def chunked(items: Iterable, size: int) -> Iterator[list]:
 # detection
 # ---------------------------------------------------------------------------
 def _choose_lean(lean: Optional[bool], backend: str, why_not: Optional[str], what: str) -> bool:
-    from .backends import check_backend
     check_backend(backend)
     if lean is None:
-        lean = why_not is None or backend == 'onnxruntime'
+        lean = why_not is None or backend in ONNX_BACKENDS
     if lean and why_not is not None:
         raise InputError(why_not if why_not.startswith('the lean') else
                          f'the lean {what} path cannot run this model: {why_not}')
-    if backend == 'onnxruntime' and not lean:
-        raise ValueError("backend 'onnxruntime' runs the lean path; lean=False takes torch")
+    if backend in ONNX_BACKENDS and not lean:
+        raise ValueError(f'backend {backend!r} runs the lean path; lean=False takes torch')
     return bool(lean)
 
 
@@ -296,13 +296,16 @@ class PersonDetector:
         min_size (float): Boxes narrower or lower than this (pixels) are dropped;
             a degenerate box gives a pose model nothing to look at.
         cfg_options (dict, optional): Overrides merged into the config.
-        backend (str): ``'torch'`` or ``'onnxruntime'`` (needs the lean path).
-        lean (bool, optional): Pre-processing in numpy and the head's own
-            post-processing (:class:`~.lean.LeanDetector`) instead of mmdet's
+        backend (str): ``'torch'``, ``'onnxruntime'`` or ``'onnxruntime-int8'``
+            (the ONNX ones need the lean path).
+        lean (bool, optional): Pre-processing and, for RTMDet's heads, box
+            decoding and NMS in numpy (:class:`~.lean.LeanDetector`; other
+            heads decode by their own ``predict_by_feat``) instead of mmdet's
             per-sample pipeline; default: lean when the config allows it.
             :attr:`path` says which runs.
-        onnx_file (str, optional): The exported network for ``'onnxruntime'``
-            (``tools/deployment/export_onnx.py``); default: exported now.
+        onnx_file (str, optional): The exported network for the ONNX back-ends
+            (``tools/deployment/export_onnx.py``, with ``--int8`` for
+            ``'onnxruntime-int8'``); default: exported (and quantised) now.
         threads (int, optional): ONNX Runtime intra-op threads.
     """
 
@@ -347,7 +350,10 @@ class PersonDetector:
     @property
     def path(self) -> str:
         """Which path runs, for the knob line of a tool: e.g. ``'lean numpy, onnxruntime'``."""
-        return f'lean numpy, {self.backend}' if self.lean else 'mmdet pipeline, torch'
+        if not self.lean:
+            return 'mmdet pipeline, torch'
+        return f'lean numpy, {self.backend}' + \
+            ('' if self._lean.decoding == 'numpy' else ', torch decoding')
 
     def raw(self, images: Sequence[np.ndarray]) -> list:
         """mmdet's ``DetDataSample`` of each image, unfiltered, ``batch_size`` at a time."""
@@ -432,15 +438,16 @@ class BatchTopdownPose:
         device (str): Torch device.
         batch_size (int): Persons per forward pass.
         cfg_options (dict, optional): Overrides merged into the config.
-        backend (str): ``'torch'`` or ``'onnxruntime'`` (needs the lean path).
+        backend (str): ``'torch'``, ``'onnxruntime'`` or ``'onnxruntime-int8'``
+            (the ONNX ones need the lean path).
         lean (bool, optional): Crops, normalisation and decoding in numpy for
             all persons at once (:class:`~.lean.LeanTopdownPose`) instead of
             mmpose's per-sample pipeline; default: lean when the model allows
             it (SIKR heads). :attr:`path` says which runs.
         flip_test (bool, optional): Override the config's ``test_cfg.flip_test``
             (online tools turn it off: half the pose cost).
-        onnx_file (str, optional): The exported network for ``'onnxruntime'``;
-            default: exported now.
+        onnx_file (str, optional): The exported network for the ONNX back-ends;
+            default: exported (and quantised) now.
         threads (int, optional): ONNX Runtime intra-op threads.
     """
 

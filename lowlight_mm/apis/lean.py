@@ -26,15 +26,27 @@ import numpy as np
 from torch import nn
 
 from ..utils.cli import InputError
-from ..utils.pipelines import model_test_pipeline
-from .backends import OnnxNet, TorchNet, check_backend, export_onnx
+from ..utils.pipelines import find_transform, model_test_pipeline
+from .backends import (ONNX_BACKENDS, OnnxNet, TorchNet, check_backend, export_onnx,
+                       is_int8_graph, quantize_onnx)
+from .calibration import toy_calibration_images
 
 __all__ = ['LeanDetector', 'LeanTopdownPose', 'PoseNetwork', 'DetectorNetwork',
-           'sikr_decode', 'lean_pose_support', 'lean_detector_support']
+           'PointBoxDecoder', 'nms', 'batched_nms', 'sikr_decode', 'lean_pose_support',
+           'lean_detector_support', 'numpy_decode_support', 'find_step', 'CALIB_IMAGES']
+
+# toy-world images an INT8 graph is calibrated on when it is quantised at start-up
+CALIB_IMAGES = 32
 
 
 def _type(t) -> str:
     return str(t.get('type', '')).split('.')[-1]
+
+
+def find_step(pipeline, name: str) -> Optional[dict]:
+    """The first transform of type ``name`` in ``pipeline``, or None (:func:`find_transform`)."""
+    i = find_transform(pipeline, name)
+    return None if i is None else pipeline[i]
 
 
 # ---------------------------------------------------------------------------
@@ -63,21 +75,32 @@ class DetectorNetwork(nn.Module):
         return tuple(t for group in out for t in group)
 
 
-def _backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw, device):
+def _backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw, device,
+                 calibration=None):
+    """The network on its back-end; ``calibration()`` gives the INT8 calibration batches."""
     check_backend(backend)
     if backend == 'torch':
         return TorchNet(module, device)
     if device != 'cpu':
-        raise ValueError(f"backend 'onnxruntime' runs on the CPU here, got device {device!r}")
+        raise ValueError(f'backend {backend!r} runs on the CPU here, got device {device!r}')
+    int8 = backend == 'onnxruntime-int8'
     if onnx_file is None:
         import os
         import tempfile
         # The session holds the graph in memory once built, so the exported file is
         # removed at once: no directory is left behind by a killed run or a worker.
         with tempfile.TemporaryDirectory(prefix='lowlight_mm_onnx_') as d:
-            return OnnxNet(export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
-                                       dynamic_hw=dynamic_hw), threads)
-    return OnnxNet(onnx_file, threads)
+            path = export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
+                               dynamic_hw=dynamic_hw)
+            if int8:
+                path = quantize_onnx(path, os.path.join(d, 'net_int8.onnx'), calibration())
+            return OnnxNet(path, threads)
+    net = OnnxNet(onnx_file, threads)
+    if int8 != is_int8_graph(onnx_file):
+        raise InputError(f'{onnx_file}: backend {backend!r} wants ' +
+                         ('an INT8 graph (tools/deployment/export_onnx.py --int8)' if int8
+                          else 'a float graph; this one is INT8 (use onnxruntime-int8)'))
+    return net
 
 
 # ---------------------------------------------------------------------------
@@ -90,9 +113,9 @@ def lean_pose_support(model) -> Optional[str]:
     for t in types:
         if t not in ('LoadImage', 'GetBBoxCenterScale', 'TopdownAffine', 'PackPoseInputs'):
             return f'its test pipeline has {t}, which the lean path does not reproduce'
-    if 'TopdownAffine' not in types:
+    affine = find_step(pipeline, 'TopdownAffine')
+    if affine is None:
         return 'its test pipeline has no TopdownAffine'
-    affine = next(t for t in pipeline if _type(t) == 'TopdownAffine')
     if affine.get('use_udp', False):
         return 'TopdownAffine(use_udp=True) is not reproduced'
     head = type(model.head).__name__
@@ -149,8 +172,8 @@ class LeanTopdownPose:
             raise InputError(f'the lean pose path cannot run this model: {why} '
                              '(use the mmpose pipeline: lean=False)')
         pipeline = model_test_pipeline(model.cfg)
-        cs = next((t for t in pipeline if _type(t) == 'GetBBoxCenterScale'), {})
-        affine = next(t for t in pipeline if _type(t) == 'TopdownAffine')
+        cs = find_step(pipeline, 'GetBBoxCenterScale') or {}
+        affine = find_step(pipeline, 'TopdownAffine')
         self.padding = float(cs.get('padding', 1.25))
         self.input_size = tuple(int(v) for v in affine['input_size'])  # (w, h)
         pre = model.data_preprocessor
@@ -167,7 +190,21 @@ class LeanTopdownPose:
         self.backend = backend
         w, h = self.input_size
         self.net = _backend_net(PoseNetwork(model), backend, onnx_file, threads,
-                                np.zeros((1, 3, h, w), np.float32), ['logits'], False, device)
+                                np.zeros((1, 3, h, w), np.float32), ['logits'], False, device,
+                                calibration=self.calibration_inputs)
+
+    def calibration_inputs(self, num_images: int = CALIB_IMAGES) -> List[np.ndarray]:
+        """INT8 calibration batches: the network inputs of toy-world people, day and night.
+
+        Returns:
+            list[np.ndarray]: ``(n, 3, h, w)`` float32, the normalised crops of
+            each image's people (:func:`~.calibration.toy_calibration_images`).
+        """
+        out = []
+        for img, boxes in toy_calibration_images(num_images):
+            if len(boxes):
+                out.append(self._normalise(self.crops([img], [boxes])[0]))
+        return out
 
     def crops(self, images: Sequence[np.ndarray], boxes: Sequence[np.ndarray]):
         """Warped crops of all persons, with their centres and scales.
@@ -304,9 +341,22 @@ class LeanDetector:
         with torch.no_grad():
             groups = model.bbox_head.forward(model.extract_feat(torch.from_numpy(probe)))
         self.groups = [len(g) for g in groups]
+        # mmdet's decoding in numpy where it is reproduced (RTMDet), else the head's own
+        why = numpy_decode_support(model.bbox_head)
+        self.decoder = PointBoxDecoder(model.bbox_head) \
+            if why is None and self.groups == [len(groups[0])] * 2 else None
         names = [f'out{i}' for i in range(sum(self.groups))]
         self.net = _backend_net(DetectorNetwork(model), backend, onnx_file, threads, probe,
-                                names, True, device)
+                                names, True, device, calibration=self.calibration_inputs)
+
+    @property
+    def decoding(self) -> str:
+        """``'numpy'`` (:class:`PointBoxDecoder`) or ``'torch'`` (the head's ``predict_by_feat``)."""
+        return 'numpy' if self.decoder is not None else 'torch'
+
+    def calibration_inputs(self, num_images: int = CALIB_IMAGES) -> List[np.ndarray]:
+        """INT8 calibration batches: toy-world images, day and night, prepared one by one."""
+        return [self._prepare([img])[0] for img, _ in toy_calibration_images(num_images)]
 
     def _prepare(self, images):
         import mmcv
@@ -363,9 +413,13 @@ class LeanDetector:
             list[tuple]: per image ``(bboxes (n, 4), scores (n,), labels (n,))``
             numpy arrays in image pixels.
         """
-        import torch
         batch, metas = self._prepare(images)
-        outs = [torch.from_numpy(np.ascontiguousarray(o)) for o in self.net(batch)]
+        outs = self.net(batch)
+        if self.decoder is not None:
+            n = self.groups[0]
+            return self.decoder(outs[:n], outs[n:], metas)
+        import torch
+        outs = [torch.from_numpy(np.ascontiguousarray(o)) for o in outs]
         groups, i = [], 0
         for g in self.groups:
             groups.append(outs[i:i + g])
@@ -377,53 +431,200 @@ class LeanDetector:
                 for r in res]
 
 
-def export_network(kind: str, config, checkpoint: Optional[str], out: str,
-                   check: bool = True) -> float:
-    """Export the network of a pose model or detector to ONNX, as the lean path runs it.
+# ---------------------------------------------------------------------------
+# detection post-processing in numpy
+# ---------------------------------------------------------------------------
+def _sort_desc(x: np.ndarray) -> np.ndarray:
+    """Indices of ``x`` by descending value, in torch's order: tied scores (common at
+    random weights) then come in the order mmdet's and mmcv's own sorts give them."""
+    import torch
+    return torch.sort(torch.from_numpy(np.ascontiguousarray(x)), descending=True)[1].numpy()
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
+        offset: int = 0) -> np.ndarray:
+    """Greedy NMS, as mmcv's CPU kernel (``mmcv.ops.nms``) computes it.
 
     Args:
-        kind (str): ``'pose'`` (a top-down mmpose model) or ``'det'`` (an mmdet
-            one-stage detector).
-        config: Its config path (``pkg::`` names allowed) or Config.
-        checkpoint (str, optional): Its weights.
-        out (str): The ``.onnx`` file, written atomically.
-        check (bool): Run ONNX Runtime on the example input and compare.
+        boxes (np.ndarray): ``(n, 4)`` float32 xyxy.
+        scores (np.ndarray): ``(n,)`` float32.
+        iou_threshold (float): A box whose IoU with a kept one is above it goes.
+        offset (int): 0 or 1, added to widths and heights (mmcv's ``offset``).
 
     Returns:
-        float: max ``|onnxruntime - torch|`` over the outputs on a random
-        input (nan when ``check`` is off).
+        np.ndarray: ``(m,)`` int64 indices of the kept boxes, highest score first.
     """
-    import os.path as osp
+    boxes = np.asarray(boxes, np.float32)
+    x1, y1, x2, y2 = boxes.T
+    off = np.float32(offset)
+    areas = (x2 - x1 + off) * (y2 - y1 + off)
+    order = _sort_desc(np.asarray(scores, np.float32))
+    thr = np.float32(iou_threshold)
+    zero = np.float32(0)
+    keep = []
+    # one vectorised pass per kept box: the loop runs len(keep) times, not len(boxes)
+    while order.size:
+        i, rest = order[0], order[1:]
+        keep.append(i)
+        w = np.maximum(zero, np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest]) + off)
+        h = np.maximum(zero, np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest]) + off)
+        inter = w * h
+        order = rest[~(inter / (areas[i] + areas[rest] - inter) > thr)]
+    return np.asarray(keep, np.int64)
 
-    from .inference import init_upstream
-    if kind not in ('pose', 'det'):
-        raise InputError(f"kind must be 'pose' or 'det', got {kind!r}")
-    for path in [config if isinstance(config, str) else None, checkpoint]:
-        if path and '::' not in path and not osp.isfile(path):
-            raise InputError(f'{path}: no such file')
-    rng = np.random.default_rng(0)
-    if kind == 'pose':
-        from mmpose.apis import init_model
-        model = init_upstream(init_model, config, checkpoint, device='cpu').eval()
-        why = lean_pose_support(model)
+
+def batched_nms(boxes: np.ndarray, scores: np.ndarray, labels: np.ndarray,
+                iou_threshold: float, offset: int = 0) -> np.ndarray:
+    """Per-class NMS by mmcv's ``batched_nms`` offset trick (no ``split_thr`` branch).
+
+    Each class's boxes are shifted by ``label * (max coordinate + 1)``, in
+    float32 as mmcv does, so boxes of different classes never overlap.
+
+    Returns:
+        np.ndarray: kept indices, highest score first.
+    """
+    if not len(boxes):
+        return np.zeros(0, np.int64)
+    boxes = np.asarray(boxes, np.float32)
+    shift = labels.astype(np.float32) * (boxes.max() + np.float32(1))
+    return nms(boxes + shift[:, None], scores, iou_threshold, offset)
+
+
+def numpy_decode_support(head) -> Optional[str]:
+    """None when :class:`PointBoxDecoder` reproduces ``head.predict_by_feat``, else why not.
+
+    It covers mmdet's base dense-head decoding with point priors, distance
+    boxes, sigmoid class scores, no score factors and plain NMS: RTMDet's
+    heads (``RTMDetHead``, ``RTMDetSepBNHead``).
+    """
+    from mmdet.models.dense_heads.base_dense_head import BaseDenseHead
+    cls = type(head)
+    for name in ('predict_by_feat', '_predict_by_feat_single', '_bbox_post_process'):
+        if getattr(cls, name, None) is not getattr(BaseDenseHead, name):
+            return f'{cls.__name__} overrides {name}'
+    if type(head.bbox_coder).__name__ != 'DistancePointBBoxCoder':
+        return f'its box coder is {type(head.bbox_coder).__name__}'
+    if type(head.prior_generator).__name__ != 'MlvlPointGenerator':
+        return f'its prior generator is {type(head.prior_generator).__name__}'
+    if not getattr(head, 'use_sigmoid_cls', False) or \
+            getattr(head.loss_cls, 'custom_cls_channels', False):
+        return 'its class scores are not plain sigmoids'
+    cfg = head.test_cfg or {}
+    nms_cfg = dict(cfg.get('nms') or {})
+    if not nms_cfg or nms_cfg.get('type', 'nms') != 'nms' or \
+            set(nms_cfg) - {'type', 'iou_threshold', 'split_thr', 'offset'}:
+        return f'its test NMS is {nms_cfg or None}, not plain nms'
+    return None
+
+
+class PointBoxDecoder:
+    """mmdet's ``predict_by_feat`` for point-prior distance heads (RTMDet), in numpy.
+
+    The same steps as ``BaseDenseHead._predict_by_feat_single`` and
+    ``_bbox_post_process``: per level, the sigmoid scores above
+    ``score_thr``, the ``nms_pre`` best (over classes and priors); distances
+    to boxes around the grid points, clipped to the input; back to the image
+    by the scale factor; boxes no larger than ``min_bbox_size`` dropped;
+    per-class NMS; the ``max_per_img`` best. The sigmoid is computed only
+    for the logits above ``logit(score_thr)`` (less a margin), not all
+    ``classes x priors``. Sigmoid and sorts are torch's own on those few
+    values, so that equal scores (every prior of a random-weight head) tie
+    and order as in mmdet.
+
+    Args:
+        head: the detector's ``bbox_head`` (:func:`numpy_decode_support` is None).
+    """
+
+    def __init__(self, head):
+        why = numpy_decode_support(head)
         if why is not None:
-            raise InputError(f'{config}: the lean pose path cannot run it: {why}')
-        affine = next(t for t in model_test_pipeline(model.cfg)
-                      if _type(t) == 'TopdownAffine')
-        w, h = (int(v) for v in affine['input_size'])
-        example = rng.standard_normal((2, 3, h, w)).astype(np.float32)
-        module, names, dyn = PoseNetwork(model), ['logits'], False
-    else:
-        from mmdet.apis import init_detector
-        model = init_upstream(init_detector, config, checkpoint, device='cpu').eval()
-        lean = LeanDetector(model)  # checks the pipeline, and knows the input size
-        example, _ = lean._prepare([np.zeros((480, 640, 3), np.uint8)])
-        example = example + rng.standard_normal(example.shape).astype(np.float32)
-        module, names, dyn = DetectorNetwork(model), \
-            [f'out{i}' for i in range(sum(lean.groups))], True
-    export_onnx(module, example, out, names, dynamic_hw=dyn)
-    if not check:
-        return float('nan')
-    ref = TorchNet(module)(example)
-    got = OnnxNet(out)(example)
-    return max(float(np.abs(a - b).max()) for a, b in zip(got, ref))
+            raise InputError(f'the numpy box decoder cannot run this head: {why}')
+        cfg = head.test_cfg
+        self.score_thr = float(cfg.get('score_thr', 0))
+        self.nms_pre = int(cfg.get('nms_pre', -1))
+        self.min_bbox_size = float(cfg.get('min_bbox_size', -1))
+        self.iou_threshold = float(cfg.nms.get('iou_threshold'))
+        self.nms_offset = int(cfg.nms.get('offset', 0))
+        self.split_thr = int(cfg.nms.get('split_thr', 10000))
+        self.max_per_img = cfg.get('max_per_img')
+        self.strides = [tuple(s) for s in head.prior_generator.strides]
+        self.prior_offset = float(head.prior_generator.offset)
+        self.clip = bool(getattr(head.bbox_coder, 'clip_border', True))
+        if 0 < self.score_thr < 1:
+            # scores above score_thr have logits above this; the margin covers
+            # float32 rounding of the sigmoid near the threshold
+            self.logit_thr = float(np.log(self.score_thr / (1 - self.score_thr))) - 1e-3
+        else:
+            self.logit_thr = -np.inf
+        self._priors = {}
+
+    def priors(self, level: int, h: int, w: int) -> np.ndarray:
+        """``(h * w, 2)`` float32 grid points of a level, row-major (MlvlPointGenerator)."""
+        key = (level, h, w)
+        if key not in self._priors:
+            sw, sh = self.strides[level]
+            xs = ((np.arange(w) + self.prior_offset) * sw).astype(np.float32)
+            ys = ((np.arange(h) + self.prior_offset) * sh).astype(np.float32)
+            xx, yy = np.meshgrid(xs, ys)
+            self._priors[key] = np.stack([xx.ravel(), yy.ravel()], -1)
+        return self._priors[key]
+
+    def _level(self, cls: np.ndarray, reg: np.ndarray, level: int):
+        c, h, w = cls.shape
+        logits = cls.reshape(c, h * w)
+        # (prior, class) pairs in the row-major order of mmdet's (H*W, C) scores
+        p, k = np.nonzero(logits.T > self.logit_thr)
+        import torch
+        s = torch.from_numpy(np.ascontiguousarray(logits[k, p], np.float32)).sigmoid().numpy()
+        ok = s > np.float32(self.score_thr)
+        p, k, s = p[ok], k[ok], s[ok]
+        n = min(self.nms_pre, len(s))  # mmdet's min(topk, valid): -1 drops the last
+        part = _sort_desc(s)[:n]
+        p, k, s = p[part], k[part], s[part]
+        pts = self.priors(level, h, w)[p]
+        d = reg.reshape(4, h * w)[:, p].T.astype(np.float32)
+        return pts, d, s, k
+
+    def __call__(self, cls_scores: Sequence[np.ndarray], bbox_preds: Sequence[np.ndarray],
+                 metas: Sequence[dict]) -> List[tuple]:
+        """Detections of each image of the batch.
+
+        Args:
+            cls_scores (list[np.ndarray]): per level ``(B, C, H_l, W_l)`` logits.
+            bbox_preds (list[np.ndarray]): per level ``(B, 4, H_l, W_l)`` distances.
+            metas (list[dict]): per image ``img_shape`` and ``scale_factor``.
+
+        Returns:
+            list[tuple]: per image ``(bboxes (n, 4) float32, scores (n,) float32,
+            labels (n,) int64)`` in image pixels, highest score first.
+        """
+        out = []
+        for b, meta in enumerate(metas):
+            parts = [self._level(c[b], r[b], i)
+                     for i, (c, r) in enumerate(zip(cls_scores, bbox_preds))]
+            pts, d, s, k = (np.concatenate(x) for x in zip(*parts))
+            boxes = np.concatenate([pts - d[:, :2], pts + d[:, 2:]], 1)
+            if self.clip:
+                hh, ww = meta['img_shape'][:2]
+                np.clip(boxes[:, 0::2], 0, ww, out=boxes[:, 0::2])
+                np.clip(boxes[:, 1::2], 0, hh, out=boxes[:, 1::2])
+            sx, sy = meta['scale_factor']
+            # scale_boxes multiplies by the float32 reciprocal
+            boxes *= np.array([1 / sx, 1 / sy] * 2, np.float32)
+            if self.min_bbox_size >= 0:
+                keep = ((boxes[:, 2] - boxes[:, 0] > self.min_bbox_size)
+                        & (boxes[:, 3] - boxes[:, 1] > self.min_bbox_size))
+                boxes, s, k = boxes[keep], s[keep], k[keep]
+            if len(boxes):
+                if len(boxes) < self.split_thr:
+                    keep = batched_nms(boxes, s, k, self.iou_threshold, self.nms_offset)
+                else:  # mmcv's split branch: each class on its own, then by score
+                    keep = np.concatenate([np.flatnonzero(k == c)[
+                        nms(boxes[k == c], s[k == c], self.iou_threshold, self.nms_offset)]
+                        for c in np.unique(k)])
+                    keep = np.sort(keep)
+                    keep = keep[_sort_desc(s[keep])]
+                keep = keep[:self.max_per_img]
+                boxes, s, k = boxes[keep], s[keep], k[keep]
+            out.append((boxes, s, k.astype(np.int64)))
+        return out
