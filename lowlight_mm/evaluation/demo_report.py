@@ -5,11 +5,11 @@ tools/test.py, the sweep's ``table1.json``, ``compare.json``, the pose
 bootstrap) and says plainly which of the paper's five claims the miniature
 reproduces.
 """
-import json
 import os.path as osp
 import re
 
 from ..fileio import atomic_dump_json, atomic_write_text
+from ..utils.json_files import read_json
 
 __all__ = ['collect', 'claims', 'goals', 'write_report', 'summary_lines', 'fmt_num', 'fmt_p']
 
@@ -23,8 +23,7 @@ PAPER = dict(M_b_top1=0.4263, M_a_top1=0.4405, otsu_threshold=0.507)
 def _load(path):
     if not osp.isfile(path):
         return None
-    with open(path) as f:
-        return json.load(f)
+    return read_json(path)
 
 
 def _f(v):

@@ -11,11 +11,11 @@ It does not pool the runs into one test: they score the same clips with
 different models, so they are not independent samples. Pure stdlib.
 ``tools/demo/demo_spread.py`` is its command line.
 """
-import json
 import os.path as osp
 import re
 
 from ..utils.cli import InputError
+from ..utils.json_files import read_json
 from .demo_report import claims, fmt_num, fmt_p, goals
 
 __all__ = ['load_run', 'spread', 'spread_markdown']
@@ -54,11 +54,7 @@ def load_run(run_dir):
     if not osp.isfile(path):
         raise InputError(f'{run_dir}: no report.json (run tools/demo/run_demo.py '
                          f'--work-dir {run_dir} first)')
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except json.JSONDecodeError as e:
-        raise InputError(f'{path}: not JSON ({e})') from None
+    doc = read_json(path, InputError)
     for keys in _KEYS:
         try:
             _get(doc, keys)
@@ -68,8 +64,7 @@ def load_run(run_dir):
     seed = None
     stages = osp.join(run_dir, 'stages.json')
     if osp.isfile(stages):
-        with open(stages) as f:
-            cmds = (json.load(f).get('commands') or {}).get('train_mb') or []
+        cmds = (read_json(stages, InputError).get('commands') or {}).get('train_mb') or []
         m = re.search(r'randomness\.seed=(-?\d+)', ' '.join(cmds))
         seed = int(m[1]) if m else None
     return dict(name=osp.basename(osp.normpath(run_dir)), seed=seed, doc=doc)

@@ -5,7 +5,8 @@ A row is one (run, dataset): ``tools/test.py`` names each metric
 prefix is the dataset (evaluator) it was measured on. Columns: config,
 checkpoint (file name and the first 8 hex of its sha256), dataset, every
 metric seen in any run, date. A run lacking a metric gets an empty cell,
-never a zero. Pure standard library.
+never a zero. Pure standard library (and the package's stdlib-only
+:mod:`lowlight_mm.utils.json_files`).
 """
 import csv
 import glob
@@ -16,6 +17,8 @@ import os
 import os.path as osp
 import re
 from datetime import datetime, timezone
+
+from ..utils.json_files import JSONFileError, read_json
 
 __all__ = ['Row', 'Skipped', 'find_metric_files', 'read_run', 'collect', 'metric_columns',
            'sort_rows', 'to_markdown', 'to_csv', 'to_json', 'FORMATS']
@@ -84,12 +87,9 @@ def read_run(path):
         for valid JSON that holds no metrics (some other JSON in a run dir).
     """
     try:
-        with open(path, encoding='utf-8') as f:
-            data = json.load(f)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        return Skipped(path, f'not valid JSON ({e})')
-    except OSError as e:
-        return Skipped(path, f'unreadable ({e.strerror})')
+        data = read_json(path)
+    except JSONFileError as e:
+        return Skipped(path, e.cause)
     if not isinstance(data, dict):
         return None
     meta = data.get('meta') if isinstance(data.get('meta'), dict) else {}

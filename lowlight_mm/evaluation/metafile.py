@@ -22,7 +22,6 @@ checkpoint's sha256 and training meta): no number is typed by hand.
 from the metafiles.
 """
 import copy
-import json
 import math
 import os.path as osp
 import warnings
@@ -30,6 +29,7 @@ import warnings
 import yaml
 
 from ..utils.cli import InputError
+from ..utils.json_files import read_json
 from .model_facts import checkpoint_facts, config_metadata
 
 __all__ = ['TASKS', 'read_metrics', 'results_from_metrics', 'update_model_entry',
@@ -112,13 +112,7 @@ def read_metrics(path):
     Raises:
         InputError: not JSON, not an object, or no numeric ``prefix/name`` entry.
     """
-    try:
-        with open(path) as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise InputError(f'{path}: no such metrics file') from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f'{path}: not valid JSON ({e})') from None
+    data = read_json(path, InputError, missing='no such metrics file')
     if not isinstance(data, dict):
         raise InputError(f'{path}: expected a JSON object of metrics, got {type(data).__name__}')
     meta = data.get('meta') if isinstance(data.get('meta'), dict) else {}

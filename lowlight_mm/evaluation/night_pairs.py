@@ -7,7 +7,6 @@ or, without one, synthesised with the ISP backend and a seed, exactly as
 ``coco_to_night.py --seed`` would. :func:`night_pairs_figure` makes the grid
 (``tools/analysis/show_night_pairs.py`` writes it as a PNG). numpy and cv2.
 """
-import json
 import os.path as osp
 import sys
 
@@ -15,6 +14,7 @@ import cv2
 import numpy as np
 
 from ..utils.cli import InputError
+from ..utils.json_files import read_json
 
 __all__ = ['draw_keypoints', 'make_grid', 'keypoint_images', 'night_pairs_figure']
 
@@ -95,14 +95,11 @@ def keypoint_images(ann, ids=None, num=6):
         InputError: no such file, not a COCO annotation file, an unknown id,
             or no image with keypoints.
     """
-    if not osp.isfile(ann):
-        raise InputError(f'{ann}: annotation file not found')
+    data = read_json(ann, InputError, missing='annotation file not found')
     try:
-        with open(ann) as f:
-            data = json.load(f)
         images = {im['id']: im for im in data['images']}
         anns = data.get('annotations', [])
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
+    except (AttributeError, KeyError, TypeError) as e:
         raise InputError(f'{ann}: not a COCO annotation file ({e!r})')
     by_img = {}
     for a in anns:

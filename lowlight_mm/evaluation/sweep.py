@@ -32,6 +32,7 @@ import numpy as np
 from ..fileio import atomic_dump_json, atomic_path, atomic_write_text, file_sha256
 from ..thresholds import ThresholdError, fit_threshold, save_thresholds
 from ..utils.cli import InputError
+from ..utils.json_files import read_json_or_none
 from ..utils.pipelines import find_transform, iter_datasets
 from .classification import json_safe
 
@@ -211,11 +212,7 @@ class ResultCache:
         return osp.join(self.root, f'{key}.json')
 
     def get(self, key: str) -> Optional[dict]:
-        try:
-            with open(self.path(key)) as f:
-                return json.load(f)
-        except (OSError, ValueError):
-            return None
+        return read_json_or_none(self.path(key))
 
     def put(self, key: str, value: dict) -> None:
         atomic_dump_json(value, self.path(key), indent=2)

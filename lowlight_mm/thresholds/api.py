@@ -14,6 +14,7 @@ import math
 from typing import Dict, Iterable, Optional
 
 from ..fileio import atomic_write_text
+from ..utils.json_files import read_json
 from .common import ThresholdError, ThresholdResult
 from .mixtures import fit_gmm, fit_wmm
 from .otsu import fit_otsu
@@ -66,13 +67,7 @@ def save_thresholds(path, results: Dict[str, ThresholdResult], inputs: Iterable[
 
 def load_thresholds(path) -> Dict[str, ThresholdResult]:
     """Read a ``thresholds.json``; returns method -> :class:`ThresholdResult`."""
-    try:
-        with open(path) as f:
-            doc = json.load(f)
-    except FileNotFoundError:
-        raise ThresholdError(f'{path}: no such thresholds file') from None
-    except json.JSONDecodeError as e:
-        raise ThresholdError(f'{path}: not valid JSON ({e})') from None
+    doc = read_json(path, ThresholdError, missing='no such thresholds file')
     if not isinstance(doc, dict) or doc.get('format') != THRESHOLDS_FORMAT:
         raise ThresholdError(f'{path}: expected a thresholds file with format '
                              f'{THRESHOLDS_FORMAT!r}, got format '

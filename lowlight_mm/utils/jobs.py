@@ -33,6 +33,7 @@ from typing import Callable, Iterator, List, Optional, Sequence, Tuple
 
 from ..fileio import clean_stale_temps
 from .cli import InputError
+from .json_files import read_json_or_none
 
 __all__ = ['parse_shard', 'check_shard', 'select_shard', 'open_work_dir',
            'first_difference', 'load_record', 'Journal', 'read_journal',
@@ -106,12 +107,7 @@ def first_difference(recorded: dict, current: dict) -> Optional[str]:
 def load_record(path: str) -> Optional[dict]:
     """A JSON object from ``path`` (a done marker, a run's signature); None when
     missing, unreadable or not an object."""
-    try:
-        with open(path, encoding='utf-8') as f:
-            data = json.load(f)
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
+    return read_json_or_none(path, dict)
 
 
 def read_journal(path: str, key: str = 'image_id') -> dict:

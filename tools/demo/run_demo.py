@@ -40,7 +40,6 @@ is seeded and single-threaded, so the schedule does not change a number.
 """
 import argparse
 import glob
-import json
 import os
 import os.path as osp
 import sys
@@ -53,6 +52,7 @@ sys.path.insert(0, ROOT)
 from demo_context import DemoModels, ToolRunner, latest_checkpoint, say  # noqa: E402
 from lowlight_mm.fileio import atomic_dump_json, atomic_write_text  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
+from lowlight_mm.utils.json_files import read_json  # noqa: E402
 from lowlight_mm.utils.stage_runner import run_stages  # noqa: E402
 
 STAGES = ('world', 'night', 'train_mb', 'train_ma', 'pose_test', 'videos', 'extract_lit',
@@ -468,8 +468,7 @@ class StageBook:
         self.t0 = time.perf_counter()
         self.started = 0
         if osp.isfile(self.path) and not self.args.dry_run:
-            with open(self.path) as f:
-                saved = json.load(f)
+            saved = read_json(self.path)
             demo.timings = saved.get('timings', {})
             demo.tools.commands = saved.get('commands', {})
             demo.load_start = saved.get('load_start')
