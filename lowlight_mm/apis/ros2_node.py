@@ -161,14 +161,15 @@ class SocialNode:
                 self.on_map(ns, cost)
         return event
 
-    def close(self):
-        """Close the JSONL, finish the bag and leave the DDS domain. Safe to call twice."""
+    def close(self, abort: bool = False):
+        """Close the JSONL, finish the bag (``abort``: discard it, after a failure) and
+        leave the DDS domain. Safe to call twice."""
         try:
             if self.jsonl is not None:
                 self.jsonl.close()
                 self.jsonl = None
         finally:
-            self.sink.close()
+            self.sink.abort() if abort else self.sink.close()
 
 
 def _infos(reader: BagReader, topic: Optional[str]):
@@ -201,7 +202,11 @@ def run_bag(node: SocialNode, bag: str, topic: str, camera_info_topic: Optional[
             if infos:
                 k = bisect.bisect_right(info_stamps, ns) - 1
                 node.set_camera_info(infos[max(k, 0)])
-            node.step(i, data, typename)
+            try:
+                node.step(i, data, typename)
+            except InputError as e:
+                raise InputError(f'{bag}: {topic} message {i} in stamp order (stamp {ns} ns): '
+                                 f'{e}') from None
             n += 1
             if max_frames and n >= max_frames:
                 break
@@ -247,7 +252,10 @@ def run_live(node: SocialNode, subscriber, max_frames: Optional[int] = None,
                     last_warn, warnings = now, warnings + 1
                 continue
             last_frame = now
-            header, image = decode_image_bytes(s.data, typename)
+            try:
+                header, image = decode_image_bytes(s.data, typename)
+            except InputError as e:
+                raise InputError(f'{subscriber.topic}: message {s.seq} received: {e}') from None
             ns = stamp_ns(header.stamp)
             if last_ns is not None and ns < last_ns:
                 stale += 1

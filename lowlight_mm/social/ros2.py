@@ -459,10 +459,18 @@ class Ros2Sink:
 
     def close(self):
         """Finish the bag (rename it into place) and leave the DDS domain. Safe to call twice."""
+        self._finish(abort=False)
+
+    def abort(self):
+        """Discard the bag (no file at its path) and leave the DDS domain: a run that
+        failed leaves no bag that looks finished. Safe to call twice, and after close()."""
+        self._finish(abort=True)
+
+    def _finish(self, abort):
         bag, pub, self.bag, self.publisher = self.bag, self.publisher, None, None
         try:
             if bag is not None:
-                bag.close()
+                bag.abort() if abort else bag.close()
         finally:
             if pub is not None:
                 pub.close()

@@ -76,11 +76,11 @@ def write_image_bag(path, images, stamps, kind='jpeg', storage=StoragePlugin.MCA
         for img, ns in zip(images, stamps):
             ns = int(ns)
             if kind == 'raw':
-                data = np.ascontiguousarray(img).reshape(-1)
+                data = np.ascontiguousarray(img).view(np.uint8).reshape(-1)  # 16-bit too
                 msg = T[ty](header=_header(ns), height=img.shape[0], width=img.shape[1],
                             encoding=encoding, is_bigendian=0,
-                            step=img.shape[1] * (img.shape[2] if img.ndim == 3 else 1),
-                            data=data)
+                            step=img.shape[1] * (img.shape[2] if img.ndim == 3 else 1)
+                            * img.itemsize, data=data)
             else:
                 ok, buf = cv2.imencode('.' + kind, img)
                 assert ok
@@ -293,6 +293,32 @@ def test_bad_input_is_one_line(clip, tmp_path, capsys):
                       '/camera/image_raw', '--output-bag', str(tmp_path / 'b.mcap')]) == 2
     assert "encoding 'mono16' is not supported" in capsys.readouterr().err
     assert not (tmp_path / 'b.mcap').exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith('.tmp-')]
+    # a corrupt JPEG after 3 good frames: named with its place and stamp, one line; no
+    # output bag that looks finished, the JSONL keeps the 3 frames before it
+    bag = tmp_path / 'corrupt'
+    with Writer(bag, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection('/camera/image_raw/compressed',
+                                'sensor_msgs/msg/CompressedImage', typestore=TS)
+        for i, ns in enumerate(clip['stamps'][:5]):
+            ok, buf = cv2.imencode('.jpeg', clip['frames'][i])
+            data = buf.reshape(-1)[:50] if i == 3 else buf.reshape(-1)   # truncated JPEG
+            w.write(conn, ns, TS.serialize_cdr(T['sensor_msgs/msg/CompressedImage'](
+                header=_header(ns), format='jpeg', data=data), 'sensor_msgs/msg/CompressedImage'))
+    ev = tmp_path / 'c.jsonl'
+    assert tool.main(['--params-file', params, '--input-bag', str(bag), '--camera-info-topic',
+                      '', '--camera-intrinsics', *map(str, K), '--output-bag',
+                      str(tmp_path / 'c.mcap'), '--out-jsonl', str(ev)]) == 2
+    err = capsys.readouterr().err
+    assert f"/camera/image_raw/compressed message 3 in stamp order (stamp {clip['stamps'][3]} " \
+           "ns): sensor_msgs/CompressedImage ('jpeg', 50 bytes): OpenCV cannot decode it" in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / 'c.mcap').exists()
+    assert [json.loads(ln)['frame'] for ln in ev.read_text().splitlines()] == [0, 1, 2]
+    # an image topic of another type
+    assert tool.main(['--params-file', params, '--input-bag', clip['bag'], '--image-topic',
+                      '/camera/camera_info', '--output-bag', str(tmp_path / 'd.mcap')]) == 2
+    assert 'is sensor_msgs/msg/CameraInfo, expected one of' in capsys.readouterr().err
     # an output bag that exists; a params file for another node; an unknown parameter
     assert tool.main(['--params-file', params, '--input-bag', clip['bag'], '--output-bag',
                       clip['bag']]) == 2

@@ -316,7 +316,7 @@ def main(argv=None):
                       domain_id=args.domain_id, loopback=args.loopback, frame_id=args.frame_id,
                       every=args.costmap_every, full_every=args.full_every,
                       jsonl=args.out_jsonl or None)
-    sub = None
+    sub, failed = None, False
     try:
         _print_topics(inputs, 'subscribes' if not args.input_bag else 'reads')
         outs = node.output_topics()
@@ -347,10 +347,15 @@ def main(argv=None):
                   f'CameraInfo had no costmap', flush=True)
     except KeyboardInterrupt:
         print('social_node: interrupted', flush=True)
+    except BaseException:
+        # bad input mid-run (an encoding, a corrupt message): no output bag that looks
+        # finished; the JSONL keeps the frames before it, one whole line each
+        failed = True
+        raise
     finally:
         if sub is not None:
             sub.close()
-        node.close()
+        node.close(abort=failed)
     return 0
 
 
