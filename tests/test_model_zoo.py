@@ -44,10 +44,16 @@ def test_every_weights_path_is_in_the_checkout_and_matches_its_sha256(rel, entry
     assert sha == entry['Weights SHA256'], f'{w}: sha256 {sha}, metafile says {entry["Weights SHA256"]}'
     m = PUBLISHED.match(osp.basename(w))
     assert m and m['name'] == entry['Name'] and m['sha8'] == sha[:8], osp.basename(w)
-    if osp.isdir(osp.join(ROOT, '.git')):  # a clean clone has only what git tracks
-        r = subprocess.run(['git', 'ls-files', '--error-unmatch', w], cwd=ROOT,
-                           capture_output=True, text=True)
-        assert r.returncode == 0, f'{w} is not tracked by git: a clone would not have it'
+    # A clean clone has only what git tracks. `.git` is a directory in a clone and a
+    # file in a worktree; git answers for both, and the test is skipped only where
+    # there is no checkout at all (an unpacked sdist).
+    inside = subprocess.run(['git', 'rev-parse', '--is-inside-work-tree'], cwd=ROOT,
+                            capture_output=True, text=True)
+    if inside.returncode != 0 or inside.stdout.strip() != 'true':
+        pytest.skip(f'{ROOT} is not a git checkout: whether a clone has {w} is unknown')
+    r = subprocess.run(['git', 'ls-files', '--error-unmatch', w], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, f'{w} is not tracked by git: a clone would not have it'
 
 
 def test_the_checkpoints_folder_stays_small_and_holds_only_zoo_weights():
@@ -74,27 +80,87 @@ def test_a_zoo_checkpoint_loads_through_the_sha256_check(rel, entry, tmp_path):
         CheckpointLoader.load_checkpoint(str(bad), map_location='cpu')
 
 
-@pytest.mark.slow
-def test_tools_test_on_the_toy_val_split_gives_the_metafiles_ap(tmp_path):
-    """What a fresh clone runs: `tools/test.py <config> checkpoints/<M_b>.pth` on the toy val
-    split (make_toy_coco.py's, seed 0) gives the AP the metafile lists, to 0.001."""
-    import json
+def _run(args, timeout=900):
     import sys
-    entry = next(m for _, m in WEIGHTED
-                 if m['Name'] == 'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96')
-    want = next(r['Metrics']['AP'] for r in entry['Results'] if 'night' not in r['Dataset'])
-    data = tmp_path / 'toy_coco'
     env = dict(os.environ, OMP_NUM_THREADS='1')
-    subprocess.run([sys.executable, 'tools/dataset_converters/make_toy_coco.py', '--out',
-                    str(data), '--num-train', '1', '--num-val', '200', '--seed', '0'],
-                   cwd=ROOT, env=env, check=True, capture_output=True, timeout=600)
-    out = tmp_path / 'metrics.json'
-    r = subprocess.run([sys.executable, 'tools/test.py', entry['Config'], entry['Weights'],
-                        '--work-dir', str(tmp_path / 'wd'), '--out', str(out), '--cfg-options',
-                        f'test_dataloader.dataset.data_root={data}/',
-                        f'test_dataloader.dataset.bbox_file={data}/annotations/toy_val_dets.json',
-                        f'test_evaluator.ann_file={data}/annotations/toy_val.json'],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    r = subprocess.run([sys.executable, *map(str, args)], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    got = json.load(open(out))['coco/AP']
-    assert abs(got - want) <= 0.001, (got, want)
+    return r
+
+
+def _entry(name):
+    return next(m for _, m in WEIGHTED if m['Name'] == name)
+
+
+def _assert_row(got, prefix, row):
+    """Every metric of a metafile Results row is re-measured, to 0.001."""
+    measured = {k.split('/', 1)[1]: v for k, v in got.items() if k.split('/', 1)[0] == prefix}
+    assert set(row['Metrics']) <= set(measured), (row['Dataset'], sorted(measured))
+    off = {k: (measured[k], v) for k, v in row['Metrics'].items() if abs(measured[k] - v) > 0.001}
+    assert not off, f"{row['Dataset']}: measured vs metafile {off}"
+
+
+@pytest.fixture(scope='module')
+def toy_val_day_night(tmp_path_factory):
+    """The demo's pose test data (tools/demo/run_demo.py, stages world and night): the
+    toy val split (make_toy_coco.py, 200 images, seed 0) and its night twin (seed 0)."""
+    data = tmp_path_factory.mktemp('zoo') / 'toy_coco'
+    _run(['tools/dataset_converters/make_toy_coco.py', '--out', data, '--num-train', 1,
+          '--num-val', 200, '--seed', 0])
+    _run(['tools/dataset_converters/coco_to_night.py', '--ann', f'{data}/annotations/toy_val.json',
+          '--img-dir', f'{data}/images/val', '--out-img-dir', f'{data}/images/val_night',
+          '--out-ann', f'{data}/annotations/toy_val_night.json', '--seed', 0])
+    return data
+
+
+POSE_MODELS = ['sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96',  # M_b
+               'sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96']  # M_a
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', POSE_MODELS, ids=['M_b', 'M_a'])
+def test_tools_test_on_toy_val_day_and_night_gives_the_metafiles_rows(name, toy_val_day_night,
+                                                                      tmp_path):
+    """What a fresh clone runs: `tools/test.py` with the day+night test config and
+    `checkpoints/<model>.pth` on the toy val split and its night twin gives both
+    Results rows the metafile lists, every metric to 0.001."""
+    import json
+    entry, data = _entry(name), toy_val_day_night
+    out = tmp_path / 'metrics.json'
+    _run(['tools/test.py', 'configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py',
+          entry['Weights'], '--work-dir', tmp_path / 'wd', '--out', out, '--cfg-options',
+          f'test_dataloader.dataset.data_root={data}/',
+          f'test_dataloader.dataset.bbox_file={data}/annotations/toy_val_dets.json',
+          f'test_evaluator.0.ann_file={data}/annotations/toy_val.json',
+          f'test_evaluator.1.ann_file={data}/annotations/toy_val.json',
+          f'test_evaluator.0.outfile_prefix={tmp_path}/scores/day',
+          f'test_evaluator.1.outfile_prefix={tmp_path}/scores/night'])
+    got = json.load(open(out))
+    rows = entry['Results']
+    assert [('night' in r['Dataset']) for r in rows] == [False, True], rows
+    _assert_row(got, 'coco', rows[0])
+    _assert_row(got, 'coco-night', rows[1])
+
+
+@pytest.mark.slow
+def test_the_stgcn_on_m_bs_poses_of_the_well_lit_val_clips_gives_the_metafiles_top1(tmp_path):
+    """The ST-GCN's row, as the demo's zoo recipe measures it: the well-lit val clips
+    (make_toy_videos.py, 40 clips of 24 frames, seed 0), M_b's poses of them
+    (extract_poses.py), then `tools/test.py` with the published ST-GCN."""
+    import json
+    stgcn, mb = _entry('stgcn_toy5-lit-keypoint-2d'), _entry(POSE_MODELS[0])
+    videos, poses = tmp_path / 'videos', tmp_path / 'lit_val_M_b.pkl'
+    _run(['tools/dataset_converters/make_toy_videos.py', '--out', videos, '--sets', 'lit_val',
+          '--lit-val', 40, '--frames', 24, '--seed', 0])
+    s = videos / 'lit_val'
+    _run(['tools/dataset_converters/extract_poses.py', s / 'videos', '--boxes', s / 'boxes.json',
+          '--labels', s / 'labels.json', '--pose-config', mb['Config'],
+          '--pose-checkpoint', mb['Weights'], '--split-name', 'lit_val', '--out', poses,
+          '--no-progress'])
+    out = tmp_path / 'metrics.json'
+    _run(['tools/test.py', stgcn['Config'], stgcn['Weights'], '--work-dir', tmp_path / 'wd',
+          '--out', out, '--cfg-options', f'test_dataloader.dataset.ann_file={poses}'])
+    got = json.load(open(out))
+    (row,) = stgcn['Results']
+    _assert_row(got, 'acc', row)
