@@ -434,11 +434,40 @@ class LeanDetector:
 # ---------------------------------------------------------------------------
 # detection post-processing in numpy
 # ---------------------------------------------------------------------------
-def _sort_desc(x: np.ndarray) -> np.ndarray:
-    """Indices of ``x`` by descending value, in torch's order: tied scores (common at
-    random weights) then come in the order mmdet's and mmcv's own sorts give them."""
+def _sort_desc(x: np.ndarray, n: Optional[int] = None) -> np.ndarray:
+    """Indices of ``x`` by descending value, as torch's ``sort(descending=True)[:n]``.
+
+    mmdet and mmcv order their candidates by torch's sort, which breaks ties
+    in an order of its own (not by index). Without ties, any correct sort
+    gives that order: numpy's, on the ``n`` best only (``argpartition``).
+    Where a tie could change the result (inside the ``n`` best, or across
+    the cut), torch's own sort runs, so tied scores (every prior of a
+    random-weight head) order as in mmdet.
+
+    Args:
+        x (np.ndarray): ``(m,)`` float32 scores.
+        n (int, optional): Keep the first ``n`` (Python slice semantics, so
+            ``-1`` drops the last, as mmdet's ``min(nms_pre, valid)`` does).
+    """
+    m = len(x)
+    k = len(range(m)[:n]) if n is not None else m
+    if k == 0:
+        return np.zeros(0, np.int64)
+    neg = -x
+    if k < m:
+        part = np.argpartition(neg, k - 1)[:k]
+        rest = np.ones(m, bool)
+        rest[part] = False
+        tie = (neg[rest] == neg[part].max()).any()
+    else:
+        part, tie = np.arange(m), False
+    if not tie:
+        order = part[np.argsort(neg[part], kind='stable')]
+        v = neg[order]
+        if not (v[1:] == v[:-1]).any():
+            return order
     import torch
-    return torch.sort(torch.from_numpy(np.ascontiguousarray(x)), descending=True)[1].numpy()
+    return torch.sort(torch.from_numpy(np.ascontiguousarray(x)), descending=True)[1].numpy()[:k]
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
@@ -527,9 +556,9 @@ class PointBoxDecoder:
     by the scale factor; boxes no larger than ``min_bbox_size`` dropped;
     per-class NMS; the ``max_per_img`` best. The sigmoid is computed only
     for the logits above ``logit(score_thr)`` (less a margin), not all
-    ``classes x priors``. Sigmoid and sorts are torch's own on those few
-    values, so that equal scores (every prior of a random-weight head) tie
-    and order as in mmdet.
+    ``classes x priors``. The sigmoid is torch's own on those few values
+    (equal float32 scores where mmdet has them), and the sorts are numpy's
+    unless scores tie, where torch's order decides in mmdet (:func:`_sort_desc`).
 
     Args:
         head: the detector's ``bbox_head`` (:func:`numpy_decode_support` is None).
@@ -579,7 +608,7 @@ class PointBoxDecoder:
         ok = s > np.float32(self.score_thr)
         p, k, s = p[ok], k[ok], s[ok]
         n = min(self.nms_pre, len(s))  # mmdet's min(topk, valid): -1 drops the last
-        part = _sort_desc(s)[:n]
+        part = _sort_desc(s, n)
         p, k, s = p[part], k[part], s[part]
         pts = self.priors(level, h, w)[p]
         d = reg.reshape(4, h * w)[:, p].T.astype(np.float32)
