@@ -193,15 +193,16 @@ class LeanTopdownPose:
                                 np.zeros((1, 3, h, w), np.float32), ['logits'], False, device,
                                 calibration=self.calibration_inputs)
 
-    def calibration_inputs(self, num_images: int = CALIB_IMAGES) -> List[np.ndarray]:
-        """INT8 calibration batches: the network inputs of toy-world people, day and night.
+    def calibration_inputs(self, num_images: Optional[int] = None) -> List[np.ndarray]:
+        """INT8 calibration batches: the network inputs of toy-world people, day and night
+        (``num_images`` toy images, default :data:`CALIB_IMAGES`).
 
         Returns:
             list[np.ndarray]: ``(n, 3, h, w)`` float32, the normalised crops of
             each image's people (:func:`~.calibration.toy_calibration_images`).
         """
         out = []
-        for img, boxes in toy_calibration_images(num_images):
+        for img, boxes in toy_calibration_images(num_images or CALIB_IMAGES):
             if len(boxes):
                 out.append(self._normalise(self.crops([img], [boxes])[0]))
         return out
@@ -354,9 +355,11 @@ class LeanDetector:
         """``'numpy'`` (:class:`PointBoxDecoder`) or ``'torch'`` (the head's ``predict_by_feat``)."""
         return 'numpy' if self.decoder is not None else 'torch'
 
-    def calibration_inputs(self, num_images: int = CALIB_IMAGES) -> List[np.ndarray]:
-        """INT8 calibration batches: toy-world images, day and night, prepared one by one."""
-        return [self._prepare([img])[0] for img, _ in toy_calibration_images(num_images)]
+    def calibration_inputs(self, num_images: Optional[int] = None) -> List[np.ndarray]:
+        """INT8 calibration batches: toy-world images, day and night, prepared one by one
+        (``num_images``, default :data:`CALIB_IMAGES`)."""
+        return [self._prepare([img])[0]
+                for img, _ in toy_calibration_images(num_images or CALIB_IMAGES)]
 
     def _prepare(self, images):
         import mmcv

@@ -1,0 +1,123 @@
+"""INT8 (ONNX Runtime static QDQ) back-end: calibration set, graphs, and poses against float32 torch."""
+import os.path as osp
+
+import numpy as np
+import pytest
+
+from helpers import ROOT
+from lowlight_mm.testing.videos import ToyActor, render_toy_frames
+
+ZOO_CONFIG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
+ZOO_CKPT = osp.join(ROOT, 'checkpoints',
+                    'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth')
+
+
+@pytest.fixture(scope='module')
+def toy():
+    return render_toy_frames([ToyActor('drink', (0.3, 0.35)), ToyActor('jump', (0.7, 0.65))],
+                             num_frames=3, seed=11)
+
+
+def _boxes(toy):
+    xywh = toy.boxes.transpose(1, 0, 2)
+    xyxy = np.concatenate([xywh[..., :2], xywh[..., :2] + xywh[..., 2:]], -1)
+    return [np.concatenate([b, np.full((len(b), 1), 0.9, np.float32)], 1) for b in xyxy]
+
+
+def test_calibration_images_are_toy_people_day_and_night():
+    from lowlight_mm.apis.calibration import CALIB_SEED, toy_calibration_images
+    from lowlight_mm.datasets.toy import render_image
+    assert CALIB_SEED != 0  # the val split is world 0: no evaluated image is calibrated on
+    imgs = toy_calibration_images(4)
+    assert len(imgs) == 4
+    for i, (img, boxes) in enumerate(imgs):
+        ref = render_image(CALIB_SEED, i)
+        assert img.dtype == np.uint8 and img.shape == ref.image.shape
+        assert len(boxes) == sum(bool(p.mask.any()) for p in ref.people)
+        for b, p in zip(boxes, (p for p in ref.people if p.mask.any())):
+            ys, xs = np.nonzero(p.mask)
+            np.testing.assert_array_equal(b, [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        if i % 2:  # the night ISP darkens every second image
+            assert img.mean() < 0.6 * ref.image.mean()
+        else:
+            np.testing.assert_array_equal(img, ref.image)
+    with pytest.raises(ValueError):
+        toy_calibration_images(0)
+
+
+@pytest.fixture(scope='module')
+def zoo_graphs(tmp_path_factory):
+    """The zoo's M_b exported float32 and INT8 by the tool."""
+    from helpers import load_tool
+    d = tmp_path_factory.mktemp('int8')
+    tool = load_tool('deployment/export_onnx.py')
+    fp32, int8 = str(d / 'pose.onnx'), str(d / 'pose_int8.onnx')
+    assert tool.main(['pose', ZOO_CONFIG, ZOO_CKPT, fp32]) == 0
+    assert tool.main(['pose', ZOO_CONFIG, ZOO_CKPT, int8, '--int8', '--calib-images', '8']) == 0
+    return fp32, int8
+
+
+def test_the_int8_graph_is_quantised_and_the_float_one_is_not(zoo_graphs):
+    import onnx
+    from lowlight_mm.apis.backends import is_int8_graph
+    fp32, int8 = zoo_graphs
+    assert not is_int8_graph(fp32) and is_int8_graph(int8)
+    ops = [n.op_type for n in onnx.load(int8).graph.node]
+    convs = ops.count('Conv')
+    # every convolution's weight is stored quantised (a DequantizeLinear feeds it)
+    assert convs > 10 and ops.count('DequantizeLinear') >= 2 * convs
+    assert osp.getsize(int8) < 0.5 * osp.getsize(fp32)  # INT8 weights: a quarter, plus scales
+
+
+def test_int8_poses_stay_near_the_float_torch_path(zoo_graphs, toy):
+    """The zoo model's keypoints under INT8 against torch float32 (mmpose's own arithmetic)."""
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    _, int8 = zoo_graphs
+    boxes = _boxes(toy)
+    ref = BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, flip_test=False)(toy.frames, boxes)
+    q = BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, flip_test=False, backend='onnxruntime-int8',
+                         onnx_file=int8, threads=1)
+    assert q.path == 'lean numpy, onnxruntime-int8, flip off'
+    got = q(toy.frames, boxes)
+    err = np.concatenate([np.linalg.norm(a.keypoints - b.keypoints, axis=-1).ravel()
+                          for a, b in zip(got, ref)])
+    conf = np.concatenate([b.keypoint_scores.ravel() for b in ref]) > 0.5
+    size = float(np.median([b[:, 3] - b[:, 1] for b in boxes]))  # person height, px
+    # confident joints move by a small part of the person's height; not all are equal
+    assert conf.sum() > 10 and np.median(err[conf]) < 0.02 * size and err.max() > 0
+    dscore = np.concatenate([np.abs(a.keypoint_scores - b.keypoint_scores).ravel()
+                             for a, b in zip(got, ref)])
+    assert np.median(dscore) < 0.05
+
+
+def test_a_graph_of_the_other_kind_is_refused(zoo_graphs):
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    from lowlight_mm.utils.cli import InputError
+    fp32, int8 = zoo_graphs
+    with pytest.raises(InputError, match='wants an INT8 graph'):
+        BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, backend='onnxruntime-int8', onnx_file=fp32)
+    with pytest.raises(InputError, match='this one is INT8'):
+        BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, backend='onnxruntime', onnx_file=int8)
+
+
+def test_int8_quantised_at_start_up_leaves_no_file(toy, tmp_path, monkeypatch):
+    """Without onnx_file the detector is exported and quantised on toy images in a temp dir."""
+    import tempfile
+    from lowlight_mm.apis import lean
+    from lowlight_mm.apis.inference import PersonDetector
+    from toy_models import rtmdet_tiny_config, save_random_rtmdet_checkpoint
+    ckpt = save_random_rtmdet_checkpoint(tmp_path / 'rtmdet.pth')
+    work = tmp_path / 'tmp'
+    work.mkdir()
+    monkeypatch.setattr(tempfile, 'tempdir', str(work))
+    monkeypatch.setattr(lean, 'CALIB_IMAGES', 2)
+    calls = []
+    real = lean.quantize_onnx
+    monkeypatch.setattr(lean, 'quantize_onnx',
+                        lambda src, dst, inputs: calls.append(len(inputs)) or real(src, dst, inputs))
+    det = PersonDetector(rtmdet_tiny_config(), ckpt, score_thr=0.3, backend='onnxruntime-int8',
+                         threads=1)
+    assert det.path == 'lean numpy, onnxruntime-int8'
+    assert calls == [lean.CALIB_IMAGES] and list(work.iterdir()) == []
+    out = det(toy.frames[:1])
+    assert out[0].ndim == 2 and out[0].shape[1] == 5
