@@ -7,14 +7,19 @@
   they stay readable on a 1080p frame and on both dark and bright footage.
 * :func:`source_rate`: the frame rate of a video, folder or camera source.
 * :class:`EventOutputs`: the JSONL (one whole event a line, flushed), the
-  annotated video and any extra sinks (costmaps, ROS 2), closed on any exit.
+  annotated video and any extra sinks (costmaps, ROS 2), each written under
+  a temporary name and moved into place when the run ends (a failed run
+  leaves the previous files as they were).
 """
 import json
+import os
 import os.path as osp
+import shutil
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..fileio import owned_temp
 from ..utils.cli import InputError
 from ..utils.coco_skeleton import COCO_BONES as COCO_SKELETON
 
@@ -107,30 +112,60 @@ def source_rate(source, fps: Optional[float] = None) -> Tuple[float, str]:
 
 
 class EventOutputs:
-    """The files of an online run; :meth:`close` on any exit leaves them valid.
+    """The files of an online run, each written under a temporary name until it ends.
+
+    Nothing is written at an output path while the run goes on: the events,
+    the video and every staged folder (:meth:`stage_dir`: the costmaps) go to
+    temporaries named for this process (:func:`lowlight_mm.fileio.owned_temp`,
+    swept by a rerun after ``kill -9``), and :meth:`close` moves them into
+    place, or, with ``discard=True`` (a failed run), removes them and leaves
+    the previous files as they were. A run stopped by Ctrl-C or SIGTERM is not
+    a failed one: what it wrote is moved into place.
 
     Args:
         jsonl (str, optional): Events, one JSON object a line.
         video (str, optional): Annotated video, ``.mp4`` (mp4v) or ``.avi`` (MJPG).
         fps (float): Its frame rate (the source's: :func:`source_rate`).
         sinks (list, optional): Objects with ``update(event, frame)`` and
-            ``close()``, called per event (costmaps:
-            :class:`lowlight_mm.social.stream.CostmapWriter`, ROS 2).
+            ``close()`` (and ``close(discard=True)`` for a failed run), called per event (costmaps:
+            :class:`lowlight_mm.social.stream.CostmapWriter`, ROS 2); more can
+            be added to :attr:`sinks` later.
     """
 
     def __init__(self, jsonl: Optional[str] = None, video: Optional[str] = None,
                  fps: float = 30.0, sinks: Optional[list] = None):
-        self.video_path, self.fps = video, float(fps)
+        self.jsonl_path, self.video_path, self.fps = jsonl, video, float(fps)
         self.sinks = list(sinks or [])
         self.video = None
         self.events = 0
-        self.jsonl = open(jsonl, 'w', encoding='utf-8') if jsonl else None
+        self._staged = []  # (temporary, destination, is a folder)
+        self.jsonl = None
+        self._video_tmp = self._stage(video) if video else None
+        if jsonl:
+            self.jsonl = open(self._stage(jsonl), 'w', encoding='utf-8')
+
+    def _stage(self, path, directory=False):
+        dest = osp.abspath(path)
+        folder = osp.dirname(dest)
+        tmp = owned_temp(folder, suffix='' if directory else osp.splitext(dest)[1],
+                         directory=directory)
+        self._staged.append((tmp, dest, directory))
+        return tmp
+
+    def stage_dir(self, folder: str) -> str:
+        """A temporary folder whose files :meth:`close` moves into ``folder``.
+
+        Files already in ``folder`` that the run does not write stay; those it
+        writes are replaced one by one (each ``os.replace``), so a folder shared
+        with other files is never emptied.
+        """
+        return self._stage(folder, directory=True)
 
     def _open_video(self, shape):
         import cv2
         h, w = shape[:2]
         fourcc = 'MJPG' if self.video_path.lower().endswith('.avi') else 'mp4v'
-        video = cv2.VideoWriter(self.video_path, cv2.VideoWriter_fourcc(*fourcc), self.fps,
+        video = cv2.VideoWriter(self._video_tmp, cv2.VideoWriter_fourcc(*fourcc), self.fps,
                                 (w, h))
         if not video.isOpened():
             raise InputError(f'{self.video_path}: OpenCV cannot write a {fourcc} video there '
@@ -151,14 +186,51 @@ class EventOutputs:
             sink.update(event, frame)
         self.events += 1
 
-    def close(self):
-        """Close every output (idempotent)."""
-        if self.jsonl is not None:
-            self.jsonl.close()
-            self.jsonl = None
-        if self.video is not None:
-            self.video.release()
-            self.video = None
-        for sink in self.sinks:
-            sink.close()
-        self.sinks = []
+    def close(self, discard: bool = False):
+        """Close every output and move it into place (idempotent).
+
+        Args:
+            discard (bool): the run failed: remove what it wrote instead, and
+                leave every previous file at the output paths as it was.
+        """
+        wrote_video = self.video is not None
+        try:
+            if self.jsonl is not None:
+                self.jsonl.close()
+                self.jsonl = None
+            if self.video is not None:
+                self.video.release()
+                self.video = None
+            sinks, self.sinks = self.sinks, []
+            for sink in sinks:
+                # close() alone for a kept run: a sink need not know discard
+                if discard:
+                    sink.close(discard=True)
+                else:
+                    sink.close()
+        except BaseException:
+            discard = True
+            raise
+        finally:
+            staged, self._staged = self._staged, []
+            for tmp, dest, is_dir in staged:
+                # a video no frame reached stays as it was (OpenCV never opened it)
+                keep = not discard and (tmp != self._video_tmp or wrote_video)
+                _settle(tmp, dest, is_dir, keep)
+
+
+def _settle(tmp, dest, is_dir, keep):
+    """Move a staged temporary into place (``keep``) or remove it."""
+    if not keep:
+        if is_dir:
+            shutil.rmtree(tmp, ignore_errors=True)
+        elif osp.exists(tmp):
+            os.remove(tmp)
+        return
+    if not is_dir:
+        os.replace(tmp, dest)
+        return
+    os.makedirs(dest, exist_ok=True)
+    for name in sorted(os.listdir(tmp)):
+        os.replace(osp.join(tmp, name), osp.join(dest, name))
+    os.rmdir(tmp)

@@ -43,7 +43,7 @@ import sys
 import time
 from typing import List, Tuple
 
-from ..fileio import file_sha256
+from ..fileio import check_output_location, file_sha256
 from ..utils import jobs
 from ..utils.cli import InputError
 from ..utils.jobs import read_journal
@@ -336,6 +336,10 @@ def _check_call(ann, img_dir, out_ann, out_img_dir, workers, limit, jpeg_quality
     if osp.abspath(out_ann) == osp.abspath(ann):
         raise NightConversionError(f'{out_ann}: the output annotation file must '
                                    'differ from the input (which stays untouched)')
+    # both outputs writable before the first image is converted (issue #34)
+    check_output_location(out_ann, 'output annotation file', error=NightConversionError)
+    check_output_location(out_img_dir, 'output image directory', folder=True,
+                          error=NightConversionError)
     return shard, data
 
 

@@ -22,11 +22,10 @@ The file is written under a temporary name and renamed into place by
 import os
 import os.path as osp
 import shutil
-import tempfile
 import time
 from typing import Dict, Optional
 
-from ..fileio import atomic_write_text
+from ..fileio import atomic_write_text, owned_temp
 from ..utils.cli import InputError
 from .ros2_msgs import msgdef
 
@@ -88,15 +87,14 @@ class BagWriter:
         os.makedirs(target_dir, exist_ok=True)
         from lowlight_mm import __version__
         self._w = self._f = None
-        fd, self._tmp = tempfile.mkstemp(dir=target_dir, prefix='.tmp-', suffix='.mcap')
+        # named for this process, so a rerun after kill -9 sweeps it (fileio.owned_temp)
+        self._tmp = owned_temp(target_dir, suffix='.mcap')
         try:
-            self._f = os.fdopen(fd, 'wb')
+            self._f = open(self._tmp, 'wb')
             w = Writer(self._f, chunk_size=chunk_size, compression=kinds[compression])
             w.start(profile='ros2', library=f'lowlight_mm {__version__}')
         except BaseException:
             # the owner never gets this object (so cannot abort() it): clean up here
-            if self._f is None:
-                os.close(fd)
             self._discard()
             raise
         self._w = w
@@ -176,8 +174,7 @@ class BagWriter:
                 os.replace(self._tmp, self.file)
             else:
                 # build the folder beside it, then rename it whole into place
-                tmp_dir = tempfile.mkdtemp(dir=osp.dirname(osp.abspath(self.folder)),
-                                           prefix='.tmp-')
+                tmp_dir = owned_temp(osp.dirname(osp.abspath(self.folder)), directory=True)
                 try:
                     os.replace(self._tmp, osp.join(tmp_dir, osp.basename(self.file)))
                     atomic_write_text(osp.join(tmp_dir, 'metadata.yaml'), text)

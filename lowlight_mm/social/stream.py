@@ -29,12 +29,11 @@ of that frame and counted in :attr:`CostmapWriter.dropped`.
 """
 import os
 import os.path as osp
-import tempfile
 from typing import Optional
 
 import numpy as np
 
-from ..fileio import atomic_path
+from ..fileio import atomic_path, owned_temp
 from ..utils.cli import InputError
 from .camera import FloorTracks, GroundCamera, foot_point
 from .costmap import GridSpec, Person, SocialCostmap
@@ -186,12 +185,10 @@ class CostmapWriter:
         side = np.concatenate([frame.astype(np.uint8),
                                cv2.resize(picture, (pw, h), interpolation=cv2.INTER_AREA)], axis=1)
         if self._vw is None:
-            d = osp.dirname(osp.abspath(self.video))
-            os.makedirs(d, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=d, prefix='.tmp-',
-                                       suffix=osp.splitext(self.video)[1] or '.mp4')
+            # named for this process, so a rerun after kill -9 sweeps it (fileio.owned_temp)
+            tmp = owned_temp(osp.dirname(osp.abspath(self.video)),
+                             suffix=osp.splitext(self.video)[1] or '.mp4')
             try:
-                os.close(fd)
                 size = (side.shape[1], side.shape[0])
                 vw = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*self.fourcc), self.fps, size)
                 if not vw.isOpened():

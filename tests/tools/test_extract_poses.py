@@ -224,3 +224,28 @@ def test_strict_fails_a_cut_video(tool, world, tmp_path, capsys):
     assert tool.main(args + ['--out', str(tmp_path / 'strict.pkl'), '--strict']) == 2
     assert 'of 12 frames' in capsys.readouterr().err
     assert not (tmp_path / 'strict.pkl').exists()
+
+
+def test_boxes_of_videos_no_input_matches_are_counted_and_named(tool, world, tmp_path, capsys):
+    # before: records for 'b' and 'ghost' were dropped without a word once 'a' matched
+    t = world['truth']
+    ghost = [dict(video='ghost', frame=f, bbox=[1.0, 2.0, 30.0, 60.0], score=0.9,
+                  category_id=1) for f in range(3)]
+    weak = [dict(ghost[0], video='weak', score=0.1)]  # below --det-score-thr: not kept
+    recs = boxes_records('a', t['a'].boxes) + boxes_records('b', t['b'].boxes) + ghost + weak
+    boxes = tmp_path / 'boxes.json'
+    boxes.write_text(json.dumps(recs))
+    n_b = len(boxes_records('b', t['b'].boxes))
+    out = tmp_path / 'a.pkl'
+    args = _args(world, out, src=osp.join(world['clips'], 'a.avi'))
+    args[args.index('--boxes') + 1] = str(boxes)
+    assert tool.main(args) == 0
+    notes = [ln for ln in capsys.readouterr().err.splitlines() if 'match no input' in ln]
+    assert notes == [f'note: --boxes {boxes}: 2 video id(s) match no input, their '
+                     f'{n_b + 3} box(es) unused: \'b\', \'ghost\'']
+
+
+def test_a_shard_does_not_call_the_other_shards_boxes_unmatched(tool, world, tmp_path, capsys):
+    out = tmp_path / 'x.pkl'
+    assert tool.main(_args(world, out, '--shard', '0/2')) in (0, 3)  # bad.mp4 may be here
+    assert 'match no input' not in capsys.readouterr().err

@@ -134,10 +134,33 @@ def _check_args(args):
     if args.det_config and not args.det_config.startswith('mmdet::') \
             and not osp.isfile(args.det_config):
         raise CLIError(f'--det-config {args.det_config}: no such file')
+    # where the results go, checked before any model is built (issue #34)
+    from lowlight_mm.fileio import check_output_location
+    if args.out.endswith(('.pkl', '.pickle')):
+        check_output_location(args.out, '--out', error=CLIError)
+        check_output_location(args.work_dir or osp.splitext(args.out)[0] + '_poses',
+                              '--work-dir' if args.work_dir else '--out (its work dir)',
+                              folder=True, error=CLIError)
+    else:
+        check_output_location(args.out, '--out', folder=True, error=CLIError)
 
 
-def _models(args, video_ids):
-    """The boxes table (or detector) and the pose model the arguments name."""
+def _unused_boxes(boxes, video_ids):
+    """``{video id: boxes kept}`` of the boxes file's videos that match no input.
+
+    Ids are matched as :meth:`BoxTable.key_of` does (whole id or base name).
+    """
+    used = {boxes.key_of(v) for v in video_ids}
+    return {k: sum(len(b) for b in frames.values())
+            for k, frames in sorted(boxes.videos.items()) if k not in used}
+
+
+def _models(args, video_ids, all_ids=None):
+    """The boxes table (or detector) and the pose model the arguments name.
+
+    ``all_ids``: every input's id, this shard's or not (a boxes record of another
+    shard's video is not one that matches no input).
+    """
     boxes = detector = None
     if args.boxes:
         from lowlight_mm.apis.boxes import read_boxes
@@ -145,6 +168,13 @@ def _models(args, video_ids):
                            frame_base=args.frame_base)
         for vid in boxes.missing(video_ids):
             print(f'note: --boxes names no box of video {vid!r}: it gets no person',
+                  file=sys.stderr)
+        unused = _unused_boxes(boxes, all_ids or video_ids)
+        if unused:
+            names = ', '.join(repr(k) for k in list(unused)[:10])
+            more = f' and {len(unused) - 10} more' if len(unused) > 10 else ''
+            print(f'note: --boxes {args.boxes}: {len(unused)} video id(s) match no input, '
+                  f'their {sum(unused.values())} box(es) unused: {names}{more}',
                   file=sys.stderr)
     from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector
     if args.det_config:
@@ -171,6 +201,7 @@ def main(argv=None):
     from lowlight_mm.thresholds.filter import filter_keypoints
     from lowlight_mm.utils.jobs import parse_shard, select_shard
     inputs, split_default = collect_inputs(args.input, args.video_root, args.all_classes)
+    all_ids = [inp.id for inp in inputs]
     split_name = args.split_name or split_default
     shard = parse_shard(args.shard, ExtractInputError) if args.shard else None
     if shard is not None:
@@ -188,7 +219,7 @@ def main(argv=None):
     inputs, errors = assign_labels(inputs, args.labels, args.label)
     labels = {inp.id: inp.label for inp in inputs}
 
-    boxes, detector, pose = _models(args, [inp.id for inp in inputs])
+    boxes, detector, pose = _models(args, [inp.id for inp in inputs], all_ids)
     print(f'extract_poses: pose {pose.path}' +
           (f'; detector {detector.path}' if detector is not None else ''), flush=True)
     # the back-end is part of a result's identity, so a resumed run does not mix them
