@@ -154,3 +154,27 @@ def test_publish_model_in_a_fresh_process(tmp_path):
                          capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     assert 'dropped  message_hub' in res.stdout
+
+
+def test_publish_model_classes_go_into_the_dataset_meta(tmp_path, capsys):
+    # ActionModel and video_actions.py read meta['dataset_meta']['classes'], where
+    # mmengine's Runner keeps the training dataset's metainfo
+    weights = {'cls_head.fc.weight': torch.arange(10.).reshape(5, 2)}
+    src = tmp_path / 'epoch_1.pth'
+    torch.save(dict(meta=dict(epoch=1, dataset_meta=dict(num_classes=5)), state_dict=weights,
+                    optimizer={'state': {}}), str(src))
+    before = open(src, 'rb').read()
+    pub = load_tool('model_converters/publish_model.py')
+    names = ['drink', 'jump', 'pick', 'pour', 'push']
+    assert pub.main([str(src), str(tmp_path / 'pub' / 'act'), '--classes', *names]) == 0
+    path = dict(ln.split(None, 1) for ln in capsys.readouterr().out.splitlines())['path']
+    out = torch.load(path, map_location='cpu', weights_only=False)
+    assert out['meta']['dataset_meta'] == dict(num_classes=5, classes=names)
+    assert out['meta']['epoch'] == 1 and 'optimizer' not in out
+    assert torch.equal(out['state_dict']['cls_head.fc.weight'], weights['cls_head.fc.weight'])
+    assert open(src, 'rb').read() == before  # the training checkpoint is not edited
+    # without --classes the meta is as it was
+    assert pub.main([str(src), str(tmp_path / 'pub' / 'plain')]) == 0
+    path = dict(ln.split(None, 1) for ln in capsys.readouterr().out.splitlines())['path']
+    assert torch.load(path, map_location='cpu', weights_only=False)['meta']['dataset_meta'] == \
+        dict(num_classes=5)
