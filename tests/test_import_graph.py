@@ -21,9 +21,10 @@ DOC = osp.join(ROOT, 'docs', 'architecture.md')
 LAYERS = (
     ('stdlib only', ('lowlight_mm', 'lowlight_mm.version', 'lowlight_mm.utils',
                      'lowlight_mm.fileio', 'lowlight_mm.compat', 'lowlight_mm.checkpoint')),
+    ('torch-free cores', ('lowlight_mm.bridge', 'lowlight_mm.thresholds', 'lowlight_mm.social',
+                          'lowlight_mm.lowlight')),
     ('pure numpy/scipy/cv2', (
-        'lowlight_mm.bridge', 'lowlight_mm.thresholds', 'lowlight_mm.testing',
-        'lowlight_mm.social', 'lowlight_mm.lowlight', 'lowlight_mm.datasets',
+        'lowlight_mm.testing', 'lowlight_mm.datasets',
         'lowlight_mm.datasets.toy', 'lowlight_mm.datasets.toy_actions',
         'lowlight_mm.datasets.toy_videos', 'lowlight_mm.datasets.toy_video_sets',
         'lowlight_mm.datasets.arid', 'lowlight_mm.evaluation')),
