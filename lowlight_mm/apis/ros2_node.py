@@ -245,10 +245,14 @@ def run_live(node: SocialNode, subscriber, max_frames: Optional[int] = None,
             if s is None:
                 if now - last_frame >= warn_every_s and now - last_warn >= warn_every_s:
                     pubs = subscriber.publishers()
+                    other = [] if pubs else subscriber.other_types()
+                    hint = '' if pubs else (
+                        f"; it is published as {', '.join(other)}, which this node does not "
+                        "subscribe to (image_type raw: sensor_msgs/msg/Image, compressed: "
+                        "sensor_msgs/msg/CompressedImage)" if other else
+                        ' (is the camera driver running, on this ROS_DOMAIN_ID?)')
                     log(f'social_node: warning: no frame on {subscriber.topic} ({typename}) '
-                        f'for {now - last_frame:.0f} s; {pubs} publisher(s) matched'
-                        + ('' if pubs else ' (is the camera driver running, on this '
-                                           'ROS_DOMAIN_ID?)'))
+                        f'for {now - last_frame:.0f} s; {pubs} publisher(s) matched{hint}')
                     last_warn, warnings = now, warnings + 1
                 continue
             last_frame = now

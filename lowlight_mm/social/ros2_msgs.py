@@ -45,6 +45,7 @@ import numpy as np
 from ..utils.cli import InputError
 
 __all__ = ['MSG', 'serialize', 'deserialize', 'msgdef', 'idl_type', 'dds_type_name',
+           'ros_type_name',
            'stamp_from_seconds', 'stamp_from_ns', 'stamp_ns', 'Time', 'Duration', 'Header', 'ColorRGBA', 'Point',
            'Quaternion', 'Pose', 'Vector3', 'MapMetaData', 'OccupancyGrid',
            'OccupancyGridUpdate', 'Image', 'CompressedImage', 'RegionOfInterest', 'CameraInfo',
@@ -466,6 +467,15 @@ def dds_type_name(typename: str) -> str:
     """The DDS type name rmw_cyclonedds gives a ROS type (``pkg::msg::dds_::Type_``)."""
     pkg, sub, name = typename.split('/')
     return f'{pkg}::{sub}::dds_::{name}_'
+
+
+def ros_type_name(dds_name: str) -> str:
+    """The ROS type of an rmw DDS type name (``pkg::msg::dds_::Type_`` -> ``pkg/msg/Type``);
+    another name is returned as it is."""
+    parts = dds_name.split('::')
+    if len(parts) == 4 and parts[2] == 'dds_' and parts[3].endswith('_'):
+        return f'{parts[0]}/{parts[1]}/{parts[3][:-1]}'
+    return dds_name
 
 
 _IDL: Dict[str, type] = {}

@@ -20,11 +20,12 @@ frame leaves a gap in the numbers a consumer sees.
 import dataclasses
 import threading
 import time
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 from ..utils.cli import InputError
 from .dds import _dds, _Domain, dds_topic_name
-from .ros2_msgs import CAMERA_INFO_TYPE, COMPRESSED_TYPE, IMAGE_TYPE, idl_type
+from .ros2_msgs import (CAMERA_INFO_TYPE, COMPRESSED_TYPE, IMAGE_TYPE, dds_type_name, idl_type,
+                        ros_type_name)
 
 __all__ = ['ImageSubscriber', 'Sample', 'sensor_qos', 'SENSOR_QOS_TEXT']
 
@@ -85,6 +86,11 @@ class ImageSubscriber:
                 r = sub.DataReader(self._dom.participant, tp, qos=qos)
                 self._readers[name] = r
                 self._ws.attach(core.ReadCondition(r, self._mask))
+            # discovery's writers, to name a camera on this topic with the other type
+            from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+            self._pubs = BuiltinDataReader(self._dom.participant, BuiltinTopicDcpsPublication)
+            self._alive = core.ReadCondition(
+                self._pubs, core.SampleState.Any | core.ViewState.Any | core.InstanceState.Alive)
         except BaseException:
             self._dom.close()
             raise
@@ -151,6 +157,17 @@ class ImageSubscriber:
         """Matched writers on the image topic now."""
         return len(self._readers[self.topic].get_matched_publications())
 
+    def other_types(self) -> List[str]:
+        """ROS types of the live writers on the image topic whose type is not ours (a raw
+        camera on a topic subscribed as compressed, or the reverse): they never match."""
+        want = dds_topic_name(self.topic)
+        ours = dds_type_name(self.typename)
+        found = set()
+        for s in self._pubs.read(N=256, condition=self._alive):
+            if s.topic_name == want and s.type_name != ours:
+                found.add(ros_type_name(s.type_name))
+        return sorted(found)
+
     def close(self):
         """Stop the thread and leave the domain. Safe to call twice."""
         if self._dom.participant is None:
@@ -158,6 +175,7 @@ class ImageSubscriber:
         self._stop.set()
         self._thread.join(timeout=5.0)
         self._readers = {}
+        self._pubs = self._alive = None
         self._dom.close()
 
     def __enter__(self):

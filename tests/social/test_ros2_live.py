@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -160,6 +161,33 @@ def test_subscriber_gives_the_newest_frame_and_counts_the_dropped():
     img[0, 0, 0] = header.stamp.nanosec
     assert np.array_equal(pix, img)   # rgb8 back to the camera's BGR
     assert header.stamp.sec == 1
+
+
+def test_a_camera_of_the_other_type_is_named():
+    """A raw camera on a topic subscribed as compressed never matches (DDS types differ);
+    the subscriber finds it in discovery and names its type, and run_live's warning says so."""
+    from lowlight_mm.apis.ros2_node import run_live
+    topic = f'/cam3_{os.getpid()}/image'
+    sub = ImageSubscriber(topic, 'sensor_msgs/msg/CompressedImage', domain_id=DOMAIN,
+                          loopback=True)
+    cam = Camera(topic)
+    try:
+        deadline = time.monotonic() + 10
+        while not sub.other_types() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sub.other_types() == ['sensor_msgs/msg/Image']
+        assert sub.publishers() == 0 and not cam.writer.get_matched_subscriptions()
+        cam.publish(np.zeros((2, 2, 3), np.uint8), 10**9)
+        logs = []
+        node = SimpleNamespace(stats={})   # no frame reaches it
+        res = run_live(node, sub, duration_s=1.0, warn_every_s=0.3, log=logs.append)
+    finally:
+        cam.close()
+        sub.close()
+    assert res['frames'] == res['received'] == 0 and res['warnings'] >= 1
+    assert f'no frame on {topic} (sensor_msgs/msg/CompressedImage)' in logs[0]
+    assert '0 publisher(s) matched; it is published as sensor_msgs/msg/Image, which this ' \
+           'node does not subscribe to' in logs[0]
 
 
 def test_sink_and_subscriber_share_one_loopback_domain():

@@ -328,3 +328,16 @@ def test_bad_input_is_one_line(clip, tmp_path, capsys):
     bad = _params(tmp_path, clip, camera_heigth=1.0)
     assert tool.main(['--params-file', bad]) == 2
     assert "unknown parameter 'camera_heigth'" in capsys.readouterr().err
+
+
+def test_shipped_params_file_is_the_nodes(clip):
+    """configs/social/social_node.yaml (docs/social.md's robot section) reads as the node's
+    parameters: every name known, every type right, the zoo files it names present."""
+    tool = clip['tool']
+    path = osp.join(ROOT, 'configs/social/social_node.yaml')
+    params = tool.read_params(path)
+    assert set(params) <= set(tool.PARAMS) and len(params) >= 30
+    args = tool.parse_args(['--params-file', path, '--image-type', 'raw'])
+    assert (args.image_type, args.people_topic, args.camera_height) == ('raw', '/people', 1.2)
+    for name in ('pose_config', 'pose_checkpoint', 'action_config', 'action_checkpoint'):
+        assert osp.isfile(osp.join(ROOT, params[name])), name
