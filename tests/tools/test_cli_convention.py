@@ -49,6 +49,7 @@ def _cases(tmp):
                                                 out + '.pkl'],
         'deployment/export_onnx.py': ['pose', miss, miss, out + '.onnx'],
         'misc/repro_fingerprint.py': ['--config', miss, '--out', out + '.json'],
+        'ros2/social_node.py': ['--params-file', miss],
         'misc/update_metafile.py': [out + '.yml', '--config', osp.join(ROOT, 'configs', 'pose',
                                     'td-hm_res18_toy-128x96.py'), '--metrics', miss],
         # No input file: an impossible count is their bad input.
