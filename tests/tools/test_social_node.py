@@ -341,3 +341,37 @@ def test_shipped_params_file_is_the_nodes(clip):
     assert (args.image_type, args.people_topic, args.camera_height) == ('raw', '/people', 1.2)
     for name in ('pose_config', 'pose_checkpoint', 'action_config', 'action_checkpoint'):
         assert osp.isfile(osp.join(ROOT, params[name])), name
+
+
+def test_ctrl_c_during_a_bag_replay_finishes_the_bag(clip, tmp_path):
+    """Ctrl-C at the 4th frame of a bag: run_bag reports it, and close() finishes the
+    output bag, which rosbags reads: the 3 maps sent before it, with their images' stamps.
+    (A stand-in stream: one person at a fixed box, no models.)"""
+    from lowlight_mm.apis.ros2_node import SocialNode, run_bag
+    from lowlight_mm.social.costmap import GridSpec
+
+    class Session:
+        def step(self, frame):
+            if frame.index == 3:
+                raise KeyboardInterrupt
+            return dict(frame=frame.index, time=frame.time, tracks=[dict(
+                id=1, bbox=[150.0, 100.0, 170.0, 200.0], keypoints=None, scores=None,
+                action=None, action_prob=None)])
+
+    class Stream:
+        def session(self):
+            return Session()
+
+    out = tmp_path / 'out.mcap'
+    node = SocialNode(Stream(), GridSpec.from_extent(0.0, -4.0, 8.0, 8.0, 0.1),
+                      camera_height=1.2, camera_pitch=0.3, intrinsics=K, out_bag=str(out))
+    try:
+        res = run_bag(node, clip['bag'], '/camera/image_raw/compressed', log=lambda *a: None)
+    finally:
+        node.close()
+    assert res['interrupted'] and res['frames'] == 3
+    _, msgs = _read_bag(out)
+    people = [m for t, _, m in msgs if t == '/people']
+    assert [_ns(m.header.stamp) for m in people] == clip['stamps'][:3]
+    assert [p.name for m in people for p in m.people] == ['1', '1', '1']
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith('.tmp-')]
