@@ -225,6 +225,10 @@ def _unloadable_cause(path, err):
     if head == b'':
         return 'the file is empty (0 bytes)'
     if head is not None and head.startswith(b'PK'):  # torch >= 1.6 saves zip archives
+        import zipfile
+        if not zipfile.is_zipfile(path):  # no end-of-central-directory record: cut short
+            return (f'a truncated zip archive (it ends after {osp.getsize(path)} bytes, '
+                    'before its central directory: an interrupted copy or download?)')
         text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         if 'central directory' in text or 'failed reading zip archive' in text:
             return f'a truncated or corrupt zip archive ({text.split(". ")[0]})'

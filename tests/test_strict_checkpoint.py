@@ -180,3 +180,19 @@ def test_video_actions_refuses_the_pose_checkpoint_as_action_model(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and 'missing' in err[0]
     assert not (tmp_path / 'ev.jsonl').exists()
+
+
+@pytest.mark.parametrize('keep', [20_000, 100_000, -100])
+def test_a_checkpoint_cut_anywhere_is_called_truncated(tmp_path, keep):
+    # before: a cut early in the archive gave "a zip archive torch cannot read
+    # ([Errno 22] Invalid argument)", which does not say what is wrong with the file
+    from lowlight_mm.checkpoint import read_checkpoint
+    from lowlight_mm.utils.cli import InputError
+    data = open(ACT_CKPT, 'rb').read()
+    bad = tmp_path / 'epoch_1.pth'
+    bad.write_bytes(data[:keep])
+    with pytest.raises(InputError) as e:
+        read_checkpoint(str(bad))
+    msg = str(e.value)
+    assert '\n' not in msg and str(bad) in msg and 'truncated zip archive' in msg
+    assert f'ends after {len(data[:keep])} bytes' in msg
