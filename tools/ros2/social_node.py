@@ -206,6 +206,9 @@ def _check(args):
         raise CLIError(f"image_type must be 'raw' or 'compressed', got {args.image_type!r}")
     if args.input_bag and not os.path.exists(args.input_bag):
         raise CLIError(f'input_bag {args.input_bag}: no such bag')
+    if args.output_bag and os.path.exists(args.output_bag):  # before the models load
+        raise CLIError(f'{args.output_bag}: the output bag exists already; give a new path '
+                       '(ros2 bag record refuses it too)')
     if args.threads < 1 or args.costmap_every < 1 or args.full_every < 1:
         raise CLIError('threads, costmap_every and full_every must be >= 1')
 
