@@ -196,3 +196,11 @@ def test_a_checkpoint_cut_anywhere_is_called_truncated(tmp_path, keep):
     msg = str(e.value)
     assert '\n' not in msg and str(bad) in msg and 'truncated zip archive' in msg
     assert f'ends after {len(data[:keep])} bytes' in msg
+
+
+def test_a_missing_checkpoint_file_is_one_line(tmp_path, capsys):
+    rc = load_tool('test.py').main([POSE_CFG, str(tmp_path / 'nope.pth'),
+                                    '--work-dir', str(tmp_path / 'wd')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith('test: error: ')
+    assert 'nope.pth' in err[0] and 'not found' in err[0]

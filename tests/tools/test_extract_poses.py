@@ -249,3 +249,16 @@ def test_a_shard_does_not_call_the_other_shards_boxes_unmatched(tool, world, tmp
     out = tmp_path / 'x.pkl'
     assert tool.main(_args(world, out, '--shard', '0/2')) in (0, 3)  # bad.mp4 may be here
     assert 'match no input' not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('bad', ['NaN', 'Infinity'])
+def test_a_non_finite_box_is_refused_naming_the_record(tool, world, tmp_path, capsys, bad):
+    recs = json.dumps(boxes_records('a', world['truth']['a'].boxes)[:2])
+    i = recs.index('"bbox": [') + len('"bbox": [')
+    boxes = tmp_path / 'nan.json'
+    boxes.write_text(recs[:i] + bad + ', ' + recs[i:].split(', ', 1)[1])  # record 0's x
+    args = _args(world, tmp_path / 'x.pkl')
+    args[args.index('--boxes') + 1] = str(boxes)
+    assert tool.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{boxes}: record 0, field 'bbox'" in err[0] and 'finite' in err[0]
