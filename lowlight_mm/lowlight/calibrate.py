@@ -40,8 +40,8 @@ import numpy as np
 
 from . import isp, stats as st
 
-__all__ = ['calibrate', 'simulate', 'compare', 'source_frames', 'TOLERANCES',
-           'target_stats']
+__all__ = ['calibrate', 'fit_exposure', 'simulate', 'compare', 'source_frames',
+           'TOLERANCES', 'target_stats', 'CAST_KEPT']
 
 #: goals of issue #27: relative errors of the per-channel mean, std and the
 #: noise-level curve (over the intensities both cover).
@@ -238,6 +238,71 @@ def _sig(x, digits=5):
     return float(f'{x:.{digits}g}')
 
 
+#: share of the target's colour cast that a target preset keeps (ARID v1.5's
+#: own cast, R 9 % above the channels' average, would break the 5 % goal;
+#: 40 % of it keeps every channel within 10 % of the target's mean).
+CAST_KEPT = 0.4
+
+
+def fit_exposure(target, sources, preset='arid', seeds=(0, ), cast_kept=CAST_KEPT,
+                 max_iter=6, keys=None, log=None):
+    """Fit a target preset's auto-exposure targets (:func:`.isp.expose`) so
+    that its twins, noise included, have ``target``'s statistics.
+
+    :func:`.isp.expose` meets its noise-free targets on every image; the
+    noise then lifts the mean and the std by about the same share on any
+    image (the exposure sets the signal level the noise is added to). A
+    fixed-point iteration divides that share out: each channel's mean target
+    by the twins' mean over the goal, the std/mean target likewise.
+
+    Args:
+        target: see :func:`target_stats`.
+        sources (list[np.ndarray]): (H, W, 3) uint8 RGB day images.
+        preset (str): a preset with ``exposure`` (its other ranges stay).
+        seeds (list[int]): the twins of these seeds are pooled.
+        cast_kept (float): the goal's channel means are the target's average
+            plus this share of each channel's deviation from it.
+        max_iter (int): rounds at most (stops when the means are within 1 %
+            and the std within 2 %).
+        keys (list, optional): the sources' keys (see :func:`simulate`).
+        log (callable, optional): called with one line per round.
+
+    Returns:
+        dict: ``exposure`` (the fitted 4 targets), ``goal`` (mean, std),
+        ``twin`` (mean, std), ``errors`` (relative, against ``goal``),
+        ``iterations``.
+    """
+    tgt = target_stats(target)
+    t_mean, t_std = np.asarray(tgt['mean'], float), np.asarray(tgt['std'], float)
+    goal = t_mean.mean() + cast_kept * (t_mean - t_mean.mean())
+    goal_cv = t_std.mean() / t_mean.mean()
+    base = isp.resolve_ranges(preset)
+    if not base.get('exposure'):
+        raise ValueError(f'preset {preset!r} has no exposure targets to fit')
+    sources = source_frames(sources)
+    ae = np.concatenate([goal, [goal_cv]])
+    for it in range(1, max_iter + 1):
+        full = dict(base, exposure=tuple(_sig(v) for v in ae))
+        twins = [t for sd in seeds for t in simulate(sources, full, sd, keys)]
+        m, sd_ = st.channel_stats(twins)
+        err_m, err_cv = m / goal - 1, (sd_.mean() / m.mean()) / goal_cv - 1
+        if log:
+            log(f'fit_exposure: round {it}: mean err {np.round(err_m, 4).tolist()}, '
+                f'std/mean err {err_cv:.4f}')
+        if np.abs(err_m).max() < 0.01 and abs(err_cv) < 0.02:
+            break
+        # The level in full steps, the channels' balance in half steps: the
+        # chroma noise reduction couples the channels (a channel's output is
+        # the luma plus its blurred chroma), full steps there oscillate.
+        level = float(np.mean(err_m))
+        ae[:3] = ae[:3] / ((1 + level) * (1 + 0.5 * (err_m - level)))
+        ae[3] = ae[3] / (1 + err_cv)
+    return dict(exposure=[_sig(v) for v in ae], goal=dict(mean=goal.tolist(),
+                std=(goal * goal_cv).tolist()),
+                twin=dict(mean=m.tolist(), std=sd_.tolist()),
+                errors=dict(mean=err_m.tolist(), cv=float(err_cv)), iterations=it)
+
+
 def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
               max_iter=8, fit_noise=True, fit_black=True, keys=None, log=None,
               seeds=None):
@@ -248,7 +313,9 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         sources (list[np.ndarray]): (H, W, 3) uint8 RGB day images, e.g. the
             first 20 of the dataset to convert.
         preset (str): the starting preset; its other ranges (gamma, gains,
-            bits, ``chroma_nr``) stay.
+            bits, ``chroma_nr``) stay. A target preset's auto-exposure
+            (``exposure``) is turned off in the fitted ranges: they are a
+            fixed-range camera fitted to ``sources``.
         ranges (dict, optional): overrides of the preset to start from.
         seed (int): the fit's seed.
         seeds (list[int], optional): fit the twins of all these seeds,
@@ -318,6 +385,10 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
                  black=_sig(min(v['beta'] * c, _BLACK_MAX)),
                  tint=tuple(_sig(t) for t in np.exp(v['log_tint'])),
                  chroma_nr=int(base.get('chroma_nr', 0)))
+        if base.get('exposure'):
+            # a target preset: the fitted fixed ranges replace its
+            # auto-exposure (which would reset darkness, black and tint)
+            r['exposure'] = ()
         if with_noise:
             a = math.exp(v['log_a'])
             # shot * a; read follows on Brooks et al.'s line (read_line kept).

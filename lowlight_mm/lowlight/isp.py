@@ -67,6 +67,7 @@ is exactly the one above (and so are the outputs of the other presets):
 import hashlib
 import math
 import numbers
+import threading
 
 import cv2
 import numpy as np
@@ -74,7 +75,7 @@ import numpy as np
 __all__ = [
     'DEFAULT_RANGES', 'OPTIONAL_RANGES', 'ARID_STATS', 'LUMA709', 'PRESETS',
     'resolve_ranges', 'derive_rng',
-    'sample_params', 'apply', 'apply_reference', 'synthesize',
+    'sample_params', 'expose', 'apply', 'apply_reference', 'synthesize',
     'inverse_tonemap', 'rgb2cam_matrix', 'normal_noise', 'XYZ2CAMS',
     'RGB2XYZ'
 ]
@@ -113,8 +114,10 @@ DEFAULT_RANGES = dict(
 
 # Keys a preset or override may set but DEFAULT_RANGES leaves out, so that
 # the resolved ranges, parameters and outputs of the presets without them do
-# not change (see the module doc). Values: what "off" means.
-OPTIONAL_RANGES = dict(tint=(1.0, 1.0, 1.0), chroma_nr=0, black=0.0)
+# not change (see the module doc). Values: what "off" means. ``exposure``:
+# the auto-exposure targets of a target preset (see :func:`expose`), empty
+# for a fixed-range camera.
+OPTIONAL_RANGES = dict(tint=(1.0, 1.0, 1.0), chroma_nr=0, black=0.0, exposure=())
 
 # Published dataset statistics, per RGB channel over full scale: the
 # normalisation constants of ARID v1.0 in its authors' code
@@ -129,27 +132,50 @@ ARID_STATS = {
                        (0.0796, 0.0739, 0.0725)))),
 }
 
-# Milder or more extreme darkness; each overrides some DEFAULT_RANGES keys.
+# Two kinds of preset, each overriding some DEFAULT_RANGES keys:
+#
+# * fixed-range presets (default, mild, dark, extreme, and the *-fixed ones):
+#   the darkness k is drawn from a fixed range, so a twin's brightness
+#   follows its source's;
+# * target presets (arid, arid15): ``exposure`` sets k, the black point and
+#   a white balance per image from the image's own histogram (:func:`expose`),
+#   so the twins land on a target's statistics whatever the source's
+#   brightness and colour balance, as a camera at the end of its exposure
+#   range films frames of about the same low mean whatever the scene.
 PRESETS = {
     'default': {},
     'mild': dict(darkness_range=(0.15, 0.6), shot_range=(1e-4, 0.004)),
     'dark': dict(darkness_range=(0.01, 0.1), shot_range=(1e-3, 0.012)),
     'extreme': dict(darkness_range=(0.003, 0.03), shot_range=(4e-3, 0.02),
                     bits=(12, )),
-    # ARID_STATS's mean and std, fitted by lowlight_mm.lowlight.calibrate
-    # (spread 3) on the 400 images of the toy train split, by the
-    # coco_to_night.py --calibrate-to command of docs/data_preparation.md:
-    # 'arid' on the twins of seeds 0-3 pooled (--calibrate-seeds 4),
-    # 'arid15' on seed 0's. No noise curve is published:
-    # the shot noise is fixed at (3e-4, 3e-3), the middle of Brooks et al.'s
+    # Target presets: ``exposure`` is ARID_STATS's mean (40 % of its colour
+    # cast kept: ARID v1.5's own is 9 %, the goal allows 5 %) and std/mean
+    # ratio, with the twins' noise (:func:`expose` models its lift of the
+    # mean; these targets correct what the models leave, a few percent),
+    # fitted by lowlight_mm.lowlight.calibrate.fit_exposure on the 400
+    # images of the toy train split, seeds 0-1 pooled (the command is in
+    # docs/data_preparation.md); checked on real photographs in
+    # tests/lowlight/test_target_presets.py. No noise curve is published:
+    # the shot noise is drawn in (3e-4, 3e-3), the middle of Brooks et al.'s
     # log range (visible in the shadows, not dominating them), read noise on
-    # their line.
-    'arid': dict(darkness='loguniform', darkness_range=(0.014741, 0.13267),
-                 black=0.0071956, tint=(1.0182, 1.0301, 0.95347), chroma_nr=9,
+    # their line, both scaled with the gamma drawn (:func:`expose`).
+    'arid': dict(exposure=(0.078133, 0.076333, 0.075479, 1.2767), chroma_nr=9,
                  shot_range=(3e-4, 3e-3)),
-    'arid15': dict(darkness='loguniform', darkness_range=(0.0024113, 0.021701),
-                   black=0.0014116, tint=(1.1106, 1.0049, 0.89599), chroma_nr=9,
+    'arid15': dict(exposure=(0.044122, 0.044229, 0.041149, 1.2238), chroma_nr=9,
                    shot_range=(3e-4, 3e-3)),
+    # What 'arid' and 'arid15' were until they became targets: fixed ranges
+    # fitted by lowlight_mm.lowlight.calibrate (spread 3) on the 400 images
+    # of the toy train split ('arid' on seeds 0-3 pooled, 'arid15' on seed
+    # 0's). They meet ARID's statistics on the toy world only (a bright set
+    # gets brighter twins, a reddish one red ones). The zoo's M_a checkpoint
+    # was trained on 'arid15' as it was: its config names 'arid15-fixed' to
+    # train the same twins again.
+    'arid-fixed': dict(darkness='loguniform', darkness_range=(0.014741, 0.13267),
+                       black=0.0071956, tint=(1.0182, 1.0301, 0.95347), chroma_nr=9,
+                       shot_range=(3e-4, 3e-3)),
+    'arid15-fixed': dict(darkness='loguniform', darkness_range=(0.0024113, 0.021701),
+                         black=0.0014116, tint=(1.1106, 1.0049, 0.89599), chroma_nr=9,
+                         shot_range=(3e-4, 3e-3)),
 }
 
 _PAIR_KEYS = ('gamma_range', 'red_range', 'blue_range', 'darkness_range',
@@ -189,6 +215,10 @@ def resolve_ranges(preset='default', **overrides):
     if 'chroma_nr' in r and (int(r['chroma_nr']) != r['chroma_nr']
                              or r['chroma_nr'] < 0):
         raise ValueError(f'chroma_nr must be an int >= 0, got {r["chroma_nr"]}')
+    if r.get('exposure') and (len(r['exposure']) != 4 or min(r['exposure']) <= 0
+                              or max(r['exposure'][:3]) >= 1):
+        raise ValueError('exposure must be 4 positive numbers (mean R, G, B in '
+                         f'(0, 1), std/mean), or empty; got {r["exposure"]}')
     for k, v in r.items():
         if isinstance(v, list):
             r[k] = tuple(v)
@@ -293,9 +323,9 @@ def sample_params(rng, preset='default', **ranges):
     # Fixed camera settings, no draw: the presets without them keep their
     # random streams and parameters.
     for key in OPTIONAL_RANGES:
-        if key in r:
+        if key in r and (key != 'exposure' or r[key]):
             v = r[key]
-            out[key] = [float(t) for t in v] if key == 'tint' else \
+            out[key] = [float(t) for t in v] if key in ('tint', 'exposure') else \
                 (int(v) if key == 'chroma_nr' else float(v))
     return out
 
@@ -305,6 +335,262 @@ def _truncnorm(rng, mean, std, lo, hi):
     from scipy.special import ndtr, ndtri
     a, b = ndtr((lo - mean) / std), ndtr((hi - mean) / std)
     return float(np.clip(mean + std * ndtri(rng.uniform(a, b)), lo, hi))
+
+
+# ---------------------------------------------------------------------------
+# Auto-exposure of the target presets.
+# ---------------------------------------------------------------------------
+_AE_PIXELS = 1 << 12  # the histograms read at most about this many pixels
+# Histogram bins: every level below 32 (the dark tones, where x ** gamma
+# is steep and the images of a dark scene sit), 7 levels a bin above: 64
+# bins. Bins of 4 levels throughout moved a star field's twin mean by 8 %.
+_AE_EDGES = np.concatenate([np.arange(32), np.arange(32, 256, 7)])
+_AE_COUNTS = np.diff(np.append(_AE_EDGES, 256))
+_AE_BINS = len(_AE_EDGES)
+_AE_GRID = 33  # candidates of the black point's 1-D solve
+_AE_CRUSH = 0.9  # the black point leaves at least 10 % of the pixels lit
+_AE_TINT = (0.125, 8.0)  # the white balance stays within 3 stops a channel
+_GAMMA_REF = 2.75  # the middle of DEFAULT_RANGES' gamma_range
+
+
+def _histograms(img, channel_order):
+    """(3, _AE_BINS) float64 fractions of each channel's 8-bit values (the
+    bins of ``_AE_EDGES``), RGB order, read on every ``step``-th row and
+    column (at most about ``_AE_PIXELS`` pixels)."""
+    step = max(1, math.ceil(math.sqrt(img.shape[0] * img.shape[1] / _AE_PIXELS)))
+    sub = np.ascontiguousarray(img[::step, ::step])
+    if sub.dtype != np.uint8:
+        sub = cv2.convertScaleAbs(sub, alpha=255.0)  # rounds, saturates
+    h = np.stack([cv2.calcHist([sub], [c], None, [256], [0, 256]).reshape(-1)
+                  for c in range(3)]).astype(np.float64)
+    h = np.add.reduceat(h, _AE_EDGES, axis=1)
+    h /= max(h[0].sum(), 1.0)
+    return h[::-1] if channel_order == 'bgr' else h
+
+
+def _black_threshold(lin, hist, gamma, cv, mean):
+    """The black point, as a threshold ``u`` in the image's linear units,
+    and the exposure scale ``s`` that go with the std/mean ratio ``cv`` and
+    the mean ``mean`` of the output ``((s lin - u s)_+ / (1 - u s)) ** (1 / g)``.
+
+    The ratio does not depend on ``s``, and it grows with ``u`` (more of the
+    image crushed to black): it is read on a grid of candidate thresholds
+    up to the ``_AE_CRUSH`` quantile and interpolated (``u = 0`` when the
+    image's own ratio is at least ``cv``). Given ``u``, the mean is
+    ``(s / (1 - u s)) ** (1 / g) * m1(u)`` with ``m1(u) = sum h (lin -
+    u)_+ ** (1 / g)``: ``s = a / (1 + u a)``, ``a = (mean / m1) ** g``. A
+    camera cannot expose beyond the day frame (``s <= 1``): where the ratio
+    would need more, the threshold stops where ``s`` reaches 1 (a flat,
+    low-contrast image keeps its mean and gets less contrast).
+
+    Returns:
+        tuple[float, float]: ``(u, s)``.
+    """
+    cdf = np.cumsum(hist)
+    top = int(np.searchsorted(cdf, _AE_CRUSH))
+    grid = np.concatenate([[0.0], lin[np.linspace(0, top, _AE_GRID - 1).astype(int)]])
+    d = lin.astype(np.float32)[None] - grid.astype(np.float32)[:, None]
+    np.maximum(d, 0.0, out=d)
+    d = _powf(d, 1.0 / gamma)
+    h = hist.astype(np.float32)
+    m1, m2 = (d @ h).astype(np.float64), (np.square(d) @ h).astype(np.float64)
+    lit = m1 > 0
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
+        ratio = np.where(lit, np.sqrt(np.maximum(m2 / np.square(m1) - 1.0, 0.0)), np.inf)
+        a = np.where(lit, (mean / m1) ** gamma, np.inf)
+        scale = a / (1.0 + grid * a)
+    ratio = np.maximum.accumulate(ratio)
+    scale = np.maximum.accumulate(np.where(np.isfinite(scale), scale, np.inf))
+    if not (lit[0] and scale[0] <= 1.0):  # too dark for any black point
+        return 0.0, 1.0
+    # the largest grid index still allowed (ratio <= cv and s <= 1), then
+    # interpolate towards the next point on whichever limit comes first.
+    j = min(int(np.searchsorted(ratio, cv)), int(np.searchsorted(scale, 1.0, 'right')))
+    if j == 0:
+        return 0.0, float(scale[0])
+    if j >= len(grid):
+        return float(grid[-1]), float(scale[-1])
+    # past the last lit candidate (a flat image: every pixel crushed) the
+    # threshold stays on the last lit one
+    f = 1.0 if lit[j] else 0.0
+    if np.isfinite(ratio[j]) and ratio[j] > ratio[j - 1]:
+        f = min(f, (cv - ratio[j - 1]) / (ratio[j] - ratio[j - 1]))
+    if np.isfinite(scale[j]) and scale[j] > scale[j - 1]:
+        f = min(f, (1.0 - scale[j - 1]) / (scale[j] - scale[j - 1]))
+    f = float(np.clip(f, 0.0, 1.0))
+    u = float(grid[j - 1] + f * (grid[j] - grid[j - 1]))
+    m1u = float(_powf(np.maximum(lin - u, 0.0).astype(np.float32), 1.0 / gamma).reshape(-1)
+                @ hist)
+    au = (mean / m1u) ** gamma
+    return u, float(min(au / (1.0 + u * au), 1.0))
+
+
+def _powf(x, e):
+    """``x ** e`` for non-negative float32 ``x``, as ``exp(e log x)`` (2.5x
+    cv2.pow's speed, 7x numpy's, on these small arrays; cv2.log of 0 is a
+    large negative number, whose exp is 0)."""
+    y = cv2.log(x)
+    y *= np.float32(e)
+    return cv2.exp(y, y)
+
+
+def expose(img, params, channel_order='rgb'):
+    """Set a target preset's darkness, black point and white balance for one
+    image, as a camera's auto-exposure and auto white balance would.
+
+    Without noise the chain maps a pixel's channel value ``v`` to
+    ``((tint_c k lin(v) - black)_+ / (1 - black)) ** (1 / gamma)``, with
+    ``lin`` the unprocessing of step 1 (the colour matrices and gains cancel
+    out), so the output's per-channel mean is a function of the image's
+    channel histograms alone. From them, with ``(m_r, m_g, m_b, cv) =
+    params['exposure']``:
+
+    1. the black point, as a threshold in the image's linear units, for the
+       std/mean ratio ``cv`` over all channels (:func:`_black_threshold`);
+    2. the scale for the channels' average mean ``(m_r + m_g + m_b) / 3``,
+       in closed form given the threshold;
+    3. the noise at the target's level (shot and read noise scaled with
+       the gamma drawn, below);
+    4. each channel's scale for its mean ``m_c`` *with that noise*
+       (:func:`_noisy_scales`: the noise lifts the mean of dark frames by
+       5-100 %, by a share that depends on the image), whose average is
+       ``k`` and ratios ``tint`` (clipped to ``_AE_TINT``).
+
+    The std/mean ratio is met without the noise, which raises it: the
+    preset's ``cv`` allows for that, and the means for what the models
+    leave (fitted on the toy world's images,
+    :func:`lowlight_mm.lowlight.calibrate.fit_exposure`).
+
+    Args:
+        img (np.ndarray): (H, W, 3) uint8, or float32 in [0, 1].
+        params (dict): from :func:`sample_params`, with ``exposure``.
+        channel_order (str): 'rgb' or 'bgr'.
+
+    Returns:
+        dict: a copy of ``params`` with ``k``, ``black`` and ``tint`` set for
+        this image and ``exposure`` moved to ``exposure_target`` (so
+        :func:`apply` replays it as it is); ``params`` itself when it has no
+        ``exposure``.
+    """
+    target = params.get('exposure')
+    if not target:
+        return params
+    _check_image(img)
+    gamma = float(params['gamma'])
+    means = np.asarray(target[:3], np.float64)
+    # each bin's linear value: the mean of its levels'
+    lin = np.add.reduceat(_input_lut(gamma).astype(np.float64), _AE_EDGES) / _AE_COUNTS
+    hist = _histograms(img, channel_order)
+    u, s = _black_threshold(lin, hist.mean(0), gamma, float(target[3]), means.mean())
+    black = u * s
+    # The noise at the target's level: the raw signal under a mean output m
+    # is about m ** gamma, which the random gamma moves by 10x (2 to 3.5);
+    # the noise moves with it (shot variance ~ r, read ~ r**2), so that the
+    # twins' signal-to-noise ratio is the camera's at the target, whatever
+    # the gamma drawn (the reference: the middle of the gamma range).
+    r = float(means.mean() ** (gamma - _GAMMA_REF))
+    shot, read = float(params['shot']) * r, float(params['read']) * r * r
+    scales = _noisy_scales(lin, hist, gamma, black, means, s, params, shot, read)
+    k = float(min(scales.mean(), 1.0))
+    tint = np.clip(scales / scales.mean(), *_AE_TINT)
+    out = {key: v for key, v in params.items() if key != 'exposure'}
+    out.update(k=k, black=float(black), tint=[float(t) for t in tint],
+               shot=shot, read=read, exposure_target=[float(t) for t in target])
+    return out
+
+
+# Standard normal quadrature of the noise model: 9 points on [-4, 4]
+# (trapezoid weights of the density, normalised; the output curve has a
+# kink at the black point, where Gauss-Hermite nodes would be inaccurate).
+_AE_Z = np.linspace(-4.0, 4.0, 9)
+_AE_ZW = np.exp(-0.5 * _AE_Z ** 2)
+_AE_ZW /= _AE_ZW.sum()
+
+
+def _noisy_mean(lin, hist, gamma, black, scales, a=None, b=None):
+    """Per-channel output means ``sum_v hist_c(v) E f((s_c lin(v) + sigma z
+    - black) / (1 - black))``, ``f(u) = max(u, 0) ** (1 / gamma)``, with
+    ``sigma**2 = a_c y + b_c`` at the signal ``y = s_c lin(v)`` and the
+    expectation over ``z ~ N(0, 1)`` by quadrature; without ``a`` the
+    noise-free means."""
+    y = scales[:, None] * lin[None]  # (3, bins)
+    inv_w = 1.0 / (1.0 - black)
+    if a is None:
+        u = np.maximum((y - black) * inv_w, 0.0)
+        return np.einsum('cv,cv->c', hist, u ** (1.0 / gamma))
+    sig = np.sqrt(np.maximum(a[:, None] * y + b[:, None], 0.0))
+    u = (y[..., None] + sig[..., None] * _AE_Z - black) * inv_w
+    np.maximum(u, 0.0, out=u)
+    return np.einsum('cv,cvz,z->c', hist, u ** (1.0 / gamma), _AE_ZW)
+
+
+def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=2):
+    """Per-channel linear scales ``s_c`` whose output means *with the
+    noise* are ``means`` (:func:`_noisy_mean`), from the common scale ``s0``.
+
+    The noise is added to the raw signal and rectified by the black point
+    and the concave output curve: it lifts the mean, by a share that grows
+    as the signal falls (ARID v1.5's level: 30-100 %) and depends on the
+    image (how much of it sits near the black point). The model: at a
+    channel's processed signal ``y`` the pixel has the image's mean colour
+    ``mu`` (raw: ``inv_j (rgb2cam mu)_j y / (mu_c tint_c)``), raw variance
+    ``raw * shot + read`` plus the quantisation's ``1 / (12 levels**2)``,
+    carried to the output channel by the processing matrix ``P = diag(tint)
+    cam2rgb diag(gains)``, or by its luma row ``LUMA709 P`` where chroma_nr
+    filters the chroma (the chroma noise left is under 2 % of its
+    variance). ``steps`` secant steps on ``log s`` per channel (the first
+    with the noise-free slope ``1 / gamma``), within ``_AE_TINT`` of
+    ``s0``.
+    """
+    rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
+    gains = _gains(params)
+    inv = 1.0 / gains
+    cam2rgb_g = np.linalg.inv(rgb2cam) * gains[None, :]
+    nr = int(params.get('chroma_nr', 0))
+    q = 1.0 / (12.0 * (2.0 ** int(params['bits']) - 1) ** 2)
+    # raw_j = k inv_j (rgb2cam lin)_j, the pixel's colour taken as the
+    # image's mean colour mu scaled to the channel's value: lin = mu y /
+    # (mu_c s_c), s_c = tint_c k.
+    mu = hist @ lin
+    ratio = (rgb2cam @ mu)[None, :] / np.maximum(mu, 1e-12)[:, None]  # (c, j)
+    goal = np.log(means)
+    lo, hi = math.log(s0 * _AE_TINT[0]), math.log(s0 * _AE_TINT[1])
+
+    def log_mean(x, noisy):
+        sc = np.exp(x)
+        if noisy:
+            tint = sc / sc.mean()
+            p = tint[:, None] * cam2rgb_g
+            if nr:
+                p = np.repeat((LUMA709 @ p)[None], 3, axis=0)
+            w2 = np.square(p)
+            a = shot * np.einsum('cj,j,cj->c', w2, inv, ratio) / tint
+            b = (read + q) * w2.sum(axis=1)
+            return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc, a, b), 1e-12))
+        return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc), 1e-12))
+
+    def secant(x0, m0, x1, m1):
+        dm = m1 - m0
+        ok = np.abs(dm) > 1e-9
+        slope = np.clip(np.where(ok, (x1 - x0) / np.where(ok, dm, 1.0), gamma), 0.0, 4.0 * gamma)
+        return np.clip(x1 + slope * (goal - m1), lo, hi)
+
+    # the noise-free solution first (a step with the slope 1 / gamma of the
+    # curve without black point, one secant step), then ``steps`` secant
+    # steps with the noise from there
+    x0 = np.full(3, math.log(s0))
+    m0 = log_mean(x0, False)
+    x1 = np.clip(x0 + gamma * (goal - m0), lo, hi)
+    m1 = log_mean(x1, False)
+    x = secant(x0, m0, x1, m1)
+    m = log_mean(x, True)
+    x_prev, m_prev = x, m
+    x = np.clip(x + (x1 - x0) / np.where(np.abs(m1 - m0) > 1e-9, m1 - m0, 1.0 / gamma)
+                * (goal - m), lo, hi)
+    for _ in range(steps - 1):
+        m = log_mean(x, True)
+        x, x_prev, m_prev = secant(x_prev, m_prev, x, m), x, m
+    return np.exp(x)
 
 
 # ---------------------------------------------------------------------------
@@ -385,6 +671,7 @@ def apply_reference(img, params, rng, channel_order='rgb'):
         np.ndarray: (H, W, 3), the input's dtype.
     """
     _check_image(img)
+    params = expose(img, params, channel_order)
     x = img.astype(np.float64) / 255.0 if img.dtype == np.uint8 else \
         img.astype(np.float64)
     if channel_order == 'bgr':
@@ -512,33 +799,31 @@ def _log_index():
     return _LOG_INDEX[0]
 
 
-def _output_lut(gamma, black=0.0):
-    """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``
-    (with a black point ``b``: ``x`` replaced by ``(x - b) / (1 - b)``).
+def _output_lut(gamma):
+    """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``.
 
     16 bits, because the darkest tones matter most here: above index 8 one
     index step moves the output by under one level even for gamma 3.5. The
     gamma changes with every image, so the LUT is built as
     ``exp(log(x) / g)`` on a log table made once (3 vector passes, about 2.5x
-    faster than ``x ** (1 / g)``).
+    faster than ``x ** (1 / g)``). A black point is not in the LUT: it is an
+    affine map of the index (:func:`_index_map`), so that the LUT stays the
+    same for every black point.
     """
     def make():
         t = np.multiply(_log_index(), np.float32(1.0 / gamma))
         cv2.exp(t, t)
         return cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)  # rounds, saturates
-    if black:
-        return _cached(('out', gamma, black), lambda: _black_lut(gamma, black))
     return _cached(('out', gamma), make)
 
 
-def _black_lut(gamma, black):
-    """:func:`_output_lut` with the black point ``black``: the plain LUT read
-    at the index of ``(x - b) / (1 - b)`` (built for every image, so a
-    gather, not a power; the index rounding is the LUT's own 16 bits)."""
-    i = np.arange(1 << _OUT_BITS, dtype=np.float32)
-    idx = cv2.addWeighted(i, 1.0 / (1.0 - black), i, 0.0, -black * _U16_MAX / (1.0 - black),
-                          dtype=cv2.CV_16U)  # rounds, saturates to [0, 2**16 - 1]
-    return np.take(_output_lut(gamma), idx.reshape(-1))
+def _index_map(black):
+    """``(scale, offset)`` of the output LUT's index of a linear value ``x``
+    with the black point ``b``: ``index = scale * x + offset`` is
+    ``(2**16 - 1) (x - b) / (1 - b)``; the saturating uint16 conversion
+    clips it to the LUT (the black crush below ``b``)."""
+    scale = _U16_MAX / (1.0 - black)
+    return scale, -black * scale
 
 
 def _check_image(img):
@@ -560,12 +845,20 @@ def apply(img, params, rng, channel_order='rgb'):
     Matches :func:`apply_reference` to within one 8-bit level when noise is
     off; with noise, the noise values come from :func:`normal_noise`. Large
     images are processed in blocks of rows; the noise is drawn block by
-    block from ``rng``, so results depend only on the inputs.
+    block from ``rng``, so results depend only on the inputs. A target
+    preset's parameters are exposed for this image first (:func:`expose`).
+
+    The steps, each a function: :func:`_unprocess` (1-2),
+    :func:`_add_noise` (3), :func:`_quantise` (4), then step 5 as one
+    fused uint16 pass for 8-bit outputs (:func:`_process_to_index`), or
+    :func:`_process` and :func:`_output_curve`; with ``chroma_nr`` the
+    processed blocks are kept (signed) and :func:`_finish_signed` filters
+    the chroma over the whole image.
 
     Args:
         img (np.ndarray): (H, W, 3) uint8 in [0, 255] or float32 in [0, 1];
             not modified.
-        params (dict): from :func:`sample_params`.
+        params (dict): from :func:`sample_params` (or :func:`expose`).
         rng (np.random.Generator): the noise source.
         channel_order (str): 'rgb' or 'bgr' (what cv2/mmcv load).
 
@@ -578,7 +871,62 @@ def apply(img, params, rng, channel_order='rgb'):
                          f'{channel_order!r}')
     if not img.flags.c_contiguous:
         img = np.ascontiguousarray(img)
-    gamma = float(params['gamma'])
+    params = expose(img, params, channel_order)
+    c = _chain_constants(params, channel_order)
+    h, w = img.shape[:2]
+    rows = max(1, _BLOCK_PIXELS // max(w, 1))
+    if c['nr']:
+        # The box filter spans block borders: blocks give the signed linear
+        # image, chroma and the output curve run on the whole of it.
+        lin = _scratch('signed', img.shape, np.float32)
+        for y in range(0, h, rows):
+            _apply_block(img[y:y + rows], c, rng, lin[y:y + rows])
+        return _finish_signed(lin, img.dtype, c['gamma'], c['from_ycc'], c['nr'],
+                              c['black'], rows)
+    if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
+        out = np.empty(img.shape, np.uint8)
+        for y in range(0, h, rows):
+            _apply_block(img[y:y + rows], c, rng, out[y:y + rows])
+        return out
+    if rows >= h:
+        return _apply_block(img, c, rng)
+    out = np.empty(img.shape, img.dtype)
+    for y in range(0, h, rows):
+        out[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
+    return out
+
+
+# Scratch arrays of the fast path, reused from call to call (per thread).
+# Fresh temporaries of a few hundred kB each cost page faults on every call
+# wherever malloc hands them back to the system in between (glibc's mmap and
+# trim thresholds): that tripled the time of a 256x192 crop in one process
+# and not in another. Arrays over _SCRATCH_MAX values are not kept.
+_SCRATCH = threading.local()
+_SCRATCH_MAX = 1 << 22
+
+
+def _scratch(name, shape, dtype):
+    """An uninitialised C-contiguous array of ``shape`` and ``dtype``, a view
+    of this thread's scratch array ``name`` (grown as needed); a fresh array
+    when it is larger than ``_SCRATCH_MAX`` values. Callers never return
+    one, nor hold one across another call that uses the same name."""
+    n = math.prod(shape)
+    if n > _SCRATCH_MAX:
+        return np.empty(shape, dtype)
+    pool = getattr(_SCRATCH, 'arrays', None)
+    if pool is None:
+        pool = _SCRATCH.arrays = {}
+    dtype = np.dtype(dtype)
+    key = (name, dtype)
+    buf = pool.get(key)
+    if buf is None or buf.size < n:
+        buf = pool[key] = np.empty(n, dtype)
+    return buf[:n].reshape(shape)
+
+
+def _chain_constants(params, channel_order):
+    """The matrices and scalars of one parameter set, in the image's channel
+    order (the matrices are permuted, not the pixels)."""
     rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
     gains = _gains(params)
     inv = 1.0 / gains
@@ -586,7 +934,6 @@ def apply(img, params, rng, channel_order='rgb'):
     tint = np.asarray(params.get('tint', (1.0, 1.0, 1.0)), dtype=np.float64)
     luma = LUMA709
     if channel_order == 'bgr':
-        # Work in the image's own order: permute the matrices, not the pixels.
         p = np.eye(3)[::-1]
         rgb2cam, gains, inv = p @ rgb2cam @ p, gains[::-1], inv[::-1]
         tint, luma = tint[::-1], luma[::-1]
@@ -597,47 +944,32 @@ def apply(img, params, rng, channel_order='rgb'):
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
     gray_w = rgb2cam.mean(axis=0)
-    # white balance, inverse CCM, tint
-    process = tint[:, None] * np.linalg.inv(rgb2cam) * gains[None, :]
+    # highlight pixels undo their own protected gains (see
+    # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
     cam2rgb = tint[:, None] * np.linalg.inv(rgb2cam)
+    # white balance + inverse CCM + tint in one matrix
+    process = cam2rgb * gains[None, :]
+    c = dict(gamma=float(params['gamma']), rgb2cam=rgb2cam, inv=inv, k=k, nr=nr,
+             black=float(params.get('black', 0.0)), levels=levels,
+             shot=float(params['shot']), read=float(params['read']),
+             m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
+             gray_w=gray_w[None].astype(np.float32),
+             bound=_INFLECTION / gray_w[gray_w > 0].sum())
     if nr:
         # chroma_nr works in (luma, ch0 - luma, ch2 - luma): processing maps
         # straight there, so that only the two chroma planes are blurred and
         # one 3x3 transform a block returns to RGB (see _finish_signed).
         to_ycc = _ycc_matrix(luma)
         process, cam2rgb = to_ycc @ process, to_ycc @ cam2rgb
-    c = dict(
-        gamma=gamma, rgb2cam=rgb2cam, inv=inv, k=k, signed=nr > 0,
-        gamma_out=gamma,
-        black=float(params.get('black', 0.0)),
-        m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
-        # white balance + inverse CCM in one matrix.
-        m2=process.astype(np.float32),
-        # the same, with 1/levels folded in and scaled to the output LUT's
-        # 16-bit index (the fused uint8 path, levels <= 2**16 - 1).
-        m2_u16=(process * (_U16_MAX / levels)).astype(np.float32),
-        # highlight pixels undo their own protected gains (see
-        # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
-        cam2rgb=cam2rgb, from_ycc=np.linalg.inv(_ycc_matrix(luma)).astype(np.float32),
-        gray_w=gray_w[None].astype(np.float32),
-        bound=_INFLECTION / gray_w[gray_w > 0].sum(),
-        shot=float(params['shot']), read=float(params['read']), levels=levels)
-    h, w = img.shape[:2]
-    rows = max(1, _BLOCK_PIXELS // max(w, 1))
-    if nr:
-        # The box filter spans block borders: blocks give the signed linear
-        # image, chroma and the output curve run on the whole of it.
-        lin = np.empty(img.shape, np.float32)
-        for y in range(0, h, rows):
-            lin[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
-        return _finish_signed(lin, img.dtype, c['gamma_out'], c['from_ycc'], nr,
-                              c['black'], rows)
-    if rows >= h:
-        return _apply_block(img, c, rng)
-    out = np.empty(img.shape, img.dtype)
-    for y in range(0, h, rows):
-        out[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
-    return out
+        c['from_ycc'] = np.linalg.inv(_ycc_matrix(luma)).astype(np.float32)
+    # the same, with 1/levels folded in, to the output LUT's 16-bit index
+    # with the black point (the fused uint8 path, levels <= 2**16 - 1): one
+    # affine 3x4 matrix.
+    scale, offset = _index_map(c['black'])
+    m2_u16 = np.concatenate([process * (scale / levels), np.full((3, 1), offset)], 1)
+    c.update(m2=process.astype(np.float32), cam2rgb=cam2rgb,
+             m2_u16=m2_u16.astype(np.float32))
+    return c
 
 
 def _ycc_matrix(luma):
@@ -668,109 +1000,155 @@ def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
     Returns:
         np.ndarray: (H, W, 3) of ``dtype``.
     """
-    y = cv2.extractChannel(t, 0)
+    y = cv2.extractChannel(t, 0, dst=_scratch('luma', t.shape[:2], np.float32))
     cv2.blur(t, (nr, nr), dst=t)  # (the luma plane is put back below)
     cv2.insertChannel(y, t, 0)
     rows = rows or t.shape[0]
     if dtype == np.uint8:
-        lut = _output_lut(gamma_out, black)
+        lut = _output_lut(gamma_out)
         out = np.empty(t.shape, np.uint8)
-        m = from_ycc * np.float32(_U16_MAX)
+        scale, offset = _index_map(black)
+        # back to the channels and to the LUT's index in one affine 3x4
+        m = np.concatenate([from_ycc * scale, np.full((3, 1), offset)], 1).astype(np.float32)
         for r in range(0, t.shape[0], rows):
-            idx = cv2.transform(t[r:r + rows], m)
-            idx = cv2.addWeighted(idx, 1.0, idx, 0.0, 0.0, dtype=cv2.CV_16U)  # rounds, saturates
-            out[r:r + rows] = np.take(lut, idx, mode='clip')
+            block = t[r:r + rows]
+            f = cv2.transform(block, m, dst=_scratch('x', block.shape, np.float32))
+            idx = cv2.addWeighted(f, 1.0, f, 0.0, 0.0, dtype=cv2.CV_16U,  # rounds, saturates
+                                  dst=_scratch('q', block.shape, np.uint16))
+            np.take(lut, idx, mode='clip', out=out[r:r + rows])
         return out
-    x = cv2.transform(t, from_ycc)
-    if black:
-        np.multiply(np.subtract(x, black, out=x), 1.0 / (1.0 - black), out=x)
-    np.clip(x, 0.0, 1.0, out=x)
-    cv2.pow(x, 1.0 / gamma_out, dst=x)
-    return x
+    return _output_curve(cv2.transform(t, from_ycc), dtype, gamma_out, black)
 
 
-def _apply_block(img, c, rng):
-    """:func:`apply` on a block of rows, with the matrices of ``c`` ready."""
+def _flat(a):
+    """A 2-D view of an (h, w, 3) array, for cv2 calls with a scalar operand
+    (cv2 reads a number as Scalar(v, 0, 0, 0): on 3 channels it would leave
+    channels 1-2 to 0)."""
+    return a.reshape(a.shape[0], -1)
+
+
+def _unprocess(img, c):
+    """Step 1-2 on a block: tone map + gamma through a LUT; CCM, inverse
+    gains and ``k`` in one 3x3 matrix; the rare pixels past the highlight
+    inflection get their protected gains (Brooks et al.).
+
+    Returns:
+        tuple: ``x`` (h, w, 3) float32 raw values, and ``hi``: the flat
+        indices of the highlight pixels and their (n, 3) inverse gains, or
+        None.
+    """
     gamma = c['gamma']
-    # 1. unprocess: tone map + gamma through a LUT; CCM, inverse gains and k
-    # in one 3x3 matrix.
     if img.dtype == np.uint8:
-        lin = cv2.LUT(img, _input_lut(gamma))
-        maybe = img.max() >= np.searchsorted(_input_lut(gamma), c['bound'])
+        lut = _input_lut(gamma)
+        lin = cv2.LUT(img, lut, dst=_scratch('lin', img.shape, np.float32))
+        maybe = img.max() >= np.searchsorted(lut, c['bound'])
     else:
         lin = np.maximum(inverse_tonemap(img), 1e-8).astype(np.float32)
         cv2.pow(lin, gamma, dst=lin)
         maybe = True
-    x = cv2.transform(lin, c['m1'])
-    hi = ()
-    if maybe:
-        gray = cv2.transform(lin, c['gray_w'])
-        hi = np.flatnonzero(gray > _INFLECTION)
-        if len(hi):
-            # Highlight protection (rare pixels): the gain moves towards 1.
-            m = _highlight_mask(gray.reshape(-1)[hi].astype(np.float64))[:, None]
-            cam = lin.reshape(-1, 3)[hi].astype(np.float64) @ c['rgb2cam'].T
-            eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
-            x.reshape(-1, 3)[hi] = (c['k'] * cam * eff).astype(np.float32)
-            # step 5 of these pixels: divide by eff, then the inverse CCM.
-            hi_inv = 1.0 / eff
+    x = cv2.transform(lin, c['m1'], dst=_scratch('x', img.shape, np.float32))
+    if not maybe:
+        return x, None
+    gray = cv2.transform(lin, c['gray_w'])
+    idx = np.flatnonzero(gray > _INFLECTION)
+    if not len(idx):
+        return x, None
+    # The gain moves towards 1 in the highlights.
+    m = _highlight_mask(gray.reshape(-1)[idx].astype(np.float64))[:, None]
+    cam = lin.reshape(-1, 3)[idx].astype(np.float64) @ c['rgb2cam'].T
+    eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
+    x.reshape(-1, 3)[idx] = (c['k'] * cam * eff).astype(np.float32)
+    return x, (idx, 1.0 / eff)  # step 5 of these pixels divides by eff
 
-    # 3. noise with variance x * shot + read.
+
+def _add_noise(x, c, rng):
+    """Step 3, in place: ``x += sqrt(max(x * shot + read, 0)) * N(0, 1)``
+    (the std in the scratch array of :func:`_unprocess`'s linear input,
+    which is done with)."""
     n = normal_noise(rng, x.size).reshape(x.shape)
-    std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'])
-    np.maximum(std, 0.0, out=std)
+    std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'],
+                          dst=_scratch('lin', x.shape, np.float32))
+    cv2.max(_flat(std), 0.0, dst=_flat(std))
     cv2.sqrt(std, std)
     cv2.accumulateProduct(std, n, x)  # x += std * n, one pass
 
-    levels = c['levels']
-    if c['signed']:
-        # 4.-5. chroma_nr: quantise below the black level too (clip at -1),
-        # process on signed values; _finish_signed does the rest.
-        np.multiply(x, levels, out=x)
-        np.clip(x, -levels, levels, out=x)
-        np.rint(x, out=x)
-        np.multiply(x, 1.0 / levels, out=x)
-        xq = x
-        x = cv2.transform(x, c['m2'])
-        if len(hi):
-            x.reshape(-1, 3)[hi] = (xq.reshape(-1, 3)[hi] * hi_inv) @ c['cam2rgb'].T
-        return x
-    if img.dtype == np.uint8 and levels <= _U16_MAX:
-        # 4. quantise: the saturating, rounding uint16 conversion clips at 0,
-        # np.minimum at the top level (cv2.min would read a number as
-        # Scalar(v, 0, 0, 0) and clip channels 1-2 to 0).
-        q = cv2.addWeighted(x, levels, x, 0.0, 0.0, dtype=cv2.CV_16U)
-        np.minimum(q, int(levels), out=q)
-        # 5. process: white balance + inverse CCM straight to the 16-bit index
-        # of the output LUT (the transform rounds and saturates to [0, 1]);
-        # gamma and the 8-bit rounding are in the LUT.
-        idx = cv2.transform(q, c['m2_u16'])
-        if len(hi):
-            v = (q.reshape(-1, 3)[hi] * hi_inv) @ (c['cam2rgb'].T * (_U16_MAX / levels))
-            idx.reshape(-1, 3)[hi] = np.clip(np.rint(v), 0, _U16_MAX)
-        return np.take(_output_lut(c['gamma_out'], c['black']), idx, mode='clip')  # idx < 2**16: no bounds pass
 
-    # 4. quantise. 1/levels is not folded into the next matrix: cv2.transform
-    # loses precision (errors ~1e-2) on float32 values above 2**22.
+def _quantise(x, levels, low):
+    """Step 4, in place: ``round(clip(x, low, 1) * levels) / levels``.
+
+    1/levels is not folded into the next matrix: cv2.transform loses
+    precision (errors ~1e-2) on float32 values above 2**22."""
     np.multiply(x, levels, out=x)
-    np.clip(x, 0.0, levels, out=x)
+    np.clip(x, low * levels, levels, out=x)
     np.rint(x, out=x)
     np.multiply(x, 1.0 / levels, out=x)
-
-    # 5. process. The reference clips between the gains and the CCM; only
-    # saturated pixels differ.
-    xq = x
-    x = cv2.transform(x, c['m2'])
-    if len(hi):
-        x.reshape(-1, 3)[hi] = (xq.reshape(-1, 3)[hi] * hi_inv) @ c['cam2rgb'].T
-    if img.dtype == np.uint8:  # more than 16 bits: float path, then the LUT
-        idx = cv2.addWeighted(x, float(_U16_MAX), x, 0.0, 0.0, dtype=cv2.CV_16U)
-        return np.take(_output_lut(c['gamma_out'], c['black']), idx, mode='clip')  # idx < 2**16: no bounds pass
-    if c['black']:
-        np.multiply(np.subtract(x, c['black'], out=x), 1.0 / (1.0 - c['black']), out=x)
-    np.clip(x, 0.0, 1.0, out=x)
-    cv2.pow(x, 1.0 / c['gamma_out'], dst=x)
     return x
+
+
+def _process(xq, c, hi, dst=None):
+    """Step 5 in float: white balance + inverse CCM (+ tint, + the luma /
+    chroma basis with chroma_nr) in one 3x3 transform (into ``dst``, else a
+    new array); highlight pixels by their own gains. The reference clips
+    between the gains and the CCM; only saturated pixels differ."""
+    x = cv2.transform(xq, c['m2'], dst=dst)
+    if hi is not None:
+        idx, hi_inv = hi
+        x.reshape(-1, 3)[idx] = (xq.reshape(-1, 3)[idx] * hi_inv) @ c['cam2rgb'].T
+    return x
+
+
+def _process_to_index(x, c, hi):
+    """Steps 4-5 fused for 8-bit outputs (levels <= 2**16 - 1): quantise to
+    uint16 (the saturating, rounding conversion clips at 0, a min at the
+    top level), then white balance + inverse CCM straight to the 16-bit
+    index of the output LUT (the transform rounds and saturates to
+    [0, 1]); gamma and the 8-bit rounding are in the LUT."""
+    levels = c['levels']
+    q = cv2.addWeighted(x, levels, x, 0.0, 0.0, dtype=cv2.CV_16U,
+                        dst=_scratch('q', x.shape, np.uint16))
+    cv2.min(_flat(q), levels, dst=_flat(q))
+    idx = cv2.transform(q, c['m2_u16'], dst=_scratch('idx', x.shape, np.uint16))
+    if hi is not None:
+        rows, hi_inv = hi
+        scale, offset = _index_map(c['black'])
+        v = (q.reshape(-1, 3)[rows] * hi_inv) @ (c['cam2rgb'].T * (scale / levels)) + offset
+        idx.reshape(-1, 3)[rows] = np.clip(np.rint(v), 0, _U16_MAX)
+    return idx
+
+
+def _output_curve(x, dtype, gamma, black):
+    """The output curve ``clip((x - black) / (1 - black), 0, 1) ** (1 /
+    gamma)`` of processed linear values: through the 16-bit LUT for uint8,
+    in place in float32 otherwise."""
+    if dtype == np.uint8:
+        scale, offset = _index_map(black)
+        idx = cv2.addWeighted(x, scale, x, 0.0, offset, dtype=cv2.CV_16U)
+        return np.take(_output_lut(gamma), idx, mode='clip')
+    if black:
+        np.multiply(np.subtract(x, black, out=x), 1.0 / (1.0 - black), out=x)
+    np.clip(x, 0.0, 1.0, out=x)
+    cv2.pow(x, 1.0 / gamma, dst=x)
+    return x
+
+
+def _apply_block(img, c, rng, out=None):
+    """:func:`apply` on a block of rows, with the constants ``c`` ready.
+
+    With chroma_nr it writes the processed, signed block in the luma/chroma
+    basis to ``out``; with a uint8 image and at most 16 bits the 8-bit
+    result to ``out``; else it returns the block's result."""
+    x, hi = _unprocess(img, c)
+    _add_noise(x, c, rng)
+    if c['nr']:
+        # chroma_nr: quantise below the black level too (a pedestal: clip at
+        # -1), process on signed values; _finish_signed does the rest.
+        return _process(_quantise(x, c['levels'], -1.0), c, hi, dst=out)
+    if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
+        idx = _process_to_index(x, c, hi)
+        # idx < 2**16: no bounds pass needed
+        return np.take(_output_lut(c['gamma']), idx, mode='clip', out=out)
+    return _output_curve(_process(_quantise(x, c['levels'], 0.0), c, hi), img.dtype,
+                         c['gamma'], c['black'])
 
 
 def synthesize(img, seed, *keys, preset='default', channel_order='rgb',
@@ -792,7 +1170,8 @@ def synthesize(img, seed, *keys, preset='default', channel_order='rgb',
     Returns:
         tuple[np.ndarray, dict]: the degraded image and its parameters.
     """
-    params = sample_params(derive_rng(seed, *keys), preset=preset, **ranges)
+    params = expose(img, sample_params(derive_rng(seed, *keys), preset=preset, **ranges),
+                    channel_order)
     out = apply(img, params, derive_rng(seed, *keys, 'noise'),
                 channel_order=channel_order)
     return out, params

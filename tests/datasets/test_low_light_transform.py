@@ -121,3 +121,18 @@ def test_build_errors_and_seed_keys():
                id=np.array([3, 4])))
     assert 0.3 <= r['lowlight_params']['k'] <= 0.31
     assert 'RandomLowLight(prob=1.0' in repr(t)
+
+
+def test_target_preset_records_the_exposed_parameters(samples):
+    """With 'arid' the crop's own histogram sets k, black and tint; the
+    recorded parameters replay the same image through isp.apply."""
+    t = RandomLowLight(preset='arid', seed=2, record_params=True)
+    info = samples[0]
+    img = np.ascontiguousarray(_run(_pipeline(), info)['img'])
+    res = t(dict(img=img.copy(), img_id=info['img_id'], id=info['id']))
+    p = res['lowlight_params']
+    assert 'exposure' not in p and len(p['exposure_target']) == 4
+    again = isp.apply(img, p, isp.derive_rng(2, info['img_id'], info['id'], 'noise'), 'bgr')
+    assert np.array_equal(res['img'], again)
+    m = res['img'].reshape(-1, 3).mean(0) / 255  # BGR
+    assert 0.03 < m.mean() < 0.15, m

@@ -182,13 +182,14 @@ def test_chroma_nr_removes_the_magenta_cast_of_the_dark():
 
 
 def test_arid_keeps_gray_gray_and_shows_noise_in_the_shadows():
-    """With the tint off, gray in is gray out (within 4 %, over 24 draws)
-    at every level that is not black (mean output G >= 4 of 255), and a flat
-    dark patch is visibly noisy."""
+    """The fixed-range camera of the old 'arid' ('arid-fixed') with the
+    tint off: gray in is gray out (within 4 %, over 24 draws) at every level
+    that is not black (mean output G >= 4 of 255), and a flat dark patch is
+    visibly noisy (the target preset's gray: test_target_presets.py)."""
     levels, img = _gray_ramp()
     acc = np.zeros((len(levels), 3))
     for i in range(24):
-        out, p = isp.synthesize(img, 0, i, preset='arid', tint=(1.0, 1.0, 1.0))
+        out, p = isp.synthesize(img, 0, i, preset='arid-fixed', tint=(1.0, 1.0, 1.0))
         acc += [out[:, 48 * j:48 * (j + 1)].reshape(-1, 3).mean(0)
                 for j in range(len(levels))]
     acc /= 24

@@ -50,7 +50,12 @@ class RandomLowLight(BaseTransform):
     in every epoch, worker and process. The parameters are drawn from
     ``(seed, img_id)`` alone, so all instances of an image see the same
     "night" (the online counterpart of one offline twin image); the noise and
-    the ``prob`` draw also depend on ``id``.
+    the ``prob`` draw also depend on ``id``. A target preset ('arid',
+    'arid15') then sets the exposure, black point and white balance from the
+    crop's own histogram (:func:`lowlight_mm.lowlight.isp.expose`), as a
+    camera's auto-exposure would; ``lowlight_params`` records the exposed
+    parameters, which :func:`~lowlight_mm.lowlight.isp.apply` replays as
+    they are.
 
     When ``results['lowlight']`` is present (set by :class:`CocoNightDataset`
     for samples it wants synthesised online), it decides instead of ``prob``.
@@ -153,10 +158,12 @@ class RandomLowLight(BaseTransform):
                                    preset=self.preset, **self.ranges)
         noise_rng = isp.derive_rng(self.seed, img_key, inst, 'noise')
         if img.dtype == np.uint8:
+            params = isp.expose(img, params, self.channel_order)
             out = isp.apply(img, params, noise_rng, self.channel_order)
         elif np.issubdtype(img.dtype, np.floating):
             x = (img.astype(np.float32) * np.float32(1 / 255.0))
             np.clip(x, 0.0, 1.0, out=x)
+            params = isp.expose(x, params, self.channel_order)
             out = isp.apply(x, params, noise_rng, self.channel_order)
             out *= np.float32(255.0)
         else:
