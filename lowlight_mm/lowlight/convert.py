@@ -419,6 +419,25 @@ def _shard_result(journal, mine, shard, processed, seconds):
                             len(mine) - len(failed), seconds, False)
 
 
+def _target_name(target):
+    return target if isinstance(target, str) else 'the given stats'
+
+
+def _warn_if_missed(res, target):
+    """One line on stderr when the fit missed a tolerance (it was only in calibration.json)."""
+    from .calibrate import TOLERANCES
+    missed = [k for k, ok in (res.get('within') or {}).items() if ok is False]
+    if not missed:
+        return
+    err = res['errors']
+    worst = {'mean': max(abs(v) for v in err['mean']), 'std': max(abs(v) for v in err['std']),
+             'noise': err.get('noise_max')}
+    parts = [f'{k} off by {worst[k]:.0%} (tolerance {TOLERANCES[k]:.0%})' for k in missed]
+    print(f'warning: calibration to {_target_name(target)} missed its tolerance: '
+          f'{", ".join(parts)}; the twins follow the fit anyway (see calibration.json)',
+          file=sys.stderr, flush=True)
+
+
 def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log, n_seeds=1):
     """Fit the ISP ranges to ``target`` on the first ``n_frames`` images.
 
@@ -447,7 +466,8 @@ def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log, n_see
                             seed=seed, keys=keys, log=log,
                             seeds=range(seed, seed + n_seeds))
     except ValueError as e:  # a bad range in the preset or overrides
-        raise NightConversionError(f'calibration: {e}') from None
+        raise NightConversionError(f'calibration to {_target_name(target)}: {e}') from None
+    _warn_if_missed(res, target)
     log(f'calibrated to {target if isinstance(target, str) else "stats"} in '
         f'{res["seconds"]} s: mean err {[round(v, 3) for v in res["errors"]["mean"]]}, '
         f'std err {[round(v, 3) for v in res["errors"]["std"]]}')

@@ -249,3 +249,25 @@ def test_bad_input_exits_2_with_one_line(src, tmp_path, capsys):
         c2n.main(['--help'])
     assert e.value.code == 0
     assert 'low-light twin' in capsys.readouterr().out
+
+
+def test_a_calibration_that_misses_its_tolerance_warns_on_stderr(tmp_path, capsys):
+    # before: exit 0 with `within: false` only inside calibration.json
+    root = str(tmp_path / 'toy')
+    toy.make_split(root, 'val', 3, seed=0, first_index=0)
+    stats = tmp_path / 'bright.json'
+    # a target no night twin reaches: near white, almost flat
+    stats.write_text(json.dumps(dict(mean=[250.0, 250.0, 250.0], std=[1.0, 1.0, 1.0])))
+    out_img = tmp_path / 'night'
+    rc = c2n.main(['--ann', osp.join(root, 'annotations', 'toy_val.json'),
+                   '--img-dir', osp.join(root, 'images', 'val'), '--out-img-dir', str(out_img),
+                   '--out-ann', str(tmp_path / 'night.json'), '--calibrate-to', str(stats),
+                   '--calibrate-frames', '3', '--no-progress'])
+    assert rc == 0
+    rec = json.loads((out_img / 'calibration.json').read_text())
+    rec = rec.get('calibration', rec)
+    assert rec['within']['mean'] is False  # the fit's own record, independently of the line
+    warn = [ln for ln in capsys.readouterr().err.splitlines() if 'missed its tolerance' in ln]
+    assert len(warn) == 1 and str(stats) in warn[0] and 'mean off by' in warn[0]
+    worst = max(abs(v) for v in rec['errors']['mean'])
+    assert f'mean off by {worst:.0%} (tolerance 10%)' in warn[0]
