@@ -349,7 +349,11 @@ _AE_COUNTS = np.diff(np.append(_AE_EDGES, 256))
 _AE_BINS = len(_AE_EDGES)
 _AE_GRID = 33  # candidates of the black point's 1-D solve
 _AE_CRUSH = 0.9  # the black point leaves at least 10 % of the pixels lit
-_AE_TINT = (0.125, 8.0)  # the white balance stays within 3 stops a channel
+# The white balance (gray world) stays within 2 stops a channel. One stop
+# left a set of reddish photos 13 % red; the price of two: whites in a
+# strongly coloured scene turn bluish (a red coffee table's white cup), and
+# a red scene (a fundus photo) goes gray.
+_AE_TINT = (0.25, 4.0)
 _GAMMA_REF = 2.75  # the middle of DEFAULT_RANGES' gamma_range
 
 
