@@ -21,11 +21,22 @@ interleaved rounds; the median over all rounds with its min-max):
 * ``toyval-fit_arid_seed<s>`` (``--sections toyval-fit``): the same, with
   'arid' first fitted to the split's own images (seeds 100-103 pooled).
 
+* ``photos_<preset>`` (``--sections photos``): the twins of the nine
+  colour photos inside scikit-image (as tests/lowlight/test_target_presets.py
+  makes them: seeds 0 to ``--seeds`` - 1 pooled, every photo weighing the
+  same), for each preset of ``--photo-presets``: the pooled per-channel
+  mean and std, their errors against the published constants, the cast
+  (largest channel deviation from the channels' average) and the per-image
+  mean's spread (min, median, max of each photo's channel-average mean
+  against the target's). Goals (issue #35) at 'arid' and 'arid15': mean 10
+  %, std 15 %, cast 5 %.
+
 Usage::
 
     python benchmarks/bench_calibrate.py [--workers 2] [--images 200] [--rounds 3] [--frames 20]
     python benchmarks/bench_calibrate.py --sections toyval \
         --toy-val work_dirs/toy_coco/annotations/toy_val.json --seeds 5
+    python benchmarks/bench_calibrate.py --sections photos --seeds 4
 """
 import json
 import argparse
@@ -69,6 +80,46 @@ def toy_val(ann, seeds, presets=('arid', 'arid15'), ranges=None, label=None):
                   f'[{len(days)} images; goal: mean 10 %, std 15 %]', flush=True)
 
 
+def sk_photos():
+    """(name, RGB uint8) of scikit-image's bundled colour photos."""
+    from skimage import data
+    out = [(n, getattr(data, n)()) for n in
+           ('astronaut', 'chelsea', 'coffee', 'rocket', 'immunohistochemistry',
+            'hubble_deep_field', 'retina')]
+    left, right, _ = data.stereo_motorcycle()
+    return out + [('motorcycle_left', left), ('motorcycle_right', right)]
+
+
+def photos(seeds, presets):
+    """Pooled statistics of each preset's twins of the photos."""
+    from lowlight_mm.lowlight import isp
+    ims = sk_photos()
+    src = np.array([im.reshape(-1, 3).mean(0) / 255 for _, im in ims])
+    print(f'# {len(ims)} photos ({", ".join(n for n, _ in ims)}), source mean RGB '
+          f'{np.round(src.mean(0), 3).tolist()}, per-photo channel-average mean '
+          f'{src.mean(1).min():.3f}-{src.mean(1).max():.3f}; seeds 0-{seeds - 1}', flush=True)
+    for pr in presets:
+        pub = isp.ARID_STATS[pr.replace('-fixed', '')]
+        t_mean, t_std = np.asarray(pub['mean']), np.asarray(pub['std'])
+        means, variances = [], []
+        for name, im in ims:
+            x = np.concatenate([isp.synthesize(im, sd, name, preset=pr)[0].reshape(-1, 3)
+                                for sd in range(seeds)]).astype(np.float64) / 255
+            means.append(x.mean(0))
+            variances.append(x.var(0))
+        means, variances = np.array(means), np.array(variances)
+        m = means.mean(0)
+        sd_ = np.sqrt((variances + np.square(means - m)).mean(0))
+        per = means.mean(1) / t_mean.mean() - 1
+        cast = float(np.abs(m / m.mean() - 1).max())
+        print(f'photos_{pr}: mean RGB {np.round(m, 4).tolist()} (err '
+              f'{np.round(m / t_mean - 1, 3).tolist()}), std RGB {np.round(sd_, 4).tolist()} '
+              f'(err {np.round(sd_ / t_std - 1, 3).tolist()}), cast {cast:.3f}; per-image '
+              f'mean err min/median/max {per.min():+.3f}/{np.median(per):+.3f}/{per.max():+.3f} '
+              f'(worst {ims[int(np.argmax(np.abs(per)))][0]})  [goal: mean 10 %, std 15 %, '
+              f'cast 5 %]', flush=True)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--workers', type=int, default=2)
@@ -77,11 +128,15 @@ def main(argv=None):
     p.add_argument('--frames', type=int, default=20, help='calibration target frames')
     p.add_argument('--presets', default='default,arid')
     p.add_argument('--sections', default='converter,calibrate',
-                   help='comma list of converter, calibrate, toyval, toyval-fit')
+                   help='comma list of converter, calibrate, toyval, toyval-fit, photos')
+    p.add_argument('--photo-presets', default='arid,arid15,arid-fixed,arid15-fixed',
+                   help='presets of the photos section')
     p.add_argument('--toy-val', default=None, help='toy annotation file (toyval)')
     p.add_argument('--seeds', type=int, default=5, help='toyval seeds 0..N-1')
     args = p.parse_args(argv)
     sections = args.sections.split(',')
+    if 'photos' in sections:
+        photos(args.seeds, args.photo_presets.split(','))
     if 'toyval' in sections:
         toy_val(args.toy_val, args.seeds)
     if 'toyval-fit' in sections:

@@ -8,10 +8,19 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
   same ``--crops`` calls (the same crop and parameter sequence), interleaved
   call by call after one warm-up call each; the median over all calls with its
   IQR. Goal: ours median <= 1 ms.
-* ``converter_640x480``: throughput of the offline converter's per-image work
-  (decode + synthesise + encode + atomic write, ``twin.convert_one_isp``) in
-  ``--workers`` processes, against the decode + encode loop alone (the I/O
-  bound) in the same number of processes. Goal: ours >= 100 img/s on 2 cores.
+* ``random_low_light_256x192_{default,arid}``: the whole per-sample work of
+  ``RandomLowLight`` (seeding, drawing, the exposure of a target preset, the
+  ISP) on 256x192 crops of real photographs (scikit-image's bundled ones),
+  against the same work with :func:`isp.apply_reference`; calls alternate
+  as above. Goals: default <= 0.75 ms, arid <= 1 ms (issue #35).
+* ``converter_640x480_{default,arid}``: throughput of the offline
+  converter's per-image work (decode + synthesise + encode + atomic write,
+  ``twin.convert_one_isp``) in ``--workers`` processes, against the decode +
+  encode loop alone (the I/O bound) in the same number of processes, all
+  three interleaved in one run. The JPEGs are 640x480 windows of real
+  photographs (``--jpegs photos``, the default) or COCO-like drawings
+  (``--jpegs synthetic``). Goals: default >= 0.45 of the bound, arid >= 100
+  img/s on 2 cores.
 * ``converter_640x480_numpy``: the same per-image work in one process, ours
   against the numpy reference chain.
 
@@ -25,6 +34,7 @@ README) is printed as a comment for comparison; it is not run here.
 Usage::
 
     python benchmarks/bench_lowlight.py [--quick] [--workers 2] [--images 200] [--rounds 3]
+        [--jpegs photos|synthetic]
 """
 import argparse
 import multiprocessing as mp
@@ -58,6 +68,63 @@ def coco_like_jpeg(rng, w=640, h=480, quality=90):
     ok, buf = cv2.imencode('.jpg', img, [cv2.IMWRITE_JPEG_QUALITY, quality])
     assert ok
     return buf.tobytes()
+
+
+def photo_crops(n, h=256, w=192):
+    """``n`` (h, w, 3) uint8 BGR crops of scikit-image's bundled colour
+    photos (random windows, resized to the crop size as TopdownAffine
+    would)."""
+    from skimage import data
+    photos = [data.astronaut(), data.chelsea(), data.coffee(), data.rocket(),
+              data.immunohistochemistry(), data.retina(), data.hubble_deep_field(),
+              *data.stereo_motorcycle()[:2]]
+    rng = np.random.default_rng(0)
+    out = []
+    for i in range(n):
+        img = photos[i % len(photos)]
+        ch = int(rng.integers(img.shape[0] // 3, img.shape[0] + 1))
+        cw = min(img.shape[1], max(8, round(ch * w / h)))
+        y, x = int(rng.integers(0, img.shape[0] - ch + 1)), int(rng.integers(0, img.shape[1] - cw + 1))
+        crop = cv2.resize(img[y:y + ch, x:x + cw, ::-1], (w, h), interpolation=cv2.INTER_AREA)
+        out.append(np.ascontiguousarray(crop))
+    return out
+
+
+def photo_jpeg(rng, photos, w=640, h=480, quality=90):
+    """A JPEG of a random window of a real photograph, resized to w x h."""
+    img = photos[int(rng.integers(len(photos)))]
+    s = min(img.shape[0] / h, img.shape[1] / w)
+    f = float(rng.uniform(0.5, 1.0)) * s
+    ch, cw = max(8, int(h * f)), max(8, int(w * f))
+    y, x = int(rng.integers(0, img.shape[0] - ch + 1)), int(rng.integers(0, img.shape[1] - cw + 1))
+    win = cv2.resize(img[y:y + ch, x:x + cw, ::-1], (w, h), interpolation=cv2.INTER_AREA)
+    ok, buf = cv2.imencode('.jpg', win, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    assert ok
+    return buf.tobytes()
+
+
+def bench_transform(n, preset):
+    """Per-call timings of RandomLowLight's per-sample work, ours against
+    the same steps with the numpy reference chain, on the same ``n`` crops
+    and sample keys, alternating."""
+    from lowlight_mm.datasets.transforms import RandomLowLight
+    from lowlight_mm.lowlight import isp
+    crops = photo_crops(n + 1)
+    t = RandomLowLight(preset=preset, seed=0)
+    calls = dict(ours=0, peer=0)
+
+    def ours():
+        i = calls['ours'] % len(crops)
+        calls['ours'] += 1
+        return t.transform(dict(img=crops[i], img_id=i, id=i))['img']
+
+    def peer():
+        i = calls['peer'] % len(crops)
+        calls['peer'] += 1
+        params = isp.sample_params(isp.derive_rng(0, i), preset=preset)
+        return isp.apply_reference(crops[i], params, isp.derive_rng(0, i, i, 'noise'), 'bgr')
+
+    return interleaved(dict(ours=ours, peer=peer), n, warmup=1)
 
 
 def bench_crop(n):
@@ -132,6 +199,9 @@ def main(argv=None):
                    help='crop calls of each contender (default 300, quick 30)')
     p.add_argument('--rounds', type=int, default=None,
                    help='timed converter passes of each contender (default 3, quick 1)')
+    p.add_argument('--jpegs', choices=('photos', 'synthetic'), default='photos',
+                   help="the converter's JPEGs: windows of real photographs "
+                        "(scikit-image's) or COCO-like drawings")
     args = p.parse_args(argv)
     n_img = args.images or (16 if args.quick else 200)
     n_crop = args.crops or (30 if args.quick else 300)
@@ -139,33 +209,50 @@ def main(argv=None):
     cv2.setNumThreads(1)
     from lowlight_mm.lowlight import twin
 
+    print(f'# knobs: crops={n_crop} (256x192) images={n_img} (640x480 JPEG q90 {args.jpegs} in, '
+          f'q95 out) workers={args.workers} rounds={args.rounds} warmup=1 cv2 threads=1 '
+          f'OMP_NUM_THREADS={os.environ.get("OMP_NUM_THREADS")}', flush=True)
     print(f'# {load_average()}', flush=True)
     t = bench_crop(n_crop)
     ratio_line('isp_crop_256x192', t['ours'], t['peer'], 1e3, 'ms', spread='IQR',
-               note=f'median of {n_crop} calls each, alternating; peer numpy_reference; '
-                    'goal: ours <= 1 ms')
+               note=f'median of {n_crop} calls each, alternating; isp.apply on a blurred-noise '
+                    'crop; peer numpy_reference; goal: ours <= 1 ms')
+    for preset, goal in (('default', 0.75), ('arid', 1.0)):
+        t = bench_transform(n_crop, preset)
+        ratio_line(f'random_low_light_256x192_{preset}', t['ours'], t['peer'], 1e3, 'ms',
+                   spread='IQR', note=f'median of {n_crop} calls each, alternating; photo '
+                   f'crops; peer the same steps with numpy_reference; goal: ours <= {goal} ms')
 
     with tempfile.TemporaryDirectory() as tmp:
         src = osp.join(tmp, 'src')
         os.makedirs(src)
         rng = np.random.default_rng(0)
         names = [f'{i:012d}.jpg' for i in range(n_img)]
+        if args.jpegs == 'photos':
+            from skimage import data
+            photos = [data.astronaut(), data.chelsea(), data.coffee(), data.rocket(),
+                      data.immunohistochemistry(), data.retina(), data.hubble_deep_field(),
+                      *data.stereo_motorcycle()[:2]]
         for n in names:
             with open(osp.join(src, n), 'wb') as f:
-                f.write(coco_like_jpeg(rng))
+                f.write(photo_jpeg(rng, photos) if args.jpegs == 'photos' else coco_like_jpeg(rng))
         tasks = list(enumerate(names))
 
-        def cfg(out):
+        def cfg(out, preset='default'):
             return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
-                        preset='default', ranges={}, jpeg_quality=95)
+                        preset=preset, ranges={}, jpeg_quality=95)
 
         t = interleaved(dict(
-            ours=lambda: run_pass(twin.convert_one_isp, tasks, args.workers, cfg('ours')),
+            default=lambda: run_pass(twin.convert_one_isp, tasks, args.workers, cfg('ours')),
+            arid=lambda: run_pass(twin.convert_one_isp, tasks, args.workers,
+                                  cfg('ours_arid', 'arid')),
             peer=lambda: run_pass(_io_only, tasks, args.workers, cfg('io'))),
             args.rounds, warmup=1)
-        rate_line('converter_640x480', t['ours'], t['peer'], n_img, 'img/s',
-                  note=f'{args.workers} workers each; peer decode_encode_only; '
-                       'goal: ours >= 100 img/s on 2 cores')
+        for preset, goal in (('default', 'ours >= 0.45 of peer'),
+                             ('arid', 'ours >= 100 img/s on 2 cores')):
+            rate_line(f'converter_640x480_{preset}', t[preset], t['peer'], n_img, 'img/s',
+                      note=f'{args.workers} workers each, 3 contenders interleaved; peer '
+                           f'decode_encode_only; goal: {goal}')
         sub = tasks[:max(4, n_img // 8)]
         t = interleaved(dict(
             ours=lambda: run_pass(twin.convert_one_isp, sub, 1, cfg('ours1')),
