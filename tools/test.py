@@ -16,6 +16,7 @@ import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
 from lowlight_mm.engine.runner_utils import (add_launcher_args, require_file, set_local_rank,
                                              set_visualization, test_run_meta)
 from lowlight_mm.evaluation.testing import apply_test_args, run_test
+from lowlight_mm.fileio import check_output_location
 from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 
@@ -53,6 +54,12 @@ def main(argv=None):
     args = parse_args(argv)
     require_file(args.config, 'config')
     require_file(args.checkpoint, 'checkpoint')
+    # every output location before the model is built or a sample is scored
+    for option, path, folder in (('--out', args.out, False), ('--dump', args.dump, False),
+                                 ('--show-dir', args.show_dir, True),
+                                 ('--work-dir', args.work_dir, True)):
+        if path:
+            check_output_location(path, option, folder=folder)
     cfg = merge_args(Config.fromfile(args.config), args)
     run_test(cfg, out=args.out,
              meta=test_run_meta(args.config, args.checkpoint, args.cfg_options))

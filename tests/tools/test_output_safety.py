@@ -227,3 +227,16 @@ def test_the_costmap_video_temporary_names_its_owner(tmp_path):
     assert not stale.exists() and live.exists() and (tmp_path / 'v.avi').exists()
 
 
+
+
+@pytest.mark.parametrize('option, path', [('--out', '/proc/m.json'), ('--dump', '/proc/p.pkl'),
+                                          ('--show-dir', '/proc/vis')])
+def test_tools_test_refuses_an_unwritable_output_before_the_run(tmp_path, capsys, monkeypatch,
+                                                                option, path):
+    # before: the whole test set was scored, then the metrics could not be written
+    tool = load_tool('test.py')
+    _no_work(monkeypatch, tool, 'run_test')
+    rc = tool.main([POSE_CFG, POSE_CKPT, option, path, '--work-dir', str(tmp_path / 'wd')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith('test: error: ')
+    assert option in err[0] and path in err[0]
