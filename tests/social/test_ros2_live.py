@@ -225,6 +225,94 @@ def test_sink_and_subscriber_share_one_loopback_domain():
     assert DOMAIN not in _Domain._shared
 
 
+def test_camera_info_gives_the_intrinsics_live():
+    """A CameraInfo published beside the images (the test's own IDL type, rosbags' CDR with
+    k, r, p as fixed arrays): the subscriber keeps the newest, whose fx, fy, cx, cy are what
+    run_live hands SocialNode.set_camera_info."""
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl.types import array, float64, int32, sequence, uint32
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+    from cyclonedds._clayer import ddspy_write
+    from lowlight_mm.social.images import intrinsics_from_camera_info
+
+    @dataclass
+    class Time(IdlStruct, typename='builtin_interfaces::msg::dds_::Time_'):
+        sec: int32
+        nanosec: uint32
+
+    @dataclass
+    class Header(IdlStruct, typename='std_msgs::msg::dds_::Header_'):
+        stamp: Time
+        frame_id: str
+
+    @dataclass
+    class RegionOfInterest(IdlStruct, typename='sensor_msgs::msg::dds_::RegionOfInterest_'):
+        x_offset: uint32
+        y_offset: uint32
+        height: uint32
+        width: uint32
+        do_rectify: bool
+
+    @dataclass
+    class CameraInfo(IdlStruct, typename='sensor_msgs::msg::dds_::CameraInfo_'):
+        header: Header
+        height: uint32
+        width: uint32
+        distortion_model: str
+        d: sequence[float64]
+        k: array[float64, 9]
+        r: array[float64, 9]
+        p: array[float64, 12]
+        binning_x: uint32
+        binning_y: uint32
+        roi: RegionOfInterest
+
+    topic, info_topic = f'/cam4_{os.getpid()}/image_raw', f'/cam4_{os.getpid()}/camera_info'
+    sub = ImageSubscriber(topic, 'sensor_msgs/msg/Image', camera_info_topic=info_topic,
+                          domain_id=DOMAIN, loopback=True)
+    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=100_000_000),
+              Policy.Durability.Volatile, Policy.History.KeepLast(1),
+              Policy.DataRepresentation(use_cdrv0_representation=True))
+    dp = DomainParticipant(DOMAIN)
+    w = DataWriter(dp, Topic(dp, 'rt' + info_topic, CameraInfo, qos=qos), qos=qos)
+    got = None
+    try:
+        deadline = time.monotonic() + 10
+        while not w.get_matched_subscriptions() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert w.get_matched_subscriptions()
+        for fx in (500.0, 525.0):   # the newest one is kept
+            msg = T['sensor_msgs/msg/CameraInfo'](
+                header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                    sec=1, nanosec=2), frame_id='camera'), height=480, width=640,
+                distortion_model='plumb_bob', d=np.zeros(5),
+                k=np.array([fx, 0, 319.5, 0, 526.0, 239.5, 0, 0, 1]), r=np.eye(3).reshape(-1),
+                p=np.zeros(12), binning_x=0, binning_y=0,
+                roi=T['sensor_msgs/msg/RegionOfInterest'](x_offset=0, y_offset=0, height=0,
+                                                          width=0, do_rectify=False))
+            raw = bytes(TS.serialize_cdr(msg, 'sensor_msgs/msg/CameraInfo'))
+            pad = -len(raw) % 4
+            assert ddspy_write(w._ref, raw[:3] + bytes([raw[3] | pad]) + raw[4:]
+                               + b'\x00' * pad) >= 0
+            time.sleep(0.3)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            got = sub.camera_info()
+            if got is not None and intrinsics_from_camera_info(got)[0] == 525.0:
+                break
+            time.sleep(0.05)
+    finally:
+        w.__del__()
+        dp.__del__()
+        sub.close()
+    assert got is not None
+    assert intrinsics_from_camera_info(got) == (525.0, 526.0, 319.5, 239.5)
+    assert sub.get(0.1) is None   # CameraInfo is not a frame
+
+
 def _reader(proc, lines):
     for ln in proc.stdout:
         lines.put(ln.rstrip('\n'))
