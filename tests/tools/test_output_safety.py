@@ -229,6 +229,26 @@ def test_the_costmap_video_temporary_names_its_owner(tmp_path):
 
 
 
+
+def test_the_onnx_export_temporary_names_its_owner(tmp_path, monkeypatch):
+    import numpy as np
+    import torch
+    from lowlight_mm.apis.backends import export_onnx
+    from lowlight_mm.fileio import owned_prefix
+    stale, live = _plant(tmp_path, '.onnx')
+    seen = []
+
+    def fake_export(module, args, path, **kw):
+        seen.append(osp.basename(path))
+        open(path, 'wb').write(b'onnx')
+
+    monkeypatch.setattr(torch.onnx, 'export', fake_export)
+    export_onnx(torch.nn.Identity(), np.zeros((1, 3, 4, 4), np.float32),
+                str(tmp_path / 'net.onnx'), ['out'])
+    assert len(seen) == 1 and seen[0].startswith(owned_prefix()) and seen[0].endswith('.onnx')
+    assert not stale.exists() and live.exists() and (tmp_path / 'net.onnx').read_bytes() == b'onnx'
+
+
 @pytest.mark.parametrize('option, path', [('--out', '/proc/m.json'), ('--dump', '/proc/p.pkl'),
                                           ('--show-dir', '/proc/vis')])
 def test_tools_test_refuses_an_unwritable_output_before_the_run(tmp_path, capsys, monkeypatch,
