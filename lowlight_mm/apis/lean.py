@@ -473,8 +473,24 @@ def _sort_desc(x: np.ndarray, n: Optional[int] = None) -> np.ndarray:
     return torch.sort(torch.from_numpy(np.ascontiguousarray(x)), descending=True)[1].numpy()[:k]
 
 
+# from this many boxes on, mmcv's compiled kernel runs (where it is built): the numpy
+# loop makes one vectorised pass per kept box, which costs more than the C++ loop
+# once hundreds are kept (benchmarks/bench_detector.py, mmdet's default test_cfg)
+NMS_KERNEL_FROM = 256
+
+
+def _mmcv_nms():
+    try:
+        from mmcv.ops import nms as mmcv_nms
+        from mmcv.utils import ext_loader
+        ext_loader.load_ext('_ext', ['nms'])
+    except Exception:  # mmcv-lite, or no compiled ops: the numpy loop
+        return None
+    return mmcv_nms
+
+
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
-        offset: int = 0) -> np.ndarray:
+        offset: int = 0, kernel: str = 'auto') -> np.ndarray:
     """Greedy NMS, as mmcv's CPU kernel (``mmcv.ops.nms``) computes it.
 
     Args:
@@ -482,10 +498,24 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
         scores (np.ndarray): ``(n,)`` float32.
         iou_threshold (float): A box whose IoU with a kept one is above it goes.
         offset (int): 0 or 1, added to widths and heights (mmcv's ``offset``).
+        kernel (str): ``'numpy'`` (a vectorised pass per kept box), ``'mmcv'``
+            (mmcv's compiled kernel, which mmdet calls) or ``'auto'``: mmcv's
+            from :data:`NMS_KERNEL_FROM` boxes on, where it is built.
 
     Returns:
         np.ndarray: ``(m,)`` int64 indices of the kept boxes, highest score first.
     """
+    if kernel not in ('auto', 'numpy', 'mmcv'):
+        raise ValueError(f"kernel must be 'auto', 'numpy' or 'mmcv', got {kernel!r}")
+    if kernel == 'mmcv' or (kernel == 'auto' and len(boxes) >= NMS_KERNEL_FROM):
+        compiled = _mmcv_nms()
+        if compiled is not None:
+            _, keep = compiled(np.ascontiguousarray(boxes, np.float32),
+                               np.ascontiguousarray(scores, np.float32),
+                               float(iou_threshold), offset=int(offset))
+            return np.asarray(keep, np.int64)
+        if kernel == 'mmcv':
+            raise InputError("nms kernel 'mmcv' needs mmcv's compiled ops")
     boxes = np.asarray(boxes, np.float32)
     x1, y1, x2, y2 = boxes.T
     off = np.float32(offset)
@@ -506,7 +536,7 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
 
 
 def batched_nms(boxes: np.ndarray, scores: np.ndarray, labels: np.ndarray,
-                iou_threshold: float, offset: int = 0) -> np.ndarray:
+                iou_threshold: float, offset: int = 0, kernel: str = 'auto') -> np.ndarray:
     """Per-class NMS by mmcv's ``batched_nms`` offset trick (no ``split_thr`` branch).
 
     Each class's boxes are shifted by ``label * (max coordinate + 1)``, in
@@ -519,7 +549,7 @@ def batched_nms(boxes: np.ndarray, scores: np.ndarray, labels: np.ndarray,
         return np.zeros(0, np.int64)
     boxes = np.asarray(boxes, np.float32)
     shift = labels.astype(np.float32) * (boxes.max() + np.float32(1))
-    return nms(boxes + shift[:, None], scores, iou_threshold, offset)
+    return nms(boxes + shift[:, None], scores, iou_threshold, offset, kernel)
 
 
 def numpy_decode_support(head) -> Optional[str]:

@@ -27,18 +27,19 @@ def _random_boxes(rng, n, clusters=6):
     return np.concatenate([c - wh / 2, c + wh / 2], 1).astype(np.float32)
 
 
+@pytest.mark.parametrize('kernel', ['numpy', 'auto'])
 @pytest.mark.parametrize('offset', [0, 1])
-def test_nms_keeps_what_mmcv_keeps(offset):
+def test_nms_keeps_what_mmcv_keeps(offset, kernel):
     import torch
     from mmcv.ops import nms as mmcv_nms
     from lowlight_mm.apis.lean import nms
     rng = np.random.default_rng(offset)
-    for n in (1, 7, 300):
+    for n in (1, 7, 300, 1200):  # 'auto' takes mmcv's kernel from NMS_KERNEL_FROM boxes
         boxes = _random_boxes(rng, n)
         scores = rng.uniform(0, 1, n).astype(np.float32)
         scores[: n // 3] = 0.5  # ties, ordered as torch orders them
         _, ref = mmcv_nms(torch.from_numpy(boxes), torch.from_numpy(scores), 0.5, offset=offset)
-        got = nms(boxes, scores, 0.5, offset=offset)
+        got = nms(boxes, scores, 0.5, offset=offset, kernel=kernel)
         np.testing.assert_array_equal(got, ref.numpy())
         assert 0 < len(got) < n or n == 1
 
@@ -53,7 +54,7 @@ def test_batched_nms_keeps_what_mmcv_keeps():
     labels = rng.integers(0, 3, 400)
     _, ref = mmcv_batched(torch.from_numpy(boxes), torch.from_numpy(scores),
                           torch.from_numpy(labels), dict(type='nms', iou_threshold=0.6))
-    got = batched_nms(boxes, scores, labels, 0.6)
+    got = batched_nms(boxes, scores, labels, 0.6, kernel='numpy')
     np.testing.assert_array_equal(got, ref.numpy())
     assert len(np.unique(labels[got])) == 3
 
