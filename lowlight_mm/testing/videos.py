@@ -18,7 +18,7 @@ from ..datasets.toy import articulate, draw_background, draw_figure
 from ..datasets.toy_actions import ACTIONS, action_angles
 
 __all__ = ['ToyActor', 'ToyVideo', 'render_toy_frames', 'write_video', 'write_toy_video',
-           'boxes_records']
+           'boxes_records', 'darken']
 
 _FOURCC = {'.avi': 'MJPG', '.mp4': 'mp4v'}
 
@@ -160,4 +160,34 @@ def boxes_records(video_id: str, boxes: np.ndarray, score: float = 1.0) -> List[
             if b[2] > 0 and b[3] > 0:
                 out.append(dict(video=video_id, frame=t, bbox=[float(v) for v in b],
                                 score=float(score), category_id=1))
+    return out
+
+
+def darken(frames: Sequence[np.ndarray], gamma: float = 2.0, gain: float = 0.35,
+           noise: float = 4.0, seed: int = 0) -> List[np.ndarray]:
+    """Well-lit frames made dark the simple way: ``255 * gain * (x / 255) ** gamma + noise``.
+
+    The dark video of the online benchmarks and tests (issue 32's "gamma 2,
+    x0.35, noise"): a power curve and a gain pull the mean down (the toy
+    world's frames to a mean luma of about 20 of 255), then Gaussian noise
+    of ``noise`` levels (seeded) is added and the result rounded and clipped.
+    The project's sensor model (``datasets.toy_videos.capture_dark``) is the
+    other, physical way.
+
+    Args:
+        frames (list[np.ndarray]): ``(H, W, 3)`` uint8 BGR.
+        gamma (float): Exponent of the curve on ``[0, 1]``.
+        gain (float): Factor after the curve.
+        noise (float): Standard deviation of the additive noise, in levels.
+        seed (int): Noise seed.
+
+    Returns:
+        list[np.ndarray]: The dark frames, uint8.
+    """
+    rng = np.random.default_rng([int(seed), 32])
+    lut = 255.0 * gain * (np.arange(256) / 255.0) ** gamma
+    out = []
+    for f in frames:
+        x = lut[f] + rng.normal(0.0, noise, f.shape)
+        out.append(np.clip(np.rint(x), 0, 255).astype(np.uint8))
     return out

@@ -91,33 +91,39 @@ def test_track_ids_survive_a_crossing():
     assert v0 == pytest.approx(0.7 * 320 / 19 * 30, rel=0.25)
 
 
-def _follow_box(kp, w, h, scale=1.25):
-    """The follow rule worked out by hand: the joints' box, x1.25 about its centre, clipped."""
-    lo, hi = kp.min(0), kp.max(0)
-    c, half = (lo + hi) / 2, (hi - lo) * scale / 2
-    return np.array([max(c[0] - half[0], 0), max(c[1] - half[1], 0),
-                     min(c[0] + half[0], w), min(c[1] + half[1], h)])
+def _iou(a, b):
+    """IoU of two xyxy boxes, by hand."""
+    iw = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = iw * ih
+    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
-def test_detector_every_k_frames_and_boxes_follow_poses():
-    toy = render_toy_frames([ToyActor('sit down', (0.5, 0.5))], 7, seed=5)
+def _dets(boxes_xywh, score=0.95):
+    b = _xyxy(boxes_xywh)
+    b = b[(boxes_xywh[:, 2] > 0) & (boxes_xywh[:, 3] > 0)]
+    return np.concatenate([b, np.full((len(b), 1), score, np.float32)], 1)
+
+
+def test_detector_every_k_frames_and_boxes_follow_the_joints():
+    toy = render_toy_frames([ToyActor('sit down', (0.3, 0.7))], 7, seed=5)
     calls = []
 
     def det(images):
-        calls.append(len(images))
-        b = _xyxy(toy.boxes[:, len(calls) and [0, 3, 6][len(calls) - 1]])
-        return [np.concatenate([b, np.full((len(b), 1), 0.95, np.float32)], 1)]
+        calls.append(len(calls))
+        return [_dets(toy.boxes[:, [0, 3, 6][len(calls) - 1]])]
 
-    rec = ActionStream(det, TruthPose(toy), det_every=3)
+    rec = ActionStream(det, TruthPose(toy), schedule=dict(det_every=3))
     events = list(rec(toy.frames))
     assert len(calls) == 3 and rec.stats['detections'] == 3  # frames 0, 3, 6
-    for prev, ev in zip(events, events[1:]):
-        if ev['frame'] % 3:
-            want = _follow_box(np.array(prev['tracks'][0]['keypoints']), 320, 240)
-            np.testing.assert_allclose(ev['tracks'][0]['bbox'], want, atol=1e-3)
-        else:  # the detection wins the NMS against the followed box (0.95 > 0.9)
-            np.testing.assert_allclose(ev['tracks'][0]['bbox'],
-                                       _xyxy(toy.boxes[0, ev['frame']]), atol=1e-4)
+    assert rec.stats['redetections'] == 0
+    for ev in events:
+        got, true = ev['tracks'][0]['bbox'], _xyxy(toy.boxes[0, ev['frame']])
+        assert ev['detected'] == (ev['frame'] % 3 == 0)
+        if ev['detected']:  # the detection replaces the followed box it overlaps
+            np.testing.assert_allclose(got, true, atol=1e-4)
+        else:  # the followed box stays on the rendered person (who walks and sits)
+            assert _iou(got, true) > 0.8, (ev['frame'], got, true)
     assert len({t['id'] for e in events for t in e['tracks']}) == 1
 
 
@@ -133,21 +139,111 @@ def test_boxes_from_keypoints_hand_worked():
     assert (boxes[1] == 0).all()
 
 
-def test_weak_pose_triggers_detection_on_the_next_frame():
-    toy = render_toy_frames([ToyActor('drink', (0.5, 0.5))], 9, seed=3)
+def test_follow_box_hand_worked():
+    from lowlight_mm.apis.follow import FollowRule, follow_box
+    rule = FollowRule(min_score=0.5, min_joints=0.5, max_scale_step=0.1)
+    box = np.array([0, 0, 40, 80], np.float32)
+    last = np.array([[10, 10], [30, 10], [10, 50], [30, 50]], np.float32)
+    sc = np.array([0.9, 0.9, 0.9, 0.1], np.float32)  # joint 3 is not confident
+    # the confident joints moved by (5, -3): so does the box
+    out, moved = follow_box(box, last, sc, last + [5, -3], sc, box + 100, rule)
+    assert moved
+    np.testing.assert_allclose(out, [5, -3, 45, 77], atol=1e-5)
+    # they spread 3x as wide: the box grows by the most a frame allows (x1.1 about their
+    # mean (50/3, 70/3) in the last frame, put on their new mean)
+    far = (last - last[:3].mean(0)) * 3 + last[:3].mean(0)
+    out, _ = follow_box(box, last, sc, far, sc, box, rule)
+    c = last[:3].mean(0)
+    np.testing.assert_allclose(out, [c[0] - c[0] * 1.1, c[1] - c[1] * 1.1,
+                                     c[0] + (40 - c[0]) * 1.1, c[1] + (80 - c[1]) * 1.1],
+                               atol=1e-4)
+    # 2 of 4 joints confident in both frames < half (ceil(0.5 * 4) = 2 is enough; 1 is not)
+    weak = np.array([0.9, 0.1, 0.1, 0.1], np.float32)
+    out, moved = follow_box(box, last, weak, last + 7, weak, box + 1, rule)
+    assert not moved
+    np.testing.assert_allclose(out, box + 1)  # the predicted box stands
+
+
+def test_weak_poses_keep_the_schedule_and_boxes_move_by_velocity():
+    """The night case: no joint is confident; the detector still runs 1 frame in k only."""
+    # 30 frames across 0.6 of the width: 6.4 px a frame; the first 7 are run
+    toy = render_toy_frames([ToyActor('drink', (0.2, 0.8))], 30, seed=3)
     calls = []
 
     def det(images):
-        i = [0, 3, 5][len(calls)]
-        calls.append(i)
-        b = _xyxy(toy.boxes[:, i])
-        return [np.concatenate([b, np.ones((len(b), 1), np.float32)], 1)]
+        calls.append(len(calls))
+        return [_dets(toy.boxes[:, [0, 3, 6][len(calls) - 1]])]
 
-    # confident except on frame 2: no box follows it, so frame 3 detects, then frame 5 (3 + 2)
-    pose = TruthPose(toy, scores=lambda f, p: 0.1 if f == 2 else 0.9)
-    events = list(ActionStream(det, pose, det_every=5)(toy.frames[:6]))
-    assert len(calls) == 3 and [e['frame'] for e in events] == list(range(6))
+    rec = ActionStream(det, TruthPose(toy, scores=0.1), schedule=dict(det_every=3))
+    events = list(rec(toy.frames[:7]))
+    assert len(calls) == 3 and rec.stats['redetections'] == 0
+    box = {e['frame']: np.array(e['tracks'][0]['bbox']) for e in events}
+    t = _xyxy(toy.boxes[0])
+    # frames 1, 2: no velocity yet (one measured box): frame 0's box stands
+    np.testing.assert_allclose(box[1], t[0], atol=1e-4)
+    np.testing.assert_allclose(box[2], t[0], atol=1e-4)
+    # frame 3's detection gives the velocity: half (smoothing 0.5) of the centre's
+    # move from frame 0 over 3 / 30 s; frames 4 and 5 move frame 3's box by it
+    c = (t[:, :2] + t[:, 2:]) / 2
+    v = 0.5 * (c[3] - c[0]) / (3 / 30)
+    for f in (4, 5):
+        np.testing.assert_allclose(box[f], t[3] + np.r_[v, v] * (f - 3) / 30, atol=1e-3)
     assert len({t['id'] for e in events for t in e['tracks']}) == 1
+
+
+def test_a_box_leaving_the_frame_asks_for_a_detection():
+    # the person walks out to the right; only the first frame is on schedule
+    toy = render_toy_frames([ToyActor('drink', (0.6, 1.5))], 16, seed=8)
+    calls = []
+
+    def det(images):
+        calls.append(det.frame)
+        return [_dets(toy.boxes[:, det.frame])]
+
+    def frames():
+        for i, f in enumerate(toy.frames):
+            det.frame = i
+            yield f
+    rec = ActionStream(det, TruthPose(toy), schedule=dict(det_every=1000))
+    events = list(rec(frames()))
+    # by hand: the first frame whose box has less than half its area inside (w 320)
+    out = next(e['frame'] for e in events for tr in e['tracks']
+               if (min(tr['bbox'][2], 320) - max(tr['bbox'][0], 0)) <
+               0.5 * (tr['bbox'][2] - tr['bbox'][0]))
+    assert calls[:2] == [0, out + 1]
+    assert rec.stats['redetections'] == len(calls) - 1 >= 1
+
+
+def test_an_unmatched_track_asks_for_a_detection():
+    toy = render_toy_frames([ToyActor('drink', (0.3, 0.4))], 6, seed=2)
+    calls = []
+
+    def det(images):
+        calls.append(det.frame)
+        return [_dets(toy.boxes[:, det.frame])]
+    pose = TruthPose(toy)
+    inner = pose.__call__
+
+    class Jumpy:  # on frame 2 the pose lands 150 px away: the box follows it off its person
+        num_keypoints = 17
+
+        def __call__(self, images, boxes):
+            f = pose.frame
+            out = inner(images, boxes)
+            if f == 2:
+                out[0].keypoints[:] += 150
+            return out
+
+    def frames():
+        for i, f in enumerate(toy.frames):
+            det.frame = i
+            yield f
+    rec = ActionStream(det, Jumpy(), schedule=dict(det_every=5))
+    events = list(rec(frames()))
+    # frame 2's box matches no track (a new id); the old track went unmatched: frame 3 detects
+    assert calls == [0, 3, 5]
+    assert rec.stats['redetections'] == 1
+    assert events[2]['tracks'][0]['id'] != events[1]['tracks'][0]['id']
 
 
 def test_person_walking_in_is_found_within_det_every():
@@ -167,7 +263,7 @@ def test_person_walking_in_is_found_within_det_every():
         for i, f in enumerate(toy.frames):
             det.frame = i
             yield f
-    events = list(ActionStream(det, pose, det_every=k)(frames()))
+    events = list(ActionStream(det, pose, schedule=dict(det_every=k))(frames()))
     counts = [len(e['tracks']) for e in events]
     first = counts.index(2)
     assert counts[:enter] == [1] * enter and enter <= first < enter + k
@@ -175,27 +271,63 @@ def test_person_walking_in_is_found_within_det_every():
     assert all(c == 2 for c in counts[first:])  # then followed, not lost
 
 
-def test_detections_and_followed_boxes_merge_by_nms():
+@pytest.mark.parametrize('score1, kept', [(0.9, True), (0.1, False)])
+def test_a_missed_person_keeps_a_confident_followed_box_only(score1, kept):
     toy = render_toy_frames([ToyActor('drink', (0.25, 0.25)), ToyActor('jump', (0.75, 0.75))],
                             4, seed=2)
+    shifted = _xyxy(toy.boxes[0, 2]) + 2
 
     def det(images):
-        # frame 0: both people; frame 2: only person 0, 2 px off its followed box
-        if det.calls == 0:
-            b = _xyxy(toy.boxes[:, 0])
-        else:
-            b = _follow_box(toy.keypoints[0, 1], 320, 240)[None].astype(np.float32) + 2
+        # frame 0: both people; frame 2: only person 0, 2 px off its rendered box
+        b = _xyxy(toy.boxes[:, 0]) if det.calls == 0 else shifted[None]
         det.calls += 1
         return [np.concatenate([b, np.full((len(b), 1), 0.95, np.float32)], 1)]
     det.calls = 0
-    events = list(ActionStream(det, TruthPose(toy), det_every=2)(toy.frames[:3]))
+    pose = TruthPose(toy, scores=[0.9, score1])
+    events = list(ActionStream(det, pose, schedule=dict(det_every=2))(toy.frames[:3]))
     assert det.calls == 2
-    # frame 2: the detection of person 0 replaces its followed box, person 1 keeps its own
-    assert len(events[2]['tracks']) == 2
-    ids = {t['id'] for e in events for t in e['tracks']}
-    assert len(ids) == 2
-    np.testing.assert_allclose(events[2]['tracks'][0]['bbox'],
-                               _follow_box(toy.keypoints[0, 1], 320, 240) + 2, atol=1e-3)
+    # frame 2: the detection of person 0 replaces its followed box; person 1, missed,
+    # keeps its followed box when its pose is confident, and is dropped when weak
+    tr = events[2]['tracks']
+    assert len(tr) == (2 if kept else 1)
+    np.testing.assert_allclose(tr[0]['bbox'], shifted, atol=1e-3)
+    assert tr[0]['id'] == events[0]['tracks'][0]['id']
+    if kept:
+        # (a jumping figure's box changes shape faster than the 10 % a frame the
+        # follow rule lets a box scale)
+        assert _iou(tr[1]['bbox'], _xyxy(toy.boxes[1, 2])) > 0.65
+        assert tr[1]['id'] == events[0]['tracks'][1]['id']
+
+
+def test_merge_detections_and_visible_fraction_hand_worked():
+    from lowlight_mm.apis.follow import merge_detections, visible_fraction
+    dets = np.array([[0, 0, 10, 10, 0.9]], np.float32)
+    followed = np.array([[1, 0, 11, 10, 0.9],     # IoU 90/110 = 0.82 with the detection
+                         [50, 50, 60, 60, 0.9],   # apart, confident: kept
+                         [60, 60, 70, 70, 0.9]], np.float32)  # apart, weak: dropped
+    conf = np.array([True, True, False])
+    assert merge_detections(dets, followed, conf, 0.5).tolist() == [False, True, False]
+    assert merge_detections(dets, followed, conf, 0.85).tolist() == [True, True, False]
+    assert merge_detections(dets, followed, conf, None).tolist() == [False] * 3
+    # one to one: two followed boxes on one detection, the better pair (IoU 0.82 against
+    # 0.05: x 0..10 against 9..19) gives way, the other (confident) stays
+    two = np.array([[1, 0, 11, 10, 0.9], [9, 0, 19, 10, 0.9]], np.float32)
+    assert merge_detections(dets, two, np.array([True, True]), 0.1).tolist() == [False, True]
+    assert merge_detections(dets[:0], followed, conf, 0.5).tolist() == conf.tolist()
+    # a 20 x 10 box with its right 5 px out of a 100-wide image: 15 / 20 inside
+    assert visible_fraction(np.array([85, 0, 105, 10]), (50, 100)) == pytest.approx(0.75)
+    assert visible_fraction(np.array([-30, -5, -10, 5]), (50, 100)) == 0.0
+
+
+def test_schedule_refuses_unknown_keys_and_bad_values():
+    from lowlight_mm.apis.follow import Schedule
+    with pytest.raises(ValueError, match='unknown key'):
+        Schedule.of(dict(det_evry=3))
+    with pytest.raises(ValueError, match='det_every'):
+        Schedule.of(dict(det_every=0))
+    with pytest.raises(ValueError, match='min_visible'):
+        Schedule.of(dict(follow=dict(min_visible=2)))
+    assert Schedule.of(dict(follow=dict(min_score=0.3))).follow.min_score == 0.3
 
 
 def test_nms_hand_worked():
@@ -217,7 +349,8 @@ def test_max_persons_keeps_the_best_scoring():
         b = hook(i, None)
         b[:, 4] = [0.5, 0.9, 0.8]
         return b
-    rec = ActionStream(None, TruthPose(toy), det_every=3, boxes_hook=boxes, max_persons=2)
+    rec = ActionStream(None, TruthPose(toy), boxes_hook=boxes,
+                       schedule=dict(det_every=3, max_persons=2))
     for ev in rec(toy.frames):  # persons 1 and 2 (x 0.5 and 0.8), detection and follow frames
         xs = sorted(np.mean(np.array(t['keypoints'])[:, 0]) / 320 for t in ev['tracks'])
         assert len(xs) == 2 and xs[0] > 0.35, (ev['frame'], xs)
@@ -235,7 +368,7 @@ def test_interleaved_streams_equal_sequential():
             return (pa if pose.who == 'a' else pb)(images, boxes)
         pose.num_keypoints = 17
         rec = ActionStream(None, pose, boxes_hook=lambda i, _: _hook(pose.src)(i, None),
-                           det_every=2)
+                           schedule=dict(det_every=2))
 
         def tagged(toy, who):
             for f in toy.frames:
@@ -269,8 +402,8 @@ def test_missing_and_corrupt_frames_are_skipped(models):
     frames = list(toy.frames)
     frames[2] = None                       # a corrupt frame
     frames[5] = np.zeros((3, 3), np.uint8)  # not an image either
-    rec = ActionStream(None, models['pose'], boxes_hook=_hook(toy), max_gap=2, det_every=1,
-                       merge_iou=None)
+    rec = ActionStream(None, models['pose'], boxes_hook=_hook(toy), tracker=dict(max_gap=2),
+                       schedule=dict(det_every=1, merge_iou=None))
     events = list(rec(frames))
     assert [e['frame'] for e in events] == [0, 1, 3, 4, 6, 7]
     assert rec.stats['missing_frames'] == 2
@@ -310,9 +443,10 @@ def test_labels_equal_the_offline_path(models, tmp_path, capsys):
     # online: the stream on the same video, one window of the whole clip
     rec = ActionStream(None, models['pose'], ActionModel((TOY_ACTION_CONFIG, models['act_ckpt']),
                                                          thresholds=thr),
-                       boxes_hook=lambda i, _: _hook(toy)(i, None), det_every=1,
-                       merge_iou=None, window=T, stride=T,
-                       min_frames=T, smoothing=1.0, labels=['d', 'j', 'p', 's', 'u'])
+                       boxes_hook=lambda i, _: _hook(toy)(i, None),
+                       schedule=dict(det_every=1, merge_iou=None),
+                       recognition=dict(window=T, stride=T, min_frames=T, smoothing=1.0),
+                       labels=['d', 'j', 'p', 's', 'u'])
     events = list(rec(video))
     last = events[-1]['tracks'][0]
     assert all(t['action'] is None for e in events[:-1] for t in e['tracks'])
@@ -367,11 +501,46 @@ def test_a_given_threshold_overrides_the_configs_filter(models):
 
 
 def test_class_subset_only_on_a_larger_head(models):
-    from lowlight_mm.apis.stream import ARID5_NTU60_SUBSET
+    from lowlight_mm.datasets.arid import ARID5_NTU60
     am = ActionModel((TOY_ACTION_CONFIG, models['act_ckpt']))
     assert am.num_outputs == 5
     with pytest.raises(ValueError, match='already gives 5 scores'):
         ActionStream(None, models['pose'], am, boxes_hook=lambda i, b: b,
-                     class_subset=ARID5_NTU60_SUBSET)
+                     class_subset=ARID5_NTU60)
     with pytest.raises(ValueError, match='set on the ActionModel'):
         ActionStream(None, models['pose'], am, 0.5, boxes_hook=lambda i, b: b)
+
+
+def _with_classes(src, dst, classes):
+    """A copy of a checkpoint with mmengine's ``meta['dataset_meta']['classes']`` set."""
+    import torch
+    ckpt = torch.load(src, map_location='cpu', weights_only=False)
+    ckpt['meta'] = dict(ckpt.get('meta') or {}, dataset_meta=dict(classes=list(classes)))
+    torch.save(ckpt, str(dst))
+    return str(dst)
+
+
+def test_class_names_travel_in_the_checkpoint(models, tmp_path):
+    from lowlight_mm.apis.action_model import checkpoint_classes
+    names = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
+    ckpt = _with_classes(models['act_ckpt'], tmp_path / 'named.pth', names)
+    assert checkpoint_classes(ckpt) == names
+    assert checkpoint_classes(models['act_ckpt']) is None  # meta without dataset_meta
+    am = ActionModel((TOY_ACTION_CONFIG, ckpt))
+    assert am.classes == names
+    toy = render_toy_frames([ToyActor('jump', (0.45, 0.55))], 8, seed=7)
+    # the default schedule (a regression: the random pose's person moves 23 px before
+    # frame 5's detection, IoU 0.49 with its followed box, and must keep its one track)
+    rec = ActionStream(None, models['pose'], am, boxes_hook=_hook(toy),
+                       recognition=dict(window=8, stride=8, min_frames=8, smoothing=1.0))
+    assert rec.labels == names and rec.labels_from == 'the checkpoint'
+    last = list(rec(toy.frames))[-1]['tracks'][0]
+    # the name is the checkpoint's name of the highest of the recogniser's own scores
+    assert last['action'] == names[int(np.argmax(rec.probabilities(last['id'])))]
+    # labels given win; without names the classes are numbered
+    given = ActionStream(None, models['pose'], am, boxes_hook=_hook(toy), labels=list('abcde'))
+    assert given.labels == list('abcde') and given.labels_from == 'given'
+    plain = ActionStream(None, models['pose'], ActionModel((TOY_ACTION_CONFIG,
+                                                            models['act_ckpt'])),
+                         boxes_hook=_hook(toy))
+    assert plain.labels is None and plain.label(3) == 'class 3'

@@ -8,7 +8,7 @@ confidence bar), nav2 costmaps (``--costmap``, through
 ``lowlight_mm.social.Ros2Sink``), and prints live FPS and the
 per-stage latency. Ctrl-C stops it cleanly: every line written is a whole
 event and the files are closed. The defaults are the fast online ones: the
-detector every 5th frame (boxes follow the poses in between), no flip test,
+detector every 5th frame (boxes follow the tracks in between), no flip test,
 2 threads, the lean numpy path on ONNX Runtime when it is installed; the
 first lines printed say which of each is in force, and which keypoint
 threshold. The logic lives in ``lowlight_mm.apis`` (``stream``, ``outputs``).
@@ -52,10 +52,11 @@ def parse_args(argv=None):
     p.add_argument('--thresholds', help='keypoint score threshold: a number or a '
                    'fit_threshold.py JSON')
     p.add_argument('--labels', help="class names: a file (one a line), 'toy', or 'arid5' "
-                   '(NTU-60 model restricted to the ARID-5 classes)')
+                   '(NTU-60 model restricted to the ARID-5 classes); default: the names '
+                   "the action checkpoint carries (meta['dataset_meta']['classes'])")
     p.add_argument('--det-every', type=int, default=5,
                    help='detect every k-th frame (and after a track is lost); boxes follow '
-                        'the poses in between (default 5, as mmdeploy\'s PoseTracker)')
+                        'the tracks in between (default 5, as mmdeploy\'s PoseTracker)')
     p.add_argument('--backend', choices=('auto', 'torch', 'onnxruntime'), default='auto',
                    help='network back-end of the detector and pose model (auto: onnxruntime '
                         'when installed)')
@@ -100,7 +101,7 @@ def parse_args(argv=None):
 
 def _labels(spec, num_outputs):
     """Class names and the class subset for ``--labels``, given the recogniser's outputs."""
-    from lowlight_mm.apis.stream import ARID5_NAMES, ARID5_NTU60_SUBSET
+    from lowlight_mm.datasets.arid import ARID5_NAMES, ARID5_NTU60
     if spec is None:
         return None, None
     if spec == 'toy':
@@ -109,7 +110,7 @@ def _labels(spec, num_outputs):
         if num_outputs == len(ARID5_NAMES):  # a head cut to ARID-5 (the ARID-5 config)
             return list(ARID5_NAMES), None
         if num_outputs == 60:
-            return list(ARID5_NAMES), list(ARID5_NTU60_SUBSET)
+            return list(ARID5_NAMES), list(ARID5_NTU60)
         raise CLIError(f'--labels arid5 needs a 60-way NTU-60 head (the ARID-5 classes are '
                        f'picked from it) or a 5-way ARID-5 head; this one gives {num_outputs}')
     try:
@@ -199,6 +200,15 @@ def _wants_ros2(args):
     return bool(args.ros2_bag or args.ros2_publish)
 
 
+def _names_note(rec):
+    """Which class names the events carry, and where they come from."""
+    if rec.labels is None:
+        return "none ('class <i>'): the checkpoint carries no meta['dataset_meta']['classes'] " \
+               '(publish_model.py --classes writes them), and no --labels was given'
+    src = {'given': '--labels', 'the checkpoint': "the checkpoint's meta['dataset_meta']"}
+    return f'{", ".join(rec.labels)} ({src.get(rec.labels_from, rec.labels_from)})'
+
+
 def _box_hook(args, source):
     """The ``boxes_hook`` that serves ``--boxes`` for this video."""
     from lowlight_mm.apis.boxes import read_boxes
@@ -248,10 +258,13 @@ def _build_stream(args, source):
                             onnx_file=args.pose_onnx, threads=args.threads)
     action = _action_model(args)
     labels, subset = _labels(args.labels, action.num_outputs if action else 0)
+    schedule = dict(det_every=1, merge_iou=None) if args.boxes else \
+        dict(det_every=args.det_every)
     rec = ActionStream(det, pose, action, labels=labels, class_subset=subset,
-                       det_every=1 if args.boxes else args.det_every, window=args.window,
-                       stride=args.stride, smoothing=args.smoothing, boxes_hook=hook,
-                       merge_iou=None if args.boxes else 0.5, device=args.device, fps=args.fps)
+                       schedule=schedule, boxes_hook=hook, fps=args.fps,
+                       recognition=dict(window=args.window, stride=args.stride,
+                                        smoothing=args.smoothing),
+                       build=dict(device=args.device))
     return rec, det, pose, action
 
 
@@ -295,6 +308,7 @@ def main(argv=None):
           flush=True)
     if action is not None:
         print(f'video_actions: {action.filter_note}', flush=True)
+        print(f'video_actions: class names {_names_note(rec)}', flush=True)
     frames = _Frames(source, args.fps)
     outs = EventOutputs(args.out_jsonl, args.out_video, rate,
                         sinks=([_costmap_writer(args)] if args.costmap else []) +
