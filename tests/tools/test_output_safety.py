@@ -260,3 +260,51 @@ def test_tools_test_refuses_an_unwritable_output_before_the_run(tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith('test: error: ')
     assert option in err[0] and path in err[0]
+
+
+def _converter_cases(tmp_path):
+    """(tool, argv, option) for each converter, its output under /proc."""
+    res = tmp_path / 'results'
+    res.mkdir()
+    (res / 'a.json').write_text('[]')
+    split = tmp_path / 'split1_train.txt'
+    split.write_text('0\t0\tDrink/Drink_1_1.mp4\n')
+    return [
+        ('dataset_converters/alphapose_to_mmaction.py',
+         ['--results', str(res), '--label', '0', '--img-shape', '240', '320',
+          '--out', '/proc/ann.pkl', '--no-progress'], '--out'),
+        ('dataset_converters/arid_to_mmaction.py',
+         ['--results', str(res), '--split-list', str(split), '--out', '/proc/ann.pkl',
+          '--no-progress'], '--out'),
+        ('dataset_converters/arid_to_mmaction.py',
+         ['--results', str(res), '--split-list', str(split), '--out', str(tmp_path / 'a.pkl'),
+          '--class-map', '/proc/classes.json', '--no-progress'], '--class-map'),
+        ('dataset_converters/arid_to_mmaction.py',
+         ['--split-list', str(split), '--write-holdout', '/proc/val.txt'], '--write-holdout'),
+        ('model_converters/alphapose_to_mmpose.py', [POSE_CKPT, '/proc/fastpose.pth'], 'dst'),
+        ('model_converters/publish_model.py', [POSE_CKPT, '/proc/zoo/model'], 'out_prefix'),
+    ]
+
+
+@pytest.mark.parametrize('case', range(6))
+def test_every_converter_refuses_an_unwritable_output_before_reading(tmp_path, capsys,
+                                                                      monkeypatch, case):
+    import lowlight_mm.bridge.cli as bcli
+    import lowlight_mm.checkpoint as ck
+    rel, argv, option = _converter_cases(tmp_path)[case]
+
+    def boom(*a, **k):
+        raise AssertionError('the work started before the output location was checked')
+
+    # the work each tool does before it writes: read the results, read the checkpoint
+    for mod, name in ((bcli, 'convert_and_write'), (ck, 'read_checkpoint'),
+                      (ck, 'publish_checkpoint')):
+        monkeypatch.setattr(mod, name, boom)
+    tool = load_tool(rel)
+    for name in ('convert_and_write', 'build_jobs', 'holdout_lines', 'convert', 'find_results'):
+        if hasattr(tool, name):
+            monkeypatch.setattr(tool, name, boom)
+    assert tool.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and option in err[0] and '/proc' in err[0] and \
+        'cannot write there' in err[0], err

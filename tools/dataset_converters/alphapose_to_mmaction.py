@@ -37,7 +37,8 @@ from lowlight_mm.bridge.cli import (add_conversion_args, check_conversion_args, 
                                     convert_and_write, find_results, make_jobs,
                                     read_frame_map)
 from lowlight_mm.thresholds.filter import filter_keypoints  # noqa: E402
-from lowlight_mm.utils.cli import cli_main  # noqa: E402
+from lowlight_mm.fileio import check_output_location  # noqa: E402
+from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 from lowlight_mm.utils.labels import read_label_table  # noqa: E402
 
 
@@ -68,6 +69,7 @@ def main(argv=None) -> int:
     """Entry point; returns the exit code (0 ok, 2 bad input, 3 some files failed)."""
     args = parse_args(argv)
     check_conversion_args(args)
+    check_output_location(args.out, '--out', error=CLIError)  # before any file is read
     found = find_results(args.results, args.per_frame_dirs)
     labels = read_label_table(args.labels) if args.labels else None
     frame_maps = read_frame_map(args.frame_map) if args.frame_map else None

@@ -35,7 +35,7 @@ from functools import partial
 
 from lowlight_mm.bridge.cli import add_conversion_args, check_conversion_args, convert_and_write
 from lowlight_mm.datasets.arid import ARID_CLASSES, build_jobs, class_map, holdout_lines
-from lowlight_mm.fileio import atomic_dump_json, atomic_write_text
+from lowlight_mm.fileio import atomic_dump_json, atomic_write_text, check_output_location
 from lowlight_mm.thresholds.filter import filter_keypoints
 from lowlight_mm.utils.cli import CLIError, cli_main
 
@@ -75,6 +75,7 @@ def main(argv=None) -> int:
     if args.write_holdout:
         if len(args.split_list) != 1:
             raise CLIError('--write-holdout: give exactly one --split-list (the train list)')
+        check_output_location(args.write_holdout, '--write-holdout', error=CLIError)
         lines = holdout_lines(args.split_list[0], args.holdout_fraction, args.seed,
                               args.all_classes)
         atomic_write_text(args.write_holdout, '\n'.join(lines) + '\n')
@@ -85,6 +86,11 @@ def main(argv=None) -> int:
     if args.results is None or args.out is None:
         raise CLIError('--results and --out are required (unless --write-holdout)')
     check_conversion_args(args)
+    # both outputs before any clip is read
+    check_output_location(args.out, '--out', error=CLIError)
+    check_output_location(args.class_map or osp.splitext(args.out)[0] + '_classes.json',
+                          '--class-map' if args.class_map else '--out (its class map)',
+                          error=CLIError)
     if not osp.isdir(args.results):
         raise CLIError(f'--results {args.results}: not a folder')
     jobs, splits, errors, counts = build_jobs(

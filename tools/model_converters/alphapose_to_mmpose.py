@@ -16,7 +16,7 @@ import torch
 
 import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, registry)
 from lowlight_mm.checkpoint import verify_checkpoint_file
-from lowlight_mm.fileio import atomic_path
+from lowlight_mm.fileio import atomic_path, check_output_location
 from lowlight_mm.models.utils.alphapose_keys import (KEYPOINT_DATASETS,
                                           AlphaPoseConversionError,
                                           convert_fastpose_state_dict)
@@ -89,6 +89,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     if not osp.isfile(args.src):
         raise CLIError(f'{args.src}: no such file')
+    check_output_location(args.dst, 'dst', error=CLIError)  # before the checkpoint is read
     try:
         arch = convert(args.src, args.dst, args.num_keypoints)
     except OSError as e:

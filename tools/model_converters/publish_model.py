@@ -58,6 +58,10 @@ def _mib(n):
 def main(argv=None):
     args = parse_args(argv)
     import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, hash check)
+    from lowlight_mm.fileio import check_output_location
+    # the folder of <out_prefix>_<date>-<hash>.pth, before the checkpoint is read
+    check_output_location(osp.dirname(osp.abspath(args.out_prefix)), 'out_prefix',
+                          folder=True)
     with tempfile.TemporaryDirectory(prefix='publish_') as tmp:
         src = _with_classes(args.in_file, args.classes, tmp) if args.classes else args.in_file
         res = publish_checkpoint(src, args.out_prefix, args.save_keys)
