@@ -64,6 +64,7 @@ is exactly the one above (and so are the outputs of the other presets):
   magenta cast in the dark (the ``extreme`` preset's G sits 20 % below R
   and B; the same preset without noise is neutral).
 """
+import functools
 import hashlib
 import math
 import numbers
@@ -247,9 +248,16 @@ def _key_int(key):
         return int(key)
     # Strings (and negative or other values) through a stable hash: Python's
     # hash() is salted per process, so it would break reproducibility.
-    digest = hashlib.sha256(repr(key).encode() if not isinstance(key, str)
-                            else key.encode()).digest()
-    return int.from_bytes(digest[:8], 'little')
+    if isinstance(key, str):
+        return _str_key(key)
+    return int.from_bytes(hashlib.sha256(repr(key).encode()).digest()[:8], 'little')
+
+
+@functools.lru_cache(maxsize=1 << 12)
+def _str_key(key):
+    """:func:`_key_int` of a string, memoised: the constant keys of every
+    sample ('noise', 'prob') and file names would hash again on each call."""
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], 'little')
 
 
 def derive_rng(seed, *keys):
@@ -965,7 +973,7 @@ def _chain_constants(params, channel_order):
         # one 3x3 transform a block returns to RGB (see _finish_signed).
         to_ycc = _ycc_matrix(luma)
         process, cam2rgb = to_ycc @ process, to_ycc @ cam2rgb
-        c['from_ycc'] = np.linalg.inv(_ycc_matrix(luma)).astype(np.float32)
+        c['from_ycc'] = _from_ycc(channel_order)
     # the same, with 1/levels folded in, to the output LUT's 16-bit index
     # with the black point (the fused uint8 path, levels <= 2**16 - 1): one
     # affine 3x4 matrix.
@@ -974,6 +982,16 @@ def _chain_constants(params, channel_order):
     c.update(m2=process.astype(np.float32), cam2rgb=cam2rgb,
              m2_u16=m2_u16.astype(np.float32))
     return c
+
+
+@functools.lru_cache(maxsize=2)
+def _from_ycc(channel_order):
+    """(3, 3) float32 inverse of :func:`_ycc_matrix` in a channel order
+    (read-only: shared between calls)."""
+    luma = LUMA709[::-1] if channel_order == 'bgr' else LUMA709
+    m = np.linalg.inv(_ycc_matrix(luma)).astype(np.float32)
+    m.setflags(write=False)
+    return m
 
 
 def _ycc_matrix(luma):
