@@ -1,7 +1,7 @@
-"""Benchmark: the online path, ours (ActionStream, ONNX Runtime and torch) against two MMLab flows.
+"""Benchmark: the online path on the zoo's trained models, lit and dark: ours against the hand loop.
 
-Every contender gets the same two-person toy video (OpenCV MJPG ``.avi``),
-the same models (random weights, seeded), the same threads, the same
+Every contender gets the same two-person toy video (640x480 by default,
+OpenCV MJPG ``.avi``), the same models, the same threads, the same
 detection schedule where it has one, and the same protocol: one warm-up
 round, then ``--rounds`` rounds, interleaved; the figure is the median over
 all rounds with its min-max.
@@ -10,42 +10,48 @@ Contenders, side by side in this process:
 
 * ``ours-ort``: :class:`~lowlight_mm.apis.stream.ActionStream` with the
   lean path on ONNX Runtime (the defaults of ``video_actions.py``: detector
-  every 5th frame, boxes following the poses in between, flip test off).
+  every 5th frame, boxes following the tracks in between, flip test off).
 * ``ours-torch``: the same on torch.
 * ``hand-loop``: the per-frame loop an MMLab user writes by hand:
   ``mmdet.apis.inference_detector`` every 5th frame (the last boxes kept in
   between), ``mmpose.apis.inference_topdown`` on every frame (flip off, as
   ours), and mmaction2's ``inference_skeleton`` on the last 48 frames' poses
   every 8 frames.
-* ``demo-skeleton``: mmaction2 1.2.0's ``demo/demo_skeleton.py`` flow,
-  offline: ``frame_extract`` (every frame to a JPEG), ``detection_inference``
-  and ``pose_inference`` on every frame, ``inference_skeleton`` once.
+* ``every-frame``: ours-ort detecting on every frame (``det_every=1``), the
+  reference of the schedule's measures (below); timed too.
 
-Detectors: RTMDet-tiny (mmdet's config) and RTMDet-nano (mmpose's
-``demo/mmdetection_cfg/rtmdet_nano_320-8xb32_coco-person.py``), test input
-``--det-size`` square. At random weights every prior scores the same, so
-the person logit and box biases are set (as in the tests) and the candidates
-are capped for every contender alike: ``score_thr`` 0.3, ``nms_pre`` 30 per
-level (at most 90 boxes reach NMS, the order of what a trained detector
-sends), ``max_per_img`` 20. The detector's boxes are then replaced by the
-rendered people's boxes (ours: ``boxes_hook``; the two flows: the same
-replacement), so pose and action do the work of two people. The pose head's
-random weights are scaled up (x3000, as in tests/apis/test_lean.py): at
-mmpose's init no joint is confident, no box could follow a pose, and ours
-would detect on every frame. Random poses do not follow their person, so
-boxes that follow them would pile up beside the detections: ours keeps the
-two best (``max_persons=2``), the two people every contender poses. Pose: the toy
-SIKR FastPose-R18 at width 12 and 128x96 (the demo's,
-configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py) and FastPose-R50 at
-256x192; action: the demo's toy ST-GCN (configs/action/stgcn_toy5-lit-keypoint-2d.py),
-window 48, stride 8. Ours also reports its detector runs per frame: the
-schedule's 1 in 5, plus the re-detections it asks for when a track is lost.
+Models. Pose and action are the model zoo's trained checkpoints
+(``checkpoints/``): M_b (day) and M_a (night, 'arid15') toy SIKR
+FastPose-R18 at width 12 and 128x96, and the toy ST-GCN
+(stgcn_toy5-lit-keypoint-2d), window 48, stride 8. Random weights remain
+only where the zoo has no model, and each row says so: the detector
+(RTMDet-tiny, mmdet's config; test input ``--det-size`` square), and
+FastPose-R50 at 256x192 (``--r50``). At random weights every prior of the
+detector scores the same, so the person logit and box biases are set (as in
+the tests) and the candidates are capped for every contender alike:
+``score_thr`` 0.3, ``nms_pre`` 30 per level, ``max_per_img`` 20; its boxes
+are then replaced by the rendered people's boxes (ours: ``boxes_hook``; the
+hand loop: the same replacement), so pose and action do the work of two
+people and the detector's cost stays a trained one's. No pose head is
+scaled: the schedule no longer asks a detection of a weak pose, so the x3000
+trick (which made an untrained head's joints confident) is left to the tests
+that need confident joints on an untrained head (tests/apis/test_lean.py).
 
-Figures: end-to-end frames/s, per-stage ms of ours, and the latency from the
-first frame to the first action label. Usage::
+Videos: the rendered one (``lit``) and the same frames darkened
+(``dark``: :func:`lowlight_mm.testing.videos.darken`, gamma 2, x0.35,
+Gaussian noise of 4 levels; mean luma about 20 of 255).
 
-    python benchmarks/bench_stream.py               # every row, 3 rounds of 48 frames
-    python benchmarks/bench_stream.py --quick       # 640x480, tiny, toy models, 1 round
+Figures per row: end-to-end frames/s of each contender and ours-ort's ratio
+to each peer; ours-ort's per-stage ms; and the schedule's measures
+(:func:`lowlight_mm.apis.stream_eval.compare_runs`) of ours-ort against
+the every-frame run and the rendered boxes: detector runs per frame, mean
+IoU of the followed boxes with the rendered ones, ID switches (ours and the
+every-frame run's), and the share of the every-frame run's labelled
+track-frames whose action ours gives too. Usage::
+
+    python benchmarks/bench_stream.py           # M_b and M_a, lit and dark, 2 rounds of 96 frames
+    python benchmarks/bench_stream.py --quick   # M_a, lit and dark, 1 round
+    python benchmarks/bench_stream.py --r50     # and FastPose-R50 (random) at 256x192, lit
 """
 import argparse
 import os
@@ -65,34 +71,35 @@ from bench_extract import quiet, rendered_xyxy  # noqa: E402
 from lowlight_mm.apis.inference import (BatchTopdownPose, PersonDetector,  # noqa: E402
                                         resolve_config)
 from lowlight_mm.apis.stream import STAGES, ActionModel, ActionStream  # noqa: E402
-from lowlight_mm.testing.videos import ToyActor, write_toy_video  # noqa: E402
+from lowlight_mm.apis.stream_eval import compare_runs  # noqa: E402
+from lowlight_mm.testing.videos import (ToyActor, darken, render_toy_frames,  # noqa: E402
+                                        write_video)
 
 ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..'))
-# The demo's models (make demo trains them): the toy SIKR FastPose-R18 at width 12
-# and the toy ST-GCN; and FastPose-R50 at 256x192, the paper's pose model.
-POSE_CONFIGS = {
-    'toy-r18w12-128x96': osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_toy-online-128x96.py'),
-    'r50-256x192': osp.join(ROOT, 'configs/pose/sikr_fastpose-r50_1xb76-120e_coco-256x192.py'),
+# (config, checkpoint): the zoo's trained models; None: random weights (no zoo model)
+POSES = {
+    'M_b': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py',
+            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
+            '20261221-f5aba87f.pth'),
+    'M_a': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py',
+            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96_'
+            '20261221-03e94c42.pth'),
+    'r50-256x192': ('configs/pose/sikr_fastpose-r50_1xb76-120e_coco-256x192.py', None),
 }
-ACTION_CONFIG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
-DETECTORS = {
-    'rtmdet-tiny': 'mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py',
-    'rtmdet-nano': 'mmpose::../demo/mmdetection_cfg/rtmdet_nano_320-8xb32_coco-person.py',
-}
+ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
+          'checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth')
+DETECTOR = 'mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py'
 DET_EVERY, WINDOW, STRIDE = 5, 48, 8
-CONTENDERS = ('ours-ort', 'ours-torch', 'hand-loop', 'demo-skeleton')
+CONTENDERS = ('ours-ort', 'ours-torch', 'hand-loop', 'every-frame')
 
 
-def det_config(name, size):
+def _path(rel):
+    return None if rel is None else osp.join(ROOT, rel)
+
+
+def det_config(size):
     from mmengine.config import Config
-    spec = DETECTORS[name]
-    if spec.startswith('mmpose::'):
-        import mmpose
-        path = osp.normpath(osp.join(osp.dirname(mmpose.__file__), '.mim', 'configs',
-                                     spec.split('::', 1)[1]))
-    else:
-        path = resolve_config(spec)
-    cfg = Config.fromfile(path)
+    cfg = Config.fromfile(resolve_config(DETECTOR))
     cfg.model.backbone.init_cfg = None
     cfg.model.test_cfg.update(score_thr=0.3, nms_pre=30, max_per_img=20)
     for t in cfg.test_dataloader.dataset.pipeline:
@@ -103,43 +110,41 @@ def det_config(name, size):
     return cfg
 
 
-def build(det_name, det_size, pose_name):
+def build(det_size, pose_name):
+    """(detector, pose, recogniser): a random detector, the zoo's (or a random R50) pose, zoo ST-GCN."""
     import torch
     from mmaction.apis import init_recognizer
     from mmdet.apis import init_detector
     from mmpose.apis import init_model
     torch.manual_seed(0)
     with quiet():
-        det = init_detector(det_config(det_name, det_size), None, device='cpu')
+        det = init_detector(det_config(det_size), None, device='cpu')
         with torch.no_grad():  # the test helper's biases: boxes with real sizes and scores
             for conv in det.bbox_head.rtm_cls:
                 conv.bias[0] = 3.0
             for conv in det.bbox_head.rtm_reg:
                 conv.bias.fill_(2.0)
-        pose = init_model(POSE_CONFIGS[pose_name], None, device='cpu')
+        cfg, ckpt = POSES[pose_name]
+        pose = init_model(_path(cfg), _path(ckpt), device='cpu')
         pose.test_cfg = dict(pose.test_cfg or {}, flip_test=False)  # every contender: off
-        with torch.no_grad():  # peaked heatmaps: confident joints spread over the crop,
-            pose.head.final_layer.weight.mul_(3000)  # so boxes can follow poses (tests too)
-        act = init_recognizer(ACTION_CONFIG, None, device='cpu')
+        act = init_recognizer(_path(ACTION[0]), _path(ACTION[1]), device='cpu')
     return det, pose, act
 
 
-def ours(backend, threads):
+def ours(backend, threads, det_every=DET_EVERY):
     def run(video, boxes, det, pose, act):
         rec = ActionStream(PersonDetector(det, score_thr=0.3, backend=backend, threads=threads),
                            BatchTopdownPose(pose, backend=backend, flip_test=False,
                                             threads=threads),
                            ActionModel(act), boxes_hook=lambda i, _: boxes[i],
-                           det_every=DET_EVERY, window=WINDOW, stride=STRIDE, max_persons=2)
+                           schedule=dict(det_every=det_every),
+                           recognition=dict(window=WINDOW, stride=STRIDE))
         t0 = time.perf_counter()
-        first, n = None, 0
-        for ev in rec(video):
-            n += 1
-            if first is None and any(t['action'] for t in ev['tracks']):
-                first = time.perf_counter() - t0
+        events = list(rec(video))
+        dt = time.perf_counter() - t0
+        n = len(events)
         st = {k: rec.timing_total[k] / n for k in STAGES}
-        st['det_runs'] = rec.stats['detections'] / n
-        return time.perf_counter() - t0, n, first, st
+        return dt, n, st, events
     return run
 
 
@@ -150,7 +155,7 @@ def hand_loop(video, boxes, det, pose, act):
     from mmengine.registry import DefaultScope
     from mmpose.apis import inference_topdown
     cap = cv2.VideoCapture(video)
-    results, first, i = [], None, 0
+    results, i = [], 0
     t0 = time.perf_counter()
     with quiet():
         while True:
@@ -169,104 +174,102 @@ def hand_loop(video, boxes, det, pose, act):
             results = results[-WINDOW:]
             if i % STRIDE == STRIDE - 1 and len(results) >= WINDOW // 2:
                 inference_skeleton(act, results, img.shape[:2])
-                if first is None:
-                    first = time.perf_counter() - t0
             i += 1
     cap.release()
-    return time.perf_counter() - t0, i, first, None
+    return time.perf_counter() - t0, i, None, None
 
 
-def demo_skeleton(video, boxes, det, pose, act):
-    from mmaction.apis import detection_inference, inference_skeleton, pose_inference
-    from mmaction.utils import frame_extract
-    from mmengine.registry import DefaultScope
-    import copy
-    # mmdet's inference_detector on an array rewrites model.cfg's loader in place (a
-    # shallow Config.copy), which breaks its later calls on file paths: a fresh copy.
-    det = copy.deepcopy(det)
-    det.cfg.test_dataloader.dataset.pipeline[0].type = 'LoadImageFromFile'
-    tmp = tempfile.mkdtemp(prefix='bench_stream_')
-    try:
-        t0 = time.perf_counter()
-        with quiet():
-            paths, frames = frame_extract(video, None, tmp)
-            with DefaultScope.overwrite_default_scope('mmdet'):
-                detection_inference(det, None, paths, 0.3, 0, 'cpu')
-            results, _ = pose_inference(pose, None, paths,
-                                        [b[:, :4] for b in boxes[:len(paths)]], 'cpu')
-            inference_skeleton(act, results, frames[0].shape[:2])
-        dt = time.perf_counter() - t0
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return dt, len(paths), dt, None
-
-
-def bench_row(args, det_name, size, pose_name, frames, tmp):
+def videos(size, frames, tmp):
+    """The lit and dark videos of two people, and their rendered boxes (P, T, 4) xywh."""
     h, w = size
-    video = osp.join(tmp, f'two_people_{w}x{h}_{frames}.avi')
-    truth = write_toy_video(video, [ToyActor('drink', (0.2, 0.45)),
-                                    ToyActor('jump', (0.8, 0.55), height=0.55)], frames,
-                            img_shape=(h, w), seed=0)
-    boxes = rendered_xyxy(truth.boxes)
-    models = build(det_name, args.det_size, pose_name)
-    runs = dict(zip(CONTENDERS, (ours('onnxruntime', args.threads), ours('torch', args.threads),
-                                 hand_loop, demo_skeleton)))
+    truth = render_toy_frames([ToyActor('drink', (0.2, 0.45)),
+                               ToyActor('jump', (0.8, 0.55), height=0.55)], frames,
+                              img_shape=(h, w), seed=0)
+    lit = write_video(osp.join(tmp, f'two_people_{w}x{h}_{frames}_lit.avi'), truth.frames)
+    dark = write_video(osp.join(tmp, f'two_people_{w}x{h}_{frames}_dark.avi'),
+                       darken(truth.frames, seed=0))
+    return dict(lit=lit, dark=dark), truth.boxes
+
+
+def _rng(v):
+    return f'{min(v):.2f}-{max(v):.2f}'
+
+
+def bench_row(args, size, pose_name, light, video, truth_boxes, models):
+    h, w = size
+    boxes = rendered_xyxy(truth_boxes)
+    runs = dict(zip(CONTENDERS, (ours('onnxruntime', args.threads),
+                                 ours('torch', args.threads), hand_loop,
+                                 ours('onnxruntime', args.threads, det_every=1))))
     fps = {c: [] for c in CONTENDERS}
-    lat = {c: [] for c in CONTENDERS}
-    stages = {c: [] for c in CONTENDERS[:2]}
+    stages, measures = [], []
     for r in range(args.rounds + 1):  # round 0 is the warm-up
+        out = {}
         for c in CONTENDERS:
-            dt, n, first, st = runs[c](video, boxes, *models)
+            dt, n, st, events = runs[c](video, boxes, *models)
+            out[c] = events
             if r:
                 fps[c].append(n / dt)
-                lat[c].append(first if first is not None else float('nan'))
-                if st:
-                    stages[c].append(st)
-    tag = f'{w}x{h} {det_name}@{args.det_size} + {pose_name} + stgcn-toy'
+                if c == 'ours-ort':
+                    stages.append(st)
+        if r:
+            measures.append(compare_runs(out['ours-ort'], out['every-frame'], truth_boxes))
+    weights = 'zoo' if POSES[pose_name][1] else 'random weights (no zoo model)'
+    tag = (f'{w}x{h} {light} rtmdet-tiny@{args.det_size} (random weights, rendered boxes) + '
+           f'{pose_name} ({weights}) + stgcn-toy (zoo)')
     med = {c: float(np.median(fps[c])) for c in CONTENDERS}
     for peer in CONTENDERS[1:]:
         print(f'stream {tag}: ours-ort {med["ours-ort"]:.2f} FPS, {peer} {med[peer]:.2f} FPS, '
-              f'ratio {med["ours-ort"] / med[peer]:.2f} (ours-ort {min(fps["ours-ort"]):.2f}-'
-              f'{max(fps["ours-ort"]):.2f}, {peer} {min(fps[peer]):.2f}-{max(fps[peer]):.2f})',
-              flush=True)
-    for c in CONTENDERS[:2]:
-        ms = ', '.join(f'{k} {np.median([s[k] for s in stages[c]]):.1f}' for k in STAGES)
-        tot = 1e3 / med[c]
-        runs = np.median([s['det_runs'] for s in stages[c]])
-        print(f'stream stages {tag} {c} (median of mean ms/frame; {tot:.1f} ms/frame in all; '
-              f'{runs:.2f} detector runs a frame): {ms}', flush=True)
-    print(f'stream first-label latency {tag}: ' + ', '.join(
-        f'{c} {np.median(lat[c]):.2f} s' for c in CONTENDERS), flush=True)
-    return med
+              f'ratio {med["ours-ort"] / med[peer]:.2f} (ours-ort {_rng(fps["ours-ort"])}, '
+              f'{peer} {_rng(fps[peer])})', flush=True)
+    ms = ', '.join(f'{k} {np.median([s[k] for s in stages]):.1f}' for k in STAGES)
+    print(f'stream stages {tag} ours-ort (median of mean ms/frame; '
+          f'{1e3 / med["ours-ort"]:.1f} ms/frame in all): {ms}', flush=True)
+    m = measures[-1]  # the schedule is deterministic: every round gives these
+    same = all(x == m or (x['box_iou'] == m['box_iou'] and x['det_runs'] == m['det_runs'])
+               for x in measures)
+    print(f'stream schedule {tag}: {m["det_runs"]:.3f} detector runs a frame, box IoU '
+          f'{m["box_iou"]:.3f} over {m["followed"]} followed track-frames, ID switches '
+          f'{m["id_switches"]} (every-frame run {m["ref_id_switches"]}), action agreement '
+          f'{m["action_agreement"]:.3f} of {m["labelled"]} labelled track-frames'
+          + ('' if same else ' (rounds differ: last round shown)'), flush=True)
+    return med, m
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--frames', type=int, default=48)
-    p.add_argument('--rounds', type=int, default=3)
+    p.add_argument('--frames', type=int, default=96)
+    p.add_argument('--rounds', type=int, default=2)
     p.add_argument('--threads', type=int, default=2, help='torch and ONNX Runtime threads')
     p.add_argument('--det-size', type=int, default=320, help='detector test input (square)')
-    p.add_argument('--quick', action='store_true')
+    p.add_argument('--size', type=int, nargs=2, default=(480, 640), metavar=('H', 'W'))
+    p.add_argument('--poses', nargs='+', default=['M_b', 'M_a'], choices=sorted(POSES))
+    p.add_argument('--r50', action='store_true', help='add FastPose-R50 (random) at 256x192, lit')
+    p.add_argument('--quick', action='store_true', help='M_a only, 1 round')
     args = p.parse_args(argv)
     import onnxruntime
     import torch
     torch.set_num_threads(args.threads)
-    rows = [((480, 640), 'rtmdet-tiny', 'toy-r18w12-128x96'),
-            ((480, 640), 'rtmdet-nano', 'toy-r18w12-128x96'),
-            ((720, 1280), 'rtmdet-tiny', 'toy-r18w12-128x96'),
-            ((720, 1280), 'rtmdet-nano', 'toy-r18w12-128x96'),
-            ((480, 640), 'rtmdet-tiny', 'r50-256x192')]
+    size = tuple(args.size)
+    rows = [(pose, light) for pose in args.poses for light in ('lit', 'dark')]
+    if args.r50:
+        rows.append(('r50-256x192', 'lit'))
     if args.quick:
-        rows, args.rounds = rows[:1], 1
+        rows, args.rounds = [('M_a', 'lit'), ('M_a', 'dark')], 1
     print(f'# threads {args.threads} (torch {torch.get_num_threads()}, onnxruntime '
           f'{onnxruntime.__version__} intra-op {args.threads}), os.cpu_count {os.cpu_count()}, '
           f'det_every {DET_EVERY}, flip test off, window {WINDOW}, stride {STRIDE}, detector '
-          f'input {args.det_size}x{args.det_size}, {args.frames} frames, 1 warm-up + '
-          f'{args.rounds} rounds, load average {os.getloadavg()[0]:.1f}', flush=True)
+          f'input {args.det_size}x{args.det_size}, {size[1]}x{size[0]}, {args.frames} frames, '
+          f'1 warm-up + {args.rounds} rounds, dark = gamma 2, x0.35, noise 4, load average '
+          f'{os.getloadavg()[0]:.1f}', flush=True)
     tmp = tempfile.mkdtemp(prefix='bench_stream_video_')
     try:
-        for size, det_name, pose_name in rows:
-            bench_row(args, det_name, size, pose_name, args.frames, tmp)
+        vids, truth = videos(size, args.frames, tmp)
+        built = {}
+        for pose_name, light in rows:
+            if pose_name not in built:
+                built = {pose_name: build(args.det_size, pose_name)}
+            bench_row(args, size, pose_name, light, vids[light], truth, built[pose_name])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f'# load average after: {os.getloadavg()[0]:.1f}')
