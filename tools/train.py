@@ -12,6 +12,7 @@ from lowlight_mm.checkpoint import check_checkpoint_fits, load_mode_line
 from lowlight_mm.engine.runner_utils import (add_launcher_args, apply_amp,  # noqa: F401
                                              build_runner, require_file, set_local_rank,
                                              set_visualization, set_work_dir)
+from lowlight_mm.fileio import check_output_location
 from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction
 
@@ -80,6 +81,9 @@ def main(argv=None):
     args = parse_args(argv)
     require_file(args.config, 'config')
     cfg = merge_args(Config.fromfile(args.config), args)
+    # logs and checkpoints go there: checked before the model and the data are built
+    check_output_location(cfg.work_dir, '--work-dir' if args.work_dir else 'work_dir',
+                          folder=True)
     if 'preprocess_cfg' in cfg:
         cfg.model.setdefault('data_preprocessor', cfg.get('preprocess_cfg', {}))
     runner = build_runner(cfg)

@@ -308,3 +308,12 @@ def test_every_converter_refuses_an_unwritable_output_before_reading(tmp_path, c
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and option in err[0] and '/proc' in err[0] and \
         'cannot write there' in err[0], err
+
+
+def test_tools_train_refuses_an_unwritable_work_dir_before_building(tmp_path, capsys,
+                                                                    monkeypatch):
+    tool = load_tool('train.py')
+    _no_work(monkeypatch, tool, 'build_runner')
+    assert tool.main([POSE_CFG, '--work-dir', '/proc/wd']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('train: error: --work-dir /proc/wd: ')
