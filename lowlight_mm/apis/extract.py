@@ -28,7 +28,6 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..bridge.cli import check_annotations
 from ..bridge.skeleton import VideoJob, convert_videos, write_annotations
 from ..fileio import atomic_dump_json
 from ..utils import jobs
@@ -36,6 +35,7 @@ from .alphapose_writer import alphapose_records
 from .boxes import BoxTable
 from .extract_inputs import ExtractInputError, VideoInput
 from .inference import FrameSourceError, chunked, iter_frames, list_frame_files
+from .skeleton_conversion import check_annotations, keypoint_filter
 
 __all__ = ['PoseExtractor', 'VideoResult', 'ExtractSummary', 'run_extraction',
            'result_jobs', 'write_skeleton_annotation', 'expected_frame_count',
@@ -400,13 +400,13 @@ def write_skeleton_annotation(summary: ExtractSummary, labels: Dict[str, Optiona
                               out_pkl: str, split_name: str, errors: List[str], *,
                               num_person: int = 2, short_side: Optional[int] = None,
                               tracker: str = 'hungarian', max_gap: int = 10,
-                              keypoint_filter: Optional[Callable] = None,
+                              score_thr: Optional[float] = None, filter_mode: str = 'zero',
                               drop_empty: bool = False, check: bool = False) -> int:
     """Build the MMAction2 skeleton annotation from the per-video results, and write it.
 
     The bridge tracks each video's people (:func:`~lowlight_mm.bridge.skeleton.convert_videos`,
     with the package's tracker), keeps ``num_person``, scales to ``short_side``
-    and applies ``keypoint_filter``; the pkl holds one split, ``split_name``.
+    and applies the ``score_thr`` keypoint filter; the pkl holds one split, ``split_name``.
     A summary line is printed, with a note naming the videos without any
     person, and with ``check`` the shapes ``PoseDataset`` loads.
 
@@ -418,8 +418,9 @@ def write_skeleton_annotation(summary: ExtractSummary, labels: Dict[str, Optiona
         errors (list[str]): Videos that could not be converted are appended.
         num_person, short_side, tracker, max_gap, drop_empty: The bridge's
             options (``extract_poses.py --num-person`` ...).
-        keypoint_filter (callable, optional): The conversion-time filter
-            (``--score-thr``), bound by the caller.
+        score_thr (float, optional), filter_mode (str): The conversion-time
+            keypoint filter (``--score-thr``, ``--filter-mode``; see
+            :func:`~lowlight_mm.apis.skeleton_conversion.keypoint_filter`).
         check (bool): Load the pkl through ``PoseDataset`` and the ST-GCN
             test pipeline (imports mmaction2).
 
@@ -429,7 +430,8 @@ def write_skeleton_annotation(summary: ExtractSummary, labels: Dict[str, Optiona
     anns, stats, conv_errors = convert_videos(
         result_jobs(summary, labels), progress=False, drop_empty=drop_empty,
         num_person=num_person, short_side=short_side, use_track_ids=False,
-        tracker=dict(method=tracker, max_gap=max_gap), keypoint_filter=keypoint_filter)
+        tracker=dict(method=tracker, max_gap=max_gap),
+        keypoint_filter=keypoint_filter(score_thr, filter_mode))
     errors.extend(conv_errors)
     if not anns:
         return 0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from helpers import load_tool
 
-from lowlight_mm.bridge.cli import check_annotations, find_results
+from lowlight_mm.apis.skeleton_conversion import check_annotations, find_results
 from lowlight_mm.testing.poses import alphapose_records, dump_json, synthetic_tracks
 from lowlight_mm.utils.cli import CLIError
 

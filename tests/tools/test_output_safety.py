@@ -289,7 +289,7 @@ def _converter_cases(tmp_path):
 @pytest.mark.parametrize('case', range(6))
 def test_every_converter_refuses_an_unwritable_output_before_reading(tmp_path, capsys,
                                                                       monkeypatch, case):
-    import lowlight_mm.bridge.cli as bcli
+    import lowlight_mm.apis.skeleton_conversion as bcli
     import lowlight_mm.checkpoint as ck
     rel, argv, option = _converter_cases(tmp_path)[case]
 

@@ -27,16 +27,14 @@ AlphaPose's ``<video>/alphapose-results.json``).
 import argparse
 import os.path as osp
 import sys
-from functools import partial
 
 # Runnable as a script from anywhere in the repository.
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
 # The conversion options and run shared with arid_to_mmaction.py, and the inputs.
-from lowlight_mm.bridge.cli import (add_conversion_args, check_conversion_args,  # noqa: E402
-                                    convert_and_write, find_results, make_jobs,
-                                    read_frame_map)
-from lowlight_mm.thresholds.filter import filter_keypoints  # noqa: E402
+from lowlight_mm.apis.skeleton_conversion import (  # noqa: E402
+    add_conversion_args, check_conversion_args, convert_and_write, find_results, make_jobs,
+    read_frame_map)
 from lowlight_mm.fileio import check_output_location  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 from lowlight_mm.utils.labels import read_label_table  # noqa: E402
@@ -74,9 +72,7 @@ def main(argv=None) -> int:
     labels = read_label_table(args.labels) if args.labels else None
     frame_maps = read_frame_map(args.frame_map) if args.frame_map else None
     jobs, errors = make_jobs(found, labels, args.label, args.img_shape, frame_maps)
-    keypoint_filter = None if args.score_thr is None else partial(
-        filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)
-    return convert_and_write(args, jobs, errors, keypoint_filter=keypoint_filter)
+    return convert_and_write(args, jobs, errors)
 
 
 if __name__ == '__main__':

@@ -31,12 +31,11 @@ Exit codes: 0 ok, 2 bad input (nothing written), 3 some clips had no poses
 """
 import argparse
 import os.path as osp
-from functools import partial
 
-from lowlight_mm.bridge.cli import add_conversion_args, check_conversion_args, convert_and_write
+from lowlight_mm.apis.skeleton_conversion import (add_conversion_args, check_conversion_args,
+                                                  convert_and_write)
 from lowlight_mm.datasets.arid import ARID_CLASSES, build_jobs, class_map, holdout_lines
 from lowlight_mm.fileio import atomic_dump_json, atomic_write_text, check_output_location
-from lowlight_mm.thresholds.filter import filter_keypoints
 from lowlight_mm.utils.cli import CLIError, cli_main
 
 
@@ -99,9 +98,7 @@ def main(argv=None) -> int:
     for name, c in counts.items():
         print(f'{name}: {sum(c.values())} clips (' + ', '.join(
             f'{k} {c[k]}' for k in ARID_CLASSES if c[k]) + ')')
-    keypoint_filter = None if args.score_thr is None else partial(
-        filter_keypoints, threshold=args.score_thr, mode=args.filter_mode)
-    rc = convert_and_write(args, jobs, errors, splits, keypoint_filter)
+    rc = convert_and_write(args, jobs, errors, splits)
     out = args.class_map or osp.splitext(args.out)[0] + '_classes.json'
     atomic_dump_json(class_map(args.all_classes), out, indent=2)
     print(f'wrote {out}')

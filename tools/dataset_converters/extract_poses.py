@@ -26,7 +26,6 @@ others were written; the failed ones are listed).
 import argparse
 import os.path as osp
 import sys
-from functools import partial
 
 # Runnable as a script from anywhere in the repository.
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
@@ -198,7 +197,6 @@ def main(argv=None):
     from lowlight_mm.apis.extract_inputs import (ExtractInputError, assign_labels,
                                                  collect_inputs)
     from lowlight_mm.apis.fingerprint import fingerprint
-    from lowlight_mm.thresholds.filter import filter_keypoints
     from lowlight_mm.utils.jobs import parse_shard, select_shard
     inputs, split_default = collect_inputs(args.input, args.video_root, args.all_classes)
     all_ids = [inp.id for inp in inputs]
@@ -244,8 +242,7 @@ def main(argv=None):
         written = write_skeleton_annotation(
             summary, labels, out_pkl, split_name, errors, num_person=args.num_person,
             short_side=args.short_side, tracker=args.tracker, max_gap=args.max_gap,
-            keypoint_filter=None if args.score_thr is None else partial(
-                filter_keypoints, threshold=args.score_thr, mode=args.filter_mode),
+            score_thr=args.score_thr, filter_mode=args.filter_mode,
             drop_empty=args.drop_empty, check=args.check)
     if errors:
         print(f'{len(errors)} video(s) failed:', file=sys.stderr)

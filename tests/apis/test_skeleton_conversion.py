@@ -1,9 +1,9 @@
-"""The inputs of alphapose_to_mmaction.py (lowlight_mm.bridge.cli): result files, frame maps, jobs."""
+"""The inputs of alphapose_to_mmaction.py (lowlight_mm.apis.skeleton_conversion): result files, frame maps, jobs."""
 import json
 
 import pytest
 
-from lowlight_mm.bridge.cli import find_results, make_jobs, read_frame_map
+from lowlight_mm.apis.skeleton_conversion import find_results, make_jobs, read_frame_map
 from lowlight_mm.utils.cli import CLIError
 from lowlight_mm.utils.labels import LabelEntry
 
@@ -80,3 +80,21 @@ def test_make_jobs_takes_labels_shapes_and_frame_maps():
     assert [(j.frame_dir, j.frame_map) for j in jobs] == [('a', {'0.jpg': 3})]
     assert errors == ["r/b.json: frame_dir 'b' is not in the labels CSV",
                       "r/c.json: frame_dir 'c' is not in the labels CSV"]
+
+
+def test_keypoint_filter_binds_the_threshold_and_mode():
+    import numpy as np
+
+    from lowlight_mm.apis.skeleton_conversion import keypoint_filter
+    assert keypoint_filter(None) is None
+    kp = np.ones((1, 3, 2, 2), np.float32)
+    sc = np.array([[[0.9, 0.2], [0.9, 0.9], [0.9, 0.2]]], np.float32)
+    # zero: the two 0.2 joints (below 0.5) lose coordinates and score
+    new_kp, new_sc, n = keypoint_filter(0.5, 'zero')(kp, sc)
+    assert n == 2 and new_sc[0, 0, 1] == 0 and new_sc[0, 1, 1] == np.float32(0.9)
+    assert np.all(new_kp[0, 0, 1] == 0) and np.all(new_kp[0, 0, 0] == 1)
+    # interpolate: joint 1 is kept only at t=1, so t=0 and t=2 hold that detection
+    kp2 = kp.copy()
+    kp2[0, 1, 1] = 7
+    new_kp, new_sc, n = keypoint_filter(0.5, 'interpolate')(kp2, sc)
+    assert n == 2 and np.all(new_kp[0, :, 1] == 7) and np.allclose(new_sc[0, :, 1], 0.9)

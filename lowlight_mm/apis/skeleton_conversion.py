@@ -4,7 +4,9 @@
 (and any other tool that turns pose results into a ``PoseDataset`` pickle) add
 these options with :func:`add_conversion_args` and convert with
 :func:`convert_and_write`, so the options and their report are the same
-everywhere. ``alphapose_to_mmaction.py``'s inputs are found and paired with
+everywhere. ``--score-thr`` is bound to the threshold package's filter here
+(:func:`keypoint_filter`), once for every tool; the bridge's writer takes it as
+a callable and imports no thresholds. It sits above both, in ``apis/``. ``alphapose_to_mmaction.py``'s inputs are found and paired with
 their labels here too: :func:`find_results`, :func:`read_frame_map`,
 :func:`make_jobs` (labels: :mod:`lowlight_mm.utils.labels`). Stdlib and the pure bridge
 at import; :func:`check_annotations` imports mmaction2 when called (it is the
@@ -15,16 +17,18 @@ import glob
 import json
 import os.path as osp
 import sys
+from functools import partial
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from ..bridge.skeleton import VideoJob, convert_videos, write_annotations
+from ..thresholds.filter import filter_keypoints
 from ..utils.cli import EXIT_OK, EXIT_PARTIAL, CLIError
 from ..utils.labels import LabelEntry
 from ..utils.pipelines import find_transform
-from .skeleton import VideoJob, convert_videos, write_annotations
 
 __all__ = ['STGCN_CONFIG', 'RESULT_EXTS', 'add_conversion_args', 'check_conversion_args',
-           'check_annotations', 'convert_and_write', 'find_results', 'read_frame_map',
-           'make_jobs']
+           'check_annotations', 'convert_and_write', 'keypoint_filter', 'find_results',
+           'read_frame_map', 'make_jobs']
 
 STGCN_CONFIG = 'configs/skeleton/stgcn/stgcn_8xb16-joint-u100-80e_ntu60-xsub-keypoint-2d.py'
 RESULT_EXTS = ('.json', '.pkl', '.pickle')
@@ -104,9 +108,15 @@ def check_annotations(ann_file: str, split: Optional[str], num_person: int,
     return out
 
 
+def keypoint_filter(score_thr: Optional[float], mode: str = 'zero') -> Optional[Callable]:
+    """The conversion-time filter of ``--score-thr``/``--filter-mode`` (None: no filter):
+    :func:`lowlight_mm.thresholds.filter.filter_keypoints` at that threshold and mode."""
+    return None if score_thr is None else partial(filter_keypoints, threshold=score_thr,
+                                                  mode=mode)
+
+
 def convert_and_write(args, jobs, errors: List[str],
-                      splits: Optional[Dict[str, List[str]]] = None,
-                      keypoint_filter: Optional[Callable] = None) -> int:
+                      splits: Optional[Dict[str, List[str]]] = None) -> int:
     """Convert ``jobs``, write the pickle, report, optionally check.
 
     Args:
@@ -117,10 +127,6 @@ def convert_and_write(args, jobs, errors: List[str],
         splits (dict, optional): ``{name: [frame_dir, ...]}``; default
             ``{args.split_name: every converted video}``. Videos that failed
             are left out of every split.
-        keypoint_filter (callable, optional): the conversion-time filter
-            (``--score-thr``), bound by the tool:
-            ``partial(lowlight_mm.thresholds.filter.filter_keypoints,
-            threshold=T, mode=M)``; the bridge does not import the thresholds.
 
     Returns:
         int: ``EXIT_OK``, or ``EXIT_PARTIAL`` when some videos failed.
@@ -129,15 +135,13 @@ def convert_and_write(args, jobs, errors: List[str],
         CLIError: nothing could be converted (nothing is written); under
             ``cli_main`` that is one error line and ``EXIT_BAD_INPUT``.
     """
-    if args.score_thr is not None and keypoint_filter is None:
-        raise CLIError('--score-thr: the tool gave no keypoint filter to apply it with')
     anns, stats, conv_errors = convert_videos(
         jobs, workers=args.workers, progress=not args.no_progress,
         drop_empty=args.drop_empty, fmt=args.format,
         read_kwargs=dict(frame_base=args.frame_base), num_person=args.num_person,
         short_side=args.short_side, use_track_ids=not args.ignore_track_ids,
         tracker=dict(method=args.tracker, max_gap=args.max_gap),
-        keypoint_filter=keypoint_filter)
+        keypoint_filter=keypoint_filter(args.score_thr, args.filter_mode))
     errors = errors + conv_errors
     stats.failed = len(errors)
     if not anns:
