@@ -37,6 +37,7 @@ social_node:
     det_every: 5
     window: 48
     stride: 8
+    flip_test: false                      # true: twice the pose time
     backend: auto
     threads: 2
     device: cpu

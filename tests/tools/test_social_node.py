@@ -213,7 +213,7 @@ def test_people_positions_are_the_foot_points_on_the_floor(clip, tmp_path, capsy
     out, ev = tmp_path / 'out', tmp_path / 'ev.jsonl'
     assert clip['tool'].main(['--params-file', _params(tmp_path, clip), '--input-bag',
                               clip['bag'], '--output-bag', str(out), '--out-jsonl', str(ev),
-                              '--max-frames', '5', '--costmap-every', '1']) == 0
+                              '--max-frames', '10', '--costmap-every', '1']) == 0
     assert 'metadata.yaml' in {p.name for p in out.iterdir()}  # a rosbag2 folder
     events = [json.loads(ln) for ln in ev.read_text().splitlines()]
     _, msgs = _read_bag(out)
@@ -249,8 +249,17 @@ def test_events_equal_video_actions_on_the_same_frames(clip, tmp_path, capsys):
     ours = [json.loads(ln) for ln in ev.read_text().splitlines()]
     theirs = [json.loads(ln) for ln in ref.read_text().splitlines()]
     assert len(ours) == len(theirs) == N
-    assert [_strip(e) for e in ours] == [_strip(e) for e in theirs]
+    # the node's times are whole-ns stamps (round(i * 1e9 / 30)), video_actions' i / 30: the
+    # times and the image velocities (px/s, float32) agree to rounding, the rest exactly
+    def vel(es):
+        return [v for e in es for t in e['tracks'] for v in (t.get('velocity') or [])]
+
+    def no_vel(es):
+        return [dict(_strip(e), tracks=[{k: v for k, v in t.items() if k != 'velocity'}
+                                        for t in e['tracks']]) for e in es]
+    assert no_vel(ours) == no_vel(theirs)
     assert [e['time'] for e in ours] == pytest.approx([e['time'] for e in theirs], abs=1e-9)
+    assert vel(ours) == pytest.approx(vel(theirs), rel=1e-6, abs=1e-4) and vel(ours)
     assert any(t['action'] for e in ours for t in e['tracks'])
 
 

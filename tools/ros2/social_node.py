@@ -81,6 +81,8 @@ PARAMS = {
     'window': (int, 48, 'frames per action window'),
     'stride': (int, 8, 'classify every s-th frame'),
     'smoothing': (float, 0.5, 'score smoothing'),
+    'flip_test': (bool, False, "pose flip test (twice the pose time; off as in "
+                               "video_actions.py, whatever the pose config says)"),
     'backend': (str, 'auto', "'auto', 'torch' or 'onnxruntime'"),
     'threads': (int, 2, 'torch and ONNX Runtime threads'),
     'device': (str, 'cpu', 'torch device'),
@@ -265,7 +267,7 @@ def build_stream(args):
                              score_thr=args.det_score_thr, backend=backend,
                              threads=args.threads)
     pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device,
-                            backend=backend, threads=args.threads)
+                            backend=backend, flip_test=args.flip_test, threads=args.threads)
     action = None
     thr = args.thresholds or None
     if thr is not None and not osp.isfile(thr):
