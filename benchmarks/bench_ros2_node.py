@@ -246,7 +246,8 @@ def params_file(tmp, a, topic):
              boxes=osp.join(tmp, 'boxes.json'), video_id='cam',
              pose_config=osp.join(ROOT, POSE_CFG), pose_checkpoint=osp.join(ROOT, POSE_CKPT),
              action_config=osp.join(ROOT, ACT_CFG), action_checkpoint=osp.join(ROOT, ACT_CKPT),
-             labels='toy', window=48, stride=8, threads=a.threads, backend='torch')
+             labels='toy', window=48, stride=8, threads=a.threads, backend='torch',
+             flip_test=a.flip_test)
     path = osp.join(tmp, 'params.yaml')
     with open(path, 'w') as f:
         yaml.safe_dump({'social_node': {'ros__parameters': p}}, f)
@@ -278,6 +279,7 @@ def main(argv=None):
     ap.add_argument('--rounds', type=int, default=2)
     ap.add_argument('--fps', type=float, default=30.0)
     ap.add_argument('--threads', type=int, default=1, help='torch threads of the node')
+    ap.add_argument('--flip-test', action='store_true', help='pose flip test (the node: off)')
     ap.add_argument('--warmup-frames', type=int, default=30,
                     help='processed frames of each run left out of the timings')
     ap.add_argument('--domain', type=int, default=100 + os.getpid() % 20,
@@ -291,7 +293,8 @@ def main(argv=None):
         return run_node(a)
     print(f'# camera {W}x{H} rgb8 at {a.fps:g} Hz (rosbags CDR, its own DDS writer, best '
           f'effort keep last 1); node: boxes + {osp.basename(POSE_CKPT)} + '
-          f'{osp.basename(ACT_CKPT)}, window 48 stride 8, torch {a.threads} thread(s), a '
+          f'{osp.basename(ACT_CKPT)}, flip test {"on" if a.flip_test else "off"}, window 48 '
+          f'stride 8, torch {a.threads} thread(s), a '
           f'costmap (160x160 at 0.05 m) and People every frame; runs of {a.short} and '
           f'{a.long} camera frames, {a.rounds} round(s) rotated, each in fresh processes; '
           f'first {a.warmup_frames} processed frames of a run left out of the timings; DDS '
