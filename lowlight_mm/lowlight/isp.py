@@ -41,10 +41,16 @@ white balance re-applies the brightness gain as well as the red/blue gains
 (so that the darkening factor ``k`` alone sets how dark the result is), and
 quantisation rounds to ``2**bits - 1`` levels after clipping to [0, 1].
 
-Three optional keys, absent from :data:`DEFAULT_RANGES` and set by the
+Four optional keys, absent from :data:`DEFAULT_RANGES` and set by the
 ``arid*`` presets and by calibration (:mod:`.calibrate`), make a camera that
 films at night rather than one that photographs dusk; without them the chain
 is exactly the one above (and so are the outputs of the other presets):
+
+* ``exposure`` ``(m_r, m_g, m_b, cv)``: a target preset's auto-exposure
+  (:func:`expose`): ``k``, ``black`` and ``tint`` are set for each image
+  from its histograms, so that the twin's channel means (noise included)
+  and std/mean ratio land on these, whatever the source's brightness and
+  colour balance;
 
 * ``tint`` ``(r, g, b)``: a white-balance error of the camera, linear gains
   applied after the camera->sRGB matrix (ARID is a few percent warm);
