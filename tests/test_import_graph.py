@@ -20,7 +20,7 @@ DOC = osp.join(ROOT, 'docs', 'architecture.md')
 # below it; the longest name that matches a module places it.
 LAYERS = (
     ('stdlib only', ('lowlight_mm', 'lowlight_mm.version', 'lowlight_mm.utils',
-                     'lowlight_mm.fileio', 'lowlight_mm.compat', 'lowlight_mm.checkpoint')),
+                     'lowlight_mm.fileio', 'lowlight_mm.jobs', 'lowlight_mm.compat', 'lowlight_mm.checkpoint')),
     ('torch-free cores', ('lowlight_mm.bridge', 'lowlight_mm.thresholds', 'lowlight_mm.social',
                           'lowlight_mm.lowlight')),
     ('pure numpy/scipy/cv2', (

@@ -17,7 +17,7 @@ scaling, ``img_shape``), in :func:`write_skeleton_annotation`.
 The other concerns live beside it: which videos (:mod:`.extract_inputs`),
 what a result depends on (:mod:`.fingerprint`), the AlphaPose records
 (:mod:`.alphapose_writer`), and the resumable-job pieces shared with
-``coco_to_night.py`` (:mod:`lowlight_mm.utils.jobs`: shards, work dir,
+``coco_to_night.py`` (:mod:`lowlight_mm.jobs`: shards, work dir,
 signatures, progress).
 """
 import os.path as osp
@@ -30,7 +30,7 @@ import numpy as np
 
 from ..bridge.skeleton import VideoJob, convert_videos, write_annotations
 from ..fileio import atomic_dump_json
-from ..utils import jobs
+from .. import jobs
 from .alphapose_writer import alphapose_records
 from .boxes import BoxTable
 from .extract_inputs import ExtractInputError, VideoInput

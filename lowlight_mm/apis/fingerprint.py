@@ -1,7 +1,7 @@
 """What an extracted video's poses depend on: the models, the boxes and the settings.
 
 A resumed ``extract_poses.py`` run compares the :func:`fingerprint` stored in
-each video's done marker with its own (:mod:`lowlight_mm.utils.jobs`), and
+each video's done marker with its own (:mod:`lowlight_mm.jobs`), and
 refuses to mix results made otherwise. Stdlib only.
 """
 import os

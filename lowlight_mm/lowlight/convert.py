@@ -30,7 +30,7 @@ With the ``isp`` backend an image's result depends only on ``(seed, image
 id)``, so outputs are byte-identical across ``workers``, ``shard`` and a
 ``kill -9`` followed by ``resume=True``. The shards, the journal, the run's
 signature and the clean-up of a killed run's temporaries are the package's
-one resumable-job machinery (:mod:`lowlight_mm.utils.jobs`), which
+one resumable-job machinery (:mod:`lowlight_mm.jobs`), which
 ``extract_poses.py`` runs on too.
 """
 import dataclasses
@@ -44,9 +44,9 @@ import time
 from typing import List, Tuple
 
 from ..fileio import check_output_location, file_sha256
-from ..utils import jobs
+from .. import jobs
 from ..utils.cli import InputError
-from ..utils.jobs import read_journal
+from ..jobs import read_journal
 from . import twin
 from .backends import backend_settings, build_backend
 

@@ -18,7 +18,7 @@ __all__ = ['TMP_PREFIX', 'atomic_write_bytes', 'atomic_write_text', 'sha256_byte
            'convert_one', 'convert_one_isp', 'write_one']
 
 #: The converter's temporary-file prefix; a killed run's are cleaned by
-#: :func:`lowlight_mm.utils.jobs.open_work_dir` with it.
+#: :func:`lowlight_mm.jobs.open_work_dir` with it.
 TMP_PREFIX = '.c2n-tmp-'
 
 

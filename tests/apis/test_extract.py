@@ -21,7 +21,7 @@ from lowlight_mm.apis.inference import PosePrediction
 from lowlight_mm.bridge.readers import read_alphapose
 from lowlight_mm.testing.videos import (ToyActor, boxes_records, render_toy_frames,
                                             write_video)
-from lowlight_mm.utils.jobs import parse_shard, select_shard
+from lowlight_mm.jobs import parse_shard, select_shard
 
 
 class BoxPose:

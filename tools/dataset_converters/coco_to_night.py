@@ -29,7 +29,7 @@ import argparse
 import sys
 
 from lowlight_mm.lowlight.convert import convert_coco_to_night, parse_ranges
-from lowlight_mm.utils import jobs
+from lowlight_mm import jobs
 from lowlight_mm.utils.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL, cli_main
 
 EXIT_USAGE, EXIT_FAILED = EXIT_BAD_INPUT, EXIT_PARTIAL  # the names tests use

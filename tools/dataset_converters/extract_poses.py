@@ -197,7 +197,7 @@ def main(argv=None):
     from lowlight_mm.apis.extract_inputs import (ExtractInputError, assign_labels,
                                                  collect_inputs)
     from lowlight_mm.apis.fingerprint import fingerprint
-    from lowlight_mm.utils.jobs import parse_shard, select_shard
+    from lowlight_mm.jobs import parse_shard, select_shard
     inputs, split_default = collect_inputs(args.input, args.video_root, args.all_classes)
     all_ids = [inp.id for inp in inputs]
     split_name = args.split_name or split_default

@@ -31,9 +31,9 @@ import os
 import sys
 from typing import Callable, Iterator, List, Optional, Sequence, Tuple
 
-from ..fileio import clean_stale_temps
-from .cli import InputError
-from .json_files import read_json_or_none
+from .fileio import clean_stale_temps
+from .utils.cli import InputError
+from .utils.json_files import read_json_or_none
 
 __all__ = ['parse_shard', 'check_shard', 'select_shard', 'open_work_dir',
            'first_difference', 'load_record', 'Journal', 'read_journal',

@@ -1,4 +1,4 @@
-"""The resumable-job pieces (lowlight_mm.utils.jobs) behind extract_poses.py and coco_to_night.py."""
+"""The resumable-job pieces (lowlight_mm.jobs) behind extract_poses.py and coco_to_night.py."""
 import json
 import os
 import socket
@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from lowlight_mm.utils.cli import InputError
-from lowlight_mm.utils.jobs import (Journal, check_shard, first_difference, load_record,
+from lowlight_mm.jobs import (Journal, check_shard, first_difference, load_record,
                                     note, open_work_dir, parse_shard, progress_bar,
                                     read_journal, select_shard)
 
