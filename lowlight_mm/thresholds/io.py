@@ -32,7 +32,7 @@ import numpy as np
 
 from ..bridge.errors import BridgeInputError
 from ..bridge.readers import read_mmpose, read_poses
-from .common import ThresholdError
+from .common import EmptyScoresError, ThresholdError
 
 __all__ = ['KeypointScores', 'ScoreSource', 'ScoreInputError', 'load_keypoint_scores']
 
@@ -93,6 +93,26 @@ class KeypointScores:
 
     def __array__(self, dtype=None, copy=None):
         return self.scores if dtype is None else self.scores.astype(dtype)
+
+    def require_scores(self, hint: str = '') -> 'KeypointScores':
+        """``self``, or :class:`EmptyScoresError` when no score was read.
+
+        The message names every input and what it held (format, videos,
+        invalid scores omitted), so the user sees which file was empty;
+        ``hint`` (e.g. the option that keeps padded persons) is appended.
+        """
+        if self.n:
+            return self
+        parts = []
+        for src in self.sources:
+            facts = [src.format]
+            if src.n_videos is not None:
+                facts.append(f"{src.n_videos} video{'' if src.n_videos == 1 else 's'}")
+            if src.n_invalid:
+                facts.append(f'{src.n_invalid} invalid omitted')
+            parts.append(f"{src.path} ({', '.join(facts)})")
+        raise EmptyScoresError(f"{', '.join(parts)}: no keypoint scores to fit a threshold to"
+                               + (f'; {hint}' if hint else ''))
 
 
 def _mmaction_scores(path, annotations, skip_padding):

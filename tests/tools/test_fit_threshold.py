@@ -124,3 +124,28 @@ def test_fit_threshold_bad_input_exits_nonzero(tool, tmp_path, capsys):
     assert not (tmp_path / 'x.json').exists()
     with pytest.raises(SystemExit):
         tool.main(['--help'])
+
+
+def test_fit_threshold_empty_input_names_the_file(tool, tmp_path, capsys):
+    # an annotation pickle with no videos, and one whose only person is padding
+    # (all scores 0, skipped by default): the one error line names the file read
+    empty = tmp_path / 'empty_split.pkl'
+    with open(empty, 'wb') as f:
+        pickle.dump(dict(split={}, annotations=[]), f)
+    assert tool.main([str(empty)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('fit_threshold: error: '), err
+    assert str(empty) in err[0] and 'no keypoint scores' in err[0] and '0 videos' in err[0]
+    padded = tmp_path / 'padded.pkl'
+    ann = dict(frame_dir='v', label=0, img_shape=(10, 10), total_frames=2,
+               keypoint=np.zeros((1, 2, 17, 2), np.float32),
+               keypoint_score=np.zeros((1, 2, 17), np.float32))
+    with open(padded, 'wb') as f:
+        pickle.dump(dict(split={'s': ['v']}, annotations=[ann]), f)
+    flat = tmp_path / 'scores.npy'
+    np.save(flat, np.zeros(0, np.float32))
+    assert tool.main([str(padded), str(flat)]) == 2
+    # two inputs: a progress bar shares stderr; the error is its one line
+    err = [ln for ln in capsys.readouterr().err.splitlines() if 'error' in ln]
+    assert len(err) == 1 and str(padded) in err[0] and str(flat) in err[0], err
+    assert '--keep-padding' in err[0], err

@@ -74,6 +74,8 @@ def main(argv=None):
     data = load_keypoint_scores(args.inputs, skip_padding=not args.keep_padding,
                                 coco17=not args.all_joints, progress=True,
                                 nan_policy=args.nan_policy)
+    data.require_scores('' if args.keep_padding else
+                        'scores of 0 (padded persons) are skipped; --keep-padding keeps them')
     results = {}
     for m in args.methods:
         t0 = time.perf_counter()
