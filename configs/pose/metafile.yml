@@ -105,7 +105,7 @@ Models:
     - FastPoseResNet
     - DUCNeck
     - SIKRHead
-    Training Data: Toy world, rendered on the fly, day and night ('arid15' ISP preset) (toy-world)
+    Training Data: Toy world, rendered on the fly, day and night ('arid15-fixed' ISP preset, the fixed ranges 'arid15' had then) (toy-world)
     Iterations: 3250
     Batch Size: 32
     Parameters: 424037

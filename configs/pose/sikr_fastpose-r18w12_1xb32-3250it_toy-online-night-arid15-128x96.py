@@ -11,9 +11,14 @@
 # 200 frames): 'arid15' has mean [0.051, 0.045, 0.044], 'arid' [0.080, 0.074,
 # 0.073] and 'default' about 0.34 (docs/benchmarks.md). The dark test clips
 # were not looked at.
+#
+# 'arid15' has since become a target preset (a per-image auto-exposure that
+# meets ARID v1.5's statistics on real photographs too); this checkpoint was
+# trained on the fixed ranges it had then, kept as 'arid15-fixed', so the
+# config names those and trains the same twins again.
 _base_ = ['./sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py']
 
-lowlight = dict(type='RandomLowLight', seed=0, preset='arid15')
+lowlight = dict(type='RandomLowLight', seed=0, preset='arid15-fixed')
 lowlight_after = [t['type'] for t in _base_.train_pipeline].index('TopdownAffine') + 1
 train_pipeline = (_base_.train_pipeline[:lowlight_after] + [lowlight] +
                   _base_.train_pipeline[lowlight_after:])
