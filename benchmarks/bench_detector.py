@@ -129,9 +129,12 @@ def bench_row(args, name, cap, init, frame, tmp):
     inst = t['inference_detector'].result.pred_instances.cpu().numpy()
     keep = (inst.labels == 0) & (inst.scores >= 0.3)
     ref = np.concatenate([inst.bboxes[keep], inst.scores[keep, None]], 1)
-    ref = ref[np.argsort(-ref[:, 4], kind='stable')]
     same = got.shape == ref.shape
-    diff = float(np.abs(got - ref).max()) if same and len(ref) else float('nan')
+    # as sets: boxes of exactly equal score may come in another order (saturated
+    # scores at torch's default init), so both are ordered by score, then coordinates
+    def rows(x):
+        return x[np.lexsort((x[:, 3], x[:, 2], x[:, 1], x[:, 0], -x[:, 4]))]
+    diff = float(np.abs(rows(got) - rows(ref)).max()) if same and len(ref) else float('nan')
     ratios = np.array(t['call'].times) / np.array(t['network'].times)
     print(f'| {name} | {"mmdet" if init else "torch default (as bench_stream.py)"} | {cap} | {t["network"].fmt(1e3, "ms", ".3g")} | '
           f'{t["call"].fmt(1e3, "ms", ".3g")} | {t["call-torch-decoding"].fmt(1e3, "ms", ".3g")} | '
