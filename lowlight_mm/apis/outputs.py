@@ -21,9 +21,9 @@ import numpy as np
 
 from ..fileio import owned_temp
 from ..utils.cli import InputError
-from ..utils.coco_skeleton import COCO_BONES as COCO_SKELETON
+from ..utils.coco_skeleton import COCO_BONES
 
-__all__ = ['COCO_SKELETON', 'draw_scale', 'draw_event', 'source_rate', 'EventOutputs']
+__all__ = ['draw_scale', 'draw_event', 'source_rate', 'EventOutputs']
 
 # Bright, saturated BGR colours (Tableau-like): visible on dark frames, and on
 # bright ones thanks to the black outline drawn under every stroke.
@@ -41,14 +41,15 @@ def draw_scale(height: int) -> Tuple[int, float]:
 
 
 def draw_event(img: np.ndarray, event: dict, labels_on: bool = True,
-               skeleton: Sequence[Tuple[int, int]] = COCO_SKELETON) -> np.ndarray:
+               skeleton: Sequence[Tuple[int, int]] = COCO_BONES) -> np.ndarray:
     """The event's tracks drawn on a copy of ``img``.
 
     Args:
         img (np.ndarray): ``(H, W, 3)`` uint8 BGR frame.
         event (dict): An :class:`~lowlight_mm.apis.stream.ActionStream` event.
         labels_on (bool): Write the action label and its confidence bar.
-        skeleton (list[tuple]): Joint pairs to connect.
+        skeleton (list[tuple]): 0-based joint index pairs to connect (default:
+            the COCO-17 bones, ``utils.coco_skeleton.COCO_BONES``).
 
     Returns:
         np.ndarray: ``(H, W, 3)`` uint8 BGR.
