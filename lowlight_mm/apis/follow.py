@@ -10,8 +10,9 @@ The detector runs every ``det_every`` frames. In between, each track's box
    box is moved (and scaled, by at most ``max_scale_step`` a frame) as those
    joints moved; otherwise the predicted box stands.
 
-A weak pose is the normal case at night (the day model's joints score about
-0.01 on the toy world's dark capture), so it asks for nothing. The detector
+A weak pose is the normal case at night (the zoo's day model M_b scores its
+joints about 0.13 on average on the darkened toy video of
+:func:`lowlight_mm.testing.videos.darken`), so it asks for nothing. The detector
 runs off schedule only when a track is really lost: it went unmatched by the
 tracker, or its box left the image (less than ``min_visible`` of it inside).
 
