@@ -49,7 +49,7 @@ sys.path.insert(0, osp.dirname(osp.abspath(__file__)))  # benchmarks/protocol.py
 
 from protocol import interleaved, load_average, rate_line  # noqa: E402
 
-from lowlight_mm.bridge import errors as bridge_errors  # noqa: E402
+from lowlight_mm.bridge import parsing as bridge_parsing  # noqa: E402
 from lowlight_mm.bridge.skeleton import VideoJob, convert_videos, write_annotations  # noqa
 from lowlight_mm.testing.poses import alphapose_records, synthetic_tracks  # noqa
 
@@ -166,11 +166,11 @@ def json_only(jobs):
 def parse_only(jobs):
     """Our floor: the bridge's own parse of every file (orjson or json), nothing else."""
     for job in jobs:
-        bridge_errors._load_json(job.path)
+        bridge_parsing.load_json(job.path)
 
 
 def _parser():
-    orjson = bridge_errors.orjson
+    orjson = bridge_parsing.orjson
     return 'json (orjson not installed)' if orjson is None else f'orjson {orjson.__version__}'
 
 

@@ -25,7 +25,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from ..bridge.detections import xywh_to_xyxy
-from ..bridge.errors import BridgeInputError
+from ..bridge.parsing import BridgeInputError
 from .inference import VIDEO_EXTS
 
 __all__ = ['BoxesInputError', 'BoxTable', 'read_boxes']

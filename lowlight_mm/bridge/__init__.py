@@ -10,7 +10,7 @@ torch, no mm* (a test holds it so).
 """
 from .formats import LAYOUTS, get_layout, layout_for_count, to_coco17
 from .detections import Detections
-from .errors import BridgeInputError
+from .parsing import BridgeInputError
 from .readers import read_alphapose, read_mmpose, read_poses
 from .skeleton import (ConversionStats, VideoJob, build_annotation, convert_videos,
                        load_annotations, write_annotations)

@@ -16,8 +16,8 @@ from typing import Mapping, Optional
 import numpy as np
 
 from .detections import Detections, keypoint_boxes, sanitize, xyxy_to_xywh
-from .errors import (BridgeInputError, _array, _field, _frames_of, _layout, _load_json,
-                     _track_ids)
+from .parsing import (BridgeInputError, checked_array, frames_of, keypoint_layout, load_json,
+                      record_field, track_ids_of)
 
 __all__ = ['read_alphapose']
 
@@ -26,8 +26,8 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
     n = len(recs)
     if n == 0:
         return Detections.empty(layout or 'coco17', str(path))
-    ids = _field(recs, 'image_id', path)
-    flat = _array(_field(recs, 'keypoints', path), np.float32, path, 'keypoints',
+    ids = record_field(recs, 'image_id', path)
+    flat = checked_array(record_field(recs, 'keypoints', path), np.float32, path, 'keypoints',
                   'a flat list of numbers [x, y, c] x K')
     if flat.ndim != 2:
         raise BridgeInputError(path, f'expected a flat list [x, y, c] x K, got shape '
@@ -36,7 +36,7 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
         raise BridgeInputError(path, f'{flat.shape[1]} numbers is not a multiple of 3 '
                                '([x, y, c] per keypoint)', 0, 'keypoints')
     k = flat.shape[1] // 3
-    lay = _layout(path, layout, k, 0)
+    lay = keypoint_layout(path, layout, k, 0)
     if lay.num_keypoints != k:
         raise BridgeInputError(path, f'{k} keypoints, but layout {lay.name} has '
                                f'{lay.num_keypoints}', 0, 'keypoints')
@@ -44,9 +44,9 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
     kpts = np.ascontiguousarray(flat[..., :2])
     scores = np.ascontiguousarray(flat[..., 2])
 
-    raw_score = _field(recs, 'score', path, None)
+    raw_score = record_field(recs, 'score', path, None)
     if any(s is not None for s in raw_score):
-        score = _array([np.nan if s is None else s for s in raw_score], np.float32,
+        score = checked_array([np.nan if s is None else s for s in raw_score], np.float32,
                        path, 'score', 'a number')
         # AlphaPose: score = mean(c) + box_score + 1.25 * max(c); undo it.
         with np.errstate(invalid='ignore'):
@@ -59,24 +59,24 @@ def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detec
 
     num_invalid, source_scores = sanitize(kpts, scores, keep_source=True)
 
-    raw_box = _field(recs, 'box', path, None)
+    raw_box = record_field(recs, 'box', path, None)
     have = [i for i, b in enumerate(raw_box) if b is not None]
     if len(have) == n:
-        boxes = _array(raw_box, np.float32, path, 'box', '4 numbers [x, y, w, h]')
+        boxes = checked_array(raw_box, np.float32, path, 'box', '4 numbers [x, y, w, h]')
     else:  # the box is optional in older AlphaPose output: bound the keypoints
         boxes = xyxy_to_xywh(keypoint_boxes(kpts, scores > 0))
         if have:
-            boxes[have] = _array([raw_box[i] for i in have], np.float32, path, 'box',
+            boxes[have] = checked_array([raw_box[i] for i in have], np.float32, path, 'box',
                                  '4 numbers [x, y, w, h]')
     if boxes.shape != (n, 4):
         raise BridgeInputError(path, 'expected 4 numbers [x, y, w, h], got shape '
                                f'{boxes.shape[1:]}', have[0] if have else None, 'box')
 
-    pid = _field(recs, 'new_pid', path, None)
+    pid = record_field(recs, 'new_pid', path, None)
     if any(p is None for p in pid):
-        pid = _field(recs, 'idx', path, None)
-    return Detections(_frames_of(ids, path, frame_map, frame_base), kpts, scores,
-                      boxes, box_scores, _track_ids(pid), lay.name, str(path),
+        pid = record_field(recs, 'idx', path, None)
+    return Detections(frames_of(ids, path, frame_map, frame_base), kpts, scores,
+                      boxes, box_scores, track_ids_of(pid), lay.name, str(path),
                       num_invalid=num_invalid, source_scores=source_scores)
 
 
@@ -124,7 +124,7 @@ def read_alphapose(path: str, frame_map: Optional[Mapping] = None,
             record and the field; an unsupported keypoint count, listing the
             supported layouts.
     """
-    return _alphapose_data(path, _load_json(path), frame_map, frame_base, layout)
+    return _alphapose_data(path, load_json(path), frame_map, frame_base, layout)
 
 
 def _alphapose_data(path, data, frame_map, frame_base, layout) -> Detections:

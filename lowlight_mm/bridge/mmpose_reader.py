@@ -14,7 +14,7 @@ from typing import Any, List, Mapping, Optional, Tuple, Union
 import numpy as np
 
 from .detections import Detections, keypoint_boxes, sanitize, xyxy_to_xywh
-from .errors import BridgeInputError, _layout, _load_json, frame_index
+from .parsing import BridgeInputError, frame_index, keypoint_layout, load_json
 
 __all__ = ['read_mmpose']
 
@@ -31,7 +31,7 @@ def _from_instances(path, frames: np.ndarray, kp, sc, bb, bs, tid,
                                None, 'keypoints')
     kp = np.ascontiguousarray(kp[..., :2])
     k = kp.shape[1]
-    lay = _layout(path, layout, k, None)
+    lay = keypoint_layout(path, layout, k, None)
     sc = np.ones((n, k), np.float32) if sc is None else np.array(sc, np.float32)
     if sc.shape != (n, k):
         raise BridgeInputError(path, f'expected shape {(n, k)}, got {sc.shape}', None,
@@ -209,7 +209,7 @@ def read_mmpose(source: Union[str, list], frame_map: Optional[Mapping] = None,
         except (OSError, pickle.UnpicklingError, EOFError) as e:
             raise BridgeInputError(path, f'cannot read: {e}') from None
         return _mmpose_pickle(path, data, frame_map, frame_base, layout)
-    return _mmpose_json(path, _load_json(path), frame_map, frame_base, layout)
+    return _mmpose_json(path, load_json(path), frame_map, frame_base, layout)
 
 
 def _looks_like_mmpose(data) -> bool:

@@ -7,7 +7,7 @@ import os.path as osp
 
 from .alphapose_reader import _alphapose_data, read_alphapose
 from .detections import Detections
-from .errors import _load_json
+from .parsing import load_json
 from .mmpose_reader import _looks_like_mmpose, _mmpose_json, read_mmpose
 
 __all__ = ['read_poses', 'read_alphapose', 'read_mmpose']
@@ -34,7 +34,7 @@ def read_poses(path: str, fmt: str = 'auto', **kwargs) -> Detections:
     p = str(path)
     if osp.isdir(p) or p.endswith(('.pkl', '.pickle')):
         return read_mmpose(p, **kwargs)
-    data = _load_json(p)
+    data = load_json(p)
     if _looks_like_mmpose(data):
         return _mmpose_json(p, data, kwargs.get('frame_map'), kwargs.get('frame_base', 0),
                             kwargs.get('layout'))

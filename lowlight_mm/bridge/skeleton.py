@@ -21,7 +21,7 @@ import numpy as np
 
 from ..fileio import atomic_dump_pickle
 from .detections import Detections
-from .errors import BridgeInputError
+from .parsing import BridgeInputError
 from .readers import read_poses
 from .tracking import dedupe, link_tracks, rank_tracks
 

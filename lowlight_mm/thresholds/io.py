@@ -30,7 +30,7 @@ from typing import List, Optional, Sequence, Union
 
 import numpy as np
 
-from ..bridge.errors import BridgeInputError
+from ..bridge.parsing import BridgeInputError
 from ..bridge.readers import read_mmpose, read_poses
 from .common import EmptyScoresError, ThresholdError
 

@@ -6,7 +6,7 @@ file is one error naming the file and the cause, never a bare
 ``JSONDecodeError`` or ``FileNotFoundError``. :func:`read_json_or_none` is
 the lenient read of a file the package wrote itself and may find absent or
 cut short (a cache entry, a job's signature), where the caller starts over
-instead. The pose readers keep their own (``bridge/errors``), which names the
+instead. The pose readers keep their own (``bridge/parsing``), which names the
 record and field a syntax error is in. Stdlib only.
 """
 import json

@@ -8,7 +8,7 @@ import pytest
 
 from lowlight_mm.bridge import (BridgeInputError, Detections, read_alphapose, read_mmpose,
                                 read_poses)
-from lowlight_mm.bridge.errors import frame_index
+from lowlight_mm.bridge.parsing import frame_index
 from lowlight_mm.testing.poses import (alphapose_records, dump_json, mmpose_dump_samples,
                                        mmpose_video_json, openpose_dict,
                                        pose_inference_results, synthetic_tracks)
@@ -326,17 +326,17 @@ def test_json_is_parsed_by_orjson_and_the_stdlib_is_the_fallback(tmp_path, track
     # installed (requirements/optional.txt), the same Detections from json without it.
     import orjson
 
-    from lowlight_mm.bridge import errors
+    from lowlight_mm.bridge import parsing
     recs = alphapose_records(*tracks)
     path = _write(tmp_path, recs)
     calls = []
     real = orjson.loads
-    monkeypatch.setattr(errors, 'orjson', type('Spy', (), {
+    monkeypatch.setattr(parsing, 'orjson', type('Spy', (), {
         'loads': staticmethod(lambda b: calls.append(1) or real(b)),
         'JSONDecodeError': orjson.JSONDecodeError}))
     fast = read_alphapose(path)
     assert calls == [1]
-    monkeypatch.setattr(errors, 'orjson', None)  # not installed
+    monkeypatch.setattr(parsing, 'orjson', None)  # not installed
     slow = read_alphapose(path)
     for name in ('frame', 'keypoints', 'scores', 'boxes', 'box_scores', 'track_ids'):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))

@@ -1,4 +1,4 @@
-"""``BridgeInputError`` and the checked parsing that both readers share.
+"""The checked parsing that both pose readers share, and ``BridgeInputError``.
 
 Every helper here names the file, the record and the field at fault when the
 input is not what AlphaPose or MMPose write. Pure numpy and the stdlib, with
@@ -20,7 +20,8 @@ except ImportError:  # optional: the stdlib parser gives the same values
 from ..utils.cli import InputError
 from .formats import get_layout, layout_for_count
 
-__all__ = ['BridgeInputError', 'frame_index']
+__all__ = ['BridgeInputError', 'frame_index', 'frames_of', 'load_json', 'checked_array',
+           'record_field', 'keypoint_layout', 'track_ids_of']
 
 
 class BridgeInputError(InputError):
@@ -78,7 +79,7 @@ def frame_index(image_id: Any, frame_map: Optional[Mapping] = None,
 _LINE_TRAILING_INT = re.compile(r'^[^\n]*?(\d+)[^\d\n]*$', re.M)
 
 
-def _frames_of(ids: Sequence, path, frame_map, frame_base) -> np.ndarray:
+def frames_of(ids: Sequence, path, frame_map, frame_base) -> np.ndarray:
     # Few distinct image ids against many records: parse each id once.
     if frame_map is None:
         try:
@@ -154,7 +155,7 @@ def _empty(path, data):
                             '(a video without people is written as [])')
 
 
-def _load_json(path):
+def load_json(path):
     """The parsed file; an empty (or all-whitespace) one is an error, as a torn write.
 
     orjson when installed; the stdlib parser otherwise, and for any file
@@ -182,7 +183,7 @@ def _load_json(path):
         _locate_syntax_error(path, text, e)
 
 
-def _array(values: list, dtype, path, name, expect: str) -> np.ndarray:
+def checked_array(values: list, dtype, path, name, expect: str) -> np.ndarray:
     """``np.array(values)``, or the first record whose ``name`` is malformed."""
     try:
         arr = np.array(values, dtype=dtype)
@@ -205,7 +206,7 @@ def _array(values: list, dtype, path, name, expect: str) -> np.ndarray:
     raise BridgeInputError(path, f'expected {expect}', None, name)
 
 
-def _field(recs: list, name: str, path, default=KeyError):
+def record_field(recs: list, name: str, path, default=KeyError):
     """``[r[name] for r in recs]``, naming the first record that lacks it."""
     try:
         try:  # the field in every record: one C-level pass
@@ -223,7 +224,7 @@ def _field(recs: list, name: str, path, default=KeyError):
         raise
 
 
-def _layout(path, layout: Optional[str], k: int, record: Optional[int]):
+def keypoint_layout(path, layout: Optional[str], k: int, record: Optional[int]):
     """The named layout, or the one with K keypoints, as a BridgeInputError."""
     try:
         return get_layout(layout) if layout else layout_for_count(k)
@@ -231,7 +232,7 @@ def _layout(path, layout: Optional[str], k: int, record: Optional[int]):
         raise BridgeInputError(path, str(e), record, 'keypoints') from None
 
 
-def _track_ids(raw: list) -> np.ndarray:
+def track_ids_of(raw: list) -> np.ndarray:
     """Real integer track ids, or all -1.
 
     Without tracking AlphaPose's ``idx`` is a list such as ``[0.0]`` or
