@@ -151,6 +151,7 @@ def main(argv=None):
     p.add_argument('--rounds', type=int, default=30)
     p.add_argument('--threads', type=int, default=2, help='torch and ONNX Runtime threads')
     p.add_argument('--det-size', type=int, default=320, help='detector test input (square)')
+    p.add_argument('--rows', type=int, nargs='+', help='run only these rows (0-based)')
     p.add_argument('--quick', action='store_true')
     args = p.parse_args(argv)
     import onnxruntime
@@ -158,6 +159,8 @@ def main(argv=None):
     torch.set_num_threads(args.threads)
     rows = [(n, c, True) for n in DETECTORS for c in CAPS] + \
         [('rtmdet-tiny', c, False) for c in CAPS]
+    if args.rows:
+        rows = [rows[i] for i in args.rows]
     if args.quick:
         rows, args.rounds = rows[:1], 5
     frame = toy_frame()

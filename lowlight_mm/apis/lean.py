@@ -523,6 +523,21 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
     order = _sort_desc(np.asarray(scores, np.float32))
     thr = np.float32(iou_threshold)
     zero = np.float32(0)
+    if len(order) <= 128:
+        # few boxes: every pair's overlap at once (the same float32 arithmetic), then
+        # the greedy pass over plain booleans
+        bx1, by1, bx2, by2, ba = x1[order], y1[order], x2[order], y2[order], areas[order]
+        w = np.maximum(zero, np.minimum(bx2[:, None], bx2) - np.maximum(bx1[:, None], bx1) + off)
+        h = np.maximum(zero, np.minimum(by2[:, None], by2) - np.maximum(by1[:, None], by1) + off)
+        inter = w * h
+        gone = inter / (ba[:, None] + ba - inter) > thr
+        alive = np.ones(len(order), bool)
+        kept = []
+        for i in range(len(order)):
+            if alive[i]:
+                kept.append(i)
+                alive &= ~gone[i]
+        return order[np.asarray(kept, np.int64)] if kept else np.zeros(0, np.int64)
     keep = []
     # one vectorised pass per kept box: the loop runs len(keep) times, not len(boxes)
     while order.size:

@@ -34,7 +34,7 @@ def test_nms_keeps_what_mmcv_keeps(offset, kernel):
     from mmcv.ops import nms as mmcv_nms
     from lowlight_mm.apis.lean import nms
     rng = np.random.default_rng(offset)
-    for n in (1, 7, 300, 1200):  # 'auto' takes mmcv's kernel from NMS_KERNEL_FROM boxes
+    for n in (1, 7, 100, 300, 1200):  # numpy: a matrix up to 128 boxes; 'auto': mmcv from 256
         boxes = _random_boxes(rng, n)
         scores = rng.uniform(0, 1, n).astype(np.float32)
         scores[: n // 3] = 0.5  # ties, ordered as torch orders them
