@@ -80,14 +80,25 @@ def target_stats(target, max_frames=200):
 
     Returns:
         dict: with ``mean``, ``std`` and maybe ``noise_curve``.
+
+    Raises:
+        StatsError: footage below the minimum of :func:`.stats.check_footage`
+            (too small a frame, no texture, too few pixels), or a dict whose
+            mean or std is not 3 positive numbers (the fit takes their logs).
     """
     if isinstance(target, dict):
+        for key in ('mean', 'std'):
+            v = target.get(key)
+            if not (v is not None and len(v) == 3 and all(t > 0 for t in v)):
+                raise st.StatsError(f'the target stats: "{key}" must be 3 positive '
+                                    f'numbers (RGB, full scale 1); got {v!r:.80}')
         return target
     if isinstance(target, str) and target in isp.ARID_STATS:
         return {k: list(v) for k, v in isp.ARID_STATS[target].items()}
     if isinstance(target, str) and target.lower().endswith('.json'):
         return st.load_stats(target)
-    return st.image_stats(st.load_frames(target, max_frames=max_frames))
+    name = target if isinstance(target, str) else ', '.join(target)
+    return st.image_stats(st.load_frames(target, max_frames=max_frames), source=name)
 
 
 def simulate(sources, ranges, seed=0, keys=None):
@@ -344,7 +355,9 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         ``seconds``.
 
     Raises:
-        ValueError: no source image or a bad spread.
+        ValueError: no source image, one under :data:`.stats.MIN_SIDE` a
+            side, or a bad spread.
+        StatsError: a target below the minimum (see :func:`target_stats`).
     """
     t0 = time.perf_counter()
     if not sources:
@@ -353,6 +366,11 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         raise ValueError(f'{len(keys)} keys for {len(sources)} source images')
     if spread < 1:
         raise ValueError(f'spread must be >= 1, got {spread}')
+    for i, f in enumerate(sources):
+        if min(f.shape[:2]) < st.MIN_SIDE:
+            raise ValueError(f'source image {i} is {f.shape[1]}x{f.shape[0]} pixels; '
+                             f'the noise estimator of the fit needs at least '
+                             f'{st.MIN_SIDE}x{st.MIN_SIDE}')
     seeds = [seed] if seeds is None else [int(v) for v in seeds]
     if not seeds:
         raise ValueError('seeds must list at least one seed')

@@ -43,7 +43,7 @@ from ..utils.cli import InputError
 __all__ = ['IMAGE_EXTS', 'VIDEO_EXTS', 'LUMA601', 'IMMERKAER_KERNEL',
            'load_frames', 'channel_stats', 'luminance_histogram',
            'immerkaer_sigma', 'noise_level_curve', 'image_stats',
-           'load_stats', 'StatsError']
+           'load_stats', 'StatsError', 'MIN_SIDE', 'MIN_COUNT', 'check_footage']
 
 IMAGE_EXTS = ('.jpg', '.jpeg', '.png', '.bmp', '.tif', '.tiff', '.webp')
 VIDEO_EXTS = ('.mp4', '.avi', '.mov', '.mkv', '.webm', '.m4v', '.mpg', '.mpeg')
@@ -51,6 +51,16 @@ LUMA601 = np.array([0.299, 0.587, 0.114])
 IMMERKAER_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # E|X| of X ~ N(0, (6 sigma)^2) is 6 sigma sqrt(2 / pi).
 _IMMERKAER_SCALE = math.sqrt(math.pi / 2) / 6.0
+
+# The minimum of footage, from what the estimators need:
+#: a frame's smallest side: the 3x3 Laplacian and Sobel kernels leave a
+#: one-pixel border out, so a side of 3 leaves one pixel to estimate from
+#: (a 2x2 frame leaves none, and the edge quantile had nothing to rank).
+MIN_SIDE = 3
+#: flat pixel samples (pixels x channels) an intensity bin of the noise
+#: curve needs for an estimate; :func:`image_stats` refuses footage where no
+#: bin reaches it (its mean and std then come from too few pixels too).
+MIN_COUNT = 2000
 
 
 class StatsError(InputError):
@@ -73,6 +83,7 @@ def _video_frames(path, max_frames):
         if not ok:
             break
         if i % step == 0:
+            _check_side(f, path)
             frames.append(np.ascontiguousarray(f[..., ::-1]))
         i += 1
     cap.release()
@@ -139,6 +150,7 @@ def load_frames(sources, max_frames=200):
             img = cv2.imread(p, cv2.IMREAD_COLOR)
             if img is None:
                 raise StatsError(f'{p}: cannot decode the image')
+            _check_side(img, p)
             frames.append(np.ascontiguousarray(img[..., ::-1]))
     left = max_frames - len(frames)
     for j, v in enumerate(videos):
@@ -151,6 +163,66 @@ def load_frames(sources, max_frames=200):
     if not frames:
         raise StatsError(f'{", ".join(sources)}: no frame read')
     return frames
+
+
+# ---------------------------------------------------------------------------
+# The minimum.
+# ---------------------------------------------------------------------------
+def _check_side(frame, where):
+    h, w = frame.shape[:2]
+    if min(h, w) < MIN_SIDE:
+        raise StatsError(
+            f'{where}: the frame is {w}x{h} pixels; the noise estimator needs at '
+            f'least {MIN_SIDE}x{MIN_SIDE} (its 3x3 kernels leave out a one-pixel border)')
+
+
+def _min_frame_side(min_count, edge_fraction=0.1):
+    """The side of the smallest square frame, of one tone, whose flat
+    samples fill one bin: ``3 (side - 2)**2 (1 - edge_fraction) >= min_count``."""
+    return MIN_SIDE - 1 + math.ceil(math.sqrt(min_count / (3 * (1 - edge_fraction))))
+
+
+def check_footage(frames, texture=False, count=None, source=None, min_count=MIN_COUNT):
+    """Refuse footage below the minimum, naming it and the cause.
+
+    The minimum: every frame at least :data:`MIN_SIDE` a side; some texture
+    (no channel with one value in every pixel: its std is 0, calibration
+    fits the std/mean ratio and :func:`load_stats` refuses a zero std); and
+    at least ``min_count`` flat samples in one intensity bin of the noise
+    curve (one 30x30 frame of one tone at the defaults; any number of frames
+    from 1 up, pooled).
+
+    Args:
+        frames (list[np.ndarray]): (H, W, 3) frames.
+        texture (bool): check that no channel is flat.
+        count (array-like, optional): the noise curve's per-bin counts.
+        source (str, optional): what the frames are, for the message.
+
+    Raises:
+        StatsError: the first rule broken.
+    """
+    name = f'{source or "the footage"} ({len(frames)} frame(s))'
+    if not frames:
+        raise StatsError(f'{source or "the footage"}: no frame')
+    for i, f in enumerate(frames):
+        _check_side(f, f'{name}, frame {i}')
+    if texture:
+        # min == max, not std == 0: the pooled std of a flat channel comes
+        # out as float rounding (1e-9), which the fit then chases.
+        lo = np.min([f.reshape(-1, 3).min(0) for f in frames], axis=0)
+        hi = np.max([f.reshape(-1, 3).max(0) for f in frames], axis=0)
+        flat = [c for c, a, b in zip('RGB', lo, hi) if not a < b]
+        if flat:
+            raise StatsError(
+                f'{name}: no texture: the std of channel(s) {", ".join(flat)} is 0 '
+                '(every pixel has the same value); calibration fits the std/mean '
+                'ratio, which needs a std above 0 in every channel')
+    if count is not None and not np.max(count) >= min_count:
+        raise StatsError(
+            f'{name}: too few pixels: the fullest intensity bin of the noise curve '
+            f'holds {int(np.max(count))} flat samples (pixels x channels), under the '
+            f'{min_count} an estimate needs; give more or larger frames (at least '
+            f'{_min_frame_side(min_count)}x{_min_frame_side(min_count)} pixels of one tone)')
 
 
 # ---------------------------------------------------------------------------
@@ -227,7 +299,7 @@ def _flat_responses(ch, edge_fraction):
     return r[keep], mu[keep]
 
 
-def noise_level_curve(frames, bins=32, edge_fraction=0.1, min_count=2000):
+def noise_level_curve(frames, bins=32, edge_fraction=0.1, min_count=MIN_COUNT):
     """Noise std against intensity (see the module doc for the estimator).
 
     Args:
@@ -242,7 +314,12 @@ def noise_level_curve(frames, bins=32, edge_fraction=0.1, min_count=2000):
         intensity, ``sigma`` (bins,) noise std over full scale, ``count``
         (bins,) pixels; bins under ``min_count`` have NaN intensity and
         sigma.
+
+    Raises:
+        StatsError: a frame under :data:`MIN_SIDE` a side.
     """
+    for i, f in enumerate(frames):
+        _check_side(f, f'frame {i}')
     edges = np.linspace(0.0, 1.0, bins + 1)
     s_abs, s_mu, cnt = np.zeros(bins), np.zeros(bins), np.zeros(bins)
     for f in frames:
@@ -260,21 +337,27 @@ def noise_level_curve(frames, bins=32, edge_fraction=0.1, min_count=2000):
     return dict(bin_edges=edges, intensity=inten, sigma=sigma, count=cnt)
 
 
-def image_stats(frames, noise_bins=32):
+def image_stats(frames, noise_bins=32, source=None):
     """All statistics of ``frames`` as a JSON-ready dict.
 
     Args:
         frames (list[np.ndarray]): (H, W, 3) uint8 RGB (or float in [0, 1]).
         noise_bins (int): bins of the noise-level curve.
+        source (str, optional): what the frames are, named in the errors.
 
     Returns:
         dict: ``frames``, ``mean`` and ``std`` (3 lists, RGB, full scale 1),
         ``histogram`` (256 fractions of the luma), ``noise_curve``
         (``estimator``, ``bin_edges``, ``intensity``, ``sigma``, ``count``;
         None where a bin has too few flat pixels).
+
+    Raises:
+        StatsError: footage below the minimum (see :func:`check_footage`).
     """
+    check_footage(frames, texture=True, source=source)
     mean, std = channel_stats(frames)
     nc = noise_level_curve(frames, bins=noise_bins)
+    check_footage(frames, count=nc['count'], source=source)
     nan_none = (lambda a: [None if not np.isfinite(v) else float(v) for v in a])
     return dict(
         frames=len(frames), channel_order='rgb', mean=mean.tolist(),

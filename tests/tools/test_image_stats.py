@@ -89,3 +89,53 @@ def test_coco_to_night_calibrates_to_the_stats_json(tmp_path, capsys):
     with open(osp.join(root, 'night.json')) as f:
         info = json.load(f)['info']['night_synthesis']
     assert info['preset'] == 'arid' and info['calibration']['target_source'] == stats_json
+
+
+def _degenerate(tmp_path, case):
+    """A folder of one degenerate 'night' image."""
+    rng = np.random.default_rng(4)
+    img = {'2x2': rng.integers(0, 256, (2, 2, 3)),
+           'flat64': np.full((64, 64, 3), 30),
+           '3x3': rng.integers(0, 256, (3, 3, 3))}[case].astype(np.uint8)
+    d = tmp_path / f'night_{case}'
+    d.mkdir()
+    cv2.imwrite(str(d / 'a.png'), img)
+    return str(d)
+
+
+DEGENERATE = [('2x2', 'a.png: the frame is 2x2 pixels; the noise estimator needs at least 3x3'),
+              ('flat64', 'no texture: the std of channel(s) R, G, B is 0'),
+              ('3x3', 'too few pixels: the fullest intensity bin of the noise curve holds')]
+
+
+@pytest.mark.parametrize('case, why', DEGENERATE)
+def test_degenerate_footage_is_refused_by_name(tmp_path, capsys, case, why):
+    """Before: an IndexError traceback (2x2), exit 0 with meaningless stats
+    (flat, 3x3). Now one line naming the rule, exit 2, nothing written."""
+    d = _degenerate(tmp_path, case)
+    out = str(tmp_path / 'st.json')
+    assert stats_tool.main([d, '--out', out]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('image_stats: error: ') and why in err, err
+    assert case != '3x3' or 'under the 2000 an estimate needs' in err
+    assert err.count('\n') == 1 and 'Traceback' not in err
+    assert not osp.exists(out)
+
+
+@pytest.mark.parametrize('case, why', DEGENERATE)
+def test_coco_to_night_refuses_degenerate_calibration_footage(tmp_path, capsys, case, why):
+    """Before: IndexError (2x2), 'math domain error' (flat), a fit 'within:
+    false' far off (3x3). Now the footage and its failed rule, before any
+    image is converted."""
+    root = str(tmp_path)
+    toy.make_split(root, 'val', 2, seed=5)
+    d = _degenerate(tmp_path, case)
+    out_dir = osp.join(root, 'night')
+    rc = c2n.main(['--ann', osp.join(root, 'annotations', 'toy_val.json'),
+                   '--img-dir', osp.join(root, 'images', 'val'), '--out-img-dir', out_dir,
+                   '--out-ann', osp.join(root, 'night.json'), '--calibrate-to', d,
+                   '--calibrate-frames', '2', '--no-progress'])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert f'coco_to_night: error: calibration to {d}: ' in err and why in err, err
+    assert 'Traceback' not in err and not osp.exists(osp.join(root, 'night.json'))

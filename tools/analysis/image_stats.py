@@ -12,6 +12,12 @@ Example::
     python tools/analysis/image_stats.py my_robot_night/ --max-frames 20 \\
         --out work_dirs/robot_stats.json --png work_dirs/robot_stats.png
 
+The footage must meet the minimum of
+:func:`lowlight_mm.lowlight.stats.check_footage`: frames of at least 3x3
+pixels, a std above 0 in every channel, and at least 2000 flat samples in one
+intensity bin of the noise curve (one 30x30 frame of one tone); below it the
+tool says which rule failed and exits 2.
+
 Exit status: 0 on success, 2 on bad input.
 """
 import argparse
@@ -94,7 +100,8 @@ def main(argv=None):
     if args.max_frames < 1 or args.noise_bins < 2:
         raise CLIError('--max-frames must be >= 1 and --noise-bins >= 2')
     frames = st.load_frames(args.sources, max_frames=args.max_frames)
-    stats = dict(st.image_stats(frames, noise_bins=args.noise_bins),
+    stats = dict(st.image_stats(frames, noise_bins=args.noise_bins,
+                                source=', '.join(args.sources)),
                  sources=list(args.sources))
     png = args.png or osp.splitext(args.out)[0] + '.png'
     title = args.title or ', '.join(osp.basename(osp.normpath(s)) for s in args.sources)
