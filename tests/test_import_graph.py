@@ -28,7 +28,7 @@ LAYERS = (
         'lowlight_mm.datasets.toy', 'lowlight_mm.datasets.toy_actions',
         'lowlight_mm.datasets.toy_videos', 'lowlight_mm.datasets.toy_video_sets',
         'lowlight_mm.datasets.arid', 'lowlight_mm.evaluation')),
-    ('mmengine', ('lowlight_mm.engine', 'lowlight_mm.evaluation.testing',
+    ('mmengine', ('lowlight_mm.engine', 'lowlight_mm.evaluation.run_test',
                   'lowlight_mm.evaluation.sweep')),
     ('mmpose', ('lowlight_mm.models', 'lowlight_mm.datasets.coco_night',
                 'lowlight_mm.datasets.toy_online', 'lowlight_mm.datasets.transforms',

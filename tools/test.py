@@ -7,7 +7,7 @@ tools/analysis/leaderboard.py and tools/misc/update_metafile.py; ``--dump``
 pickles every prediction. The checkpoint loads strictly: a file that is no
 checkpoint, or one whose keys or shapes do not fit the config's model, is
 refused in one line (exit 2) before any metric is written.
-The run itself is :func:`lowlight_mm.evaluation.testing.run_test`, shared with
+The run itself is :func:`lowlight_mm.evaluation.run_test.run_test`, shared with
 ``tools/analysis/threshold_sweep.py``.
 """
 import argparse
@@ -15,7 +15,7 @@ import argparse
 import lowlight_mm  # noqa: F401  (compat work-arounds and registration first)
 from lowlight_mm.engine.runner_utils import (add_launcher_args, require_file, set_local_rank,
                                              set_visualization, test_run_meta)
-from lowlight_mm.evaluation.testing import apply_test_args, run_test
+from lowlight_mm.evaluation.run_test import apply_test_args, run_test
 from lowlight_mm.fileio import check_output_location
 from lowlight_mm.utils.cli import cli_main
 from mmengine.config import Config, DictAction

@@ -9,7 +9,7 @@ For each pose model (its validation and test skeleton annotations):
    listed first);
 4. evaluate the test clips once, with the chosen threshold.
 
-Each evaluation is :func:`lowlight_mm.evaluation.testing.run_test`, the run of
+Each evaluation is :func:`lowlight_mm.evaluation.run_test.run_test`, the run of
 ``tools/test.py``, with the row's annotation file, split and threshold as
 ``--cfg-options``. Results are cached in ``<out_dir>/cache``, keyed by the
 hashes of the config, the checkpoint and the annotation file, the split, the
@@ -271,7 +271,7 @@ def evaluate_row(config: str, checkpoint: str, spec: AnnSpec, threshold: Optiona
     """
     from mmengine.config import Config
 
-    from .testing import apply_test_args, run_test
+    from .run_test import apply_test_args, run_test
     cfg = Config.fromfile(config)
     if cfg_options:
         cfg.merge_from_dict(dict(cfg_options))

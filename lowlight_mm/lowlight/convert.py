@@ -336,7 +336,8 @@ def _check_call(ann, img_dir, out_ann, out_img_dir, workers, limit, jpeg_quality
     if osp.abspath(out_ann) == osp.abspath(ann):
         raise NightConversionError(f'{out_ann}: the output annotation file must '
                                    'differ from the input (which stays untouched)')
-    # both outputs writable before the first image is converted (issue #34)
+    # both outputs writable before the first image is converted, so a long run
+    # does not fail at its end on a location it could have refused at once
     check_output_location(out_ann, 'output annotation file', error=NightConversionError)
     check_output_location(out_img_dir, 'output image directory', folder=True,
                           error=NightConversionError)

@@ -9,7 +9,7 @@
 
 For each model, every method's threshold is fitted on the validation clips'
 keypoint scores, each is evaluated on the validation clips through the run of
-``tools/test.py`` (:func:`lowlight_mm.evaluation.testing.run_test`), the best
+``tools/test.py`` (:func:`lowlight_mm.evaluation.run_test.run_test`), the best
 is evaluated once on the test clips. An annotation argument is a pickle, or
 ``pickle:split`` for one of its splits. Writes ``table1.md``, ``table1.csv``,
 ``table1.json``, ``<model>_thresholds.json`` (the fits) and

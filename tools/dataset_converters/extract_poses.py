@@ -133,7 +133,8 @@ def _check_args(args):
     if args.det_config and not args.det_config.startswith('mmdet::') \
             and not osp.isfile(args.det_config):
         raise CLIError(f'--det-config {args.det_config}: no such file')
-    # where the results go, checked before any model is built (issue #34)
+    # where the results go, checked before any model is built or video read, so a
+    # bad --out costs one line, not a model load and a batch
     from lowlight_mm.fileio import check_output_location
     if args.out.endswith(('.pkl', '.pickle')):
         check_output_location(args.out, '--out', error=CLIError)

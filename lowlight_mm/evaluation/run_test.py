@@ -67,7 +67,7 @@ def run_test(cfg, out: Optional[str] = None, meta: Optional[dict] = None) -> dic
         lowlight_mm.checkpoint.CheckpointMismatchError: it does not fit the model.
     """
     from ..engine.runner_utils import SaveMetricsHook, build_runner
-    # Strict loading (issue #34): the file is read (a truncated or text file fails in
+    # Strict loading: the file is read (a truncated or text file fails in
     # one line) before the Runner prints the config, and must fit the model exactly
     # before any metric carries its sha256 towards the zoo or the leaderboard.
     ckpt = read_checkpoint(cfg.load_from) if cfg.get('load_from') else None

@@ -1,8 +1,8 @@
-"""lowlight_mm.evaluation.testing.apply_test_args: what tools/test.py's options do to a config."""
+"""lowlight_mm.evaluation.run_test.apply_test_args: what tools/test.py's options do to a config."""
 import pytest
 from mmengine.config import Config
 
-from lowlight_mm.evaluation.testing import apply_test_args
+from lowlight_mm.evaluation.run_test import apply_test_args
 
 
 def test_options_then_dump_then_defaults():
