@@ -294,12 +294,27 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         return _finalise(ctx, merge=True, result=ConversionResult(
             shard, 0, 0, [], 0, 0.0, False))
 
+    wcfg = dict(img_dir=img_dir, out_img_dir=out_img_dir, backend=built,
+                jpeg_quality=jpeg_quality, sleep=sleep_per_image)
+    result = _run_shard(images, shard, sig, resume, wcfg, workers, progress, log)
+    if shard[1] > 1:
+        log('run again with --merge (merge=True) once every shard is done')
+        return result
+    return _finalise(ctx, merge=False, result=result)
+
+
+def _run_shard(images, shard, sig, resume, wcfg, workers, progress, log):
+    """Convert shard ``(I, N)``'s images that are not already done, journalled
+    (resume checked against the interrupted run), and log one summary line.
+
+    Returns:
+        ConversionResult: the shard's, from its journal.
+    """
+    out_img_dir = wcfg['out_img_dir']
     mine = jobs.select_shard(images, *shard)
     journal = jobs.Journal(journal_path(out_img_dir, shard))
     done = _start_shard(journal, sig, resume, out_img_dir)
     todo = _pending(mine, done, out_img_dir)
-    wcfg = dict(img_dir=img_dir, out_img_dir=out_img_dir, backend=built,
-                jpeg_quality=jpeg_quality, sleep=sleep_per_image)
     t0 = time.perf_counter()
     n_fail = _convert(todo, journal, wcfg, workers, progress)
     dt = time.perf_counter() - t0
@@ -308,10 +323,7 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
     log(f'shard {shard[0]}/{shard[1]}: {len(todo)} processed in {dt:.1f} s '
         f'({rate:.1f} img/s), {result.skipped} already done, {n_fail} failed in '
         'this run')
-    if shard[1] > 1:
-        log('run again with --merge (merge=True) once every shard is done')
-        return result
-    return _finalise(ctx, merge=False, result=result)
+    return result
 
 
 def _check_call(ann, img_dir, out_ann, out_img_dir, workers, limit, jpeg_quality, shard):
