@@ -91,6 +91,37 @@ class BoxTable:
                                   f'{sorted(self.videos)[:3]})')
         return unknown
 
+    def unused(self, video_ids: Sequence[str]) -> Dict[str, int]:
+        """``{video: boxes kept}`` of the table's videos that match none of ``video_ids``.
+
+        Ids are matched as :meth:`key_of` does (whole id or base name).
+        """
+        used = {self.key_of(v) for v in video_ids}
+        return {k: sum(len(b) for b in frames.values())
+                for k, frames in sorted(self.videos.items()) if k not in used}
+
+    def input_notes(self, video_ids: Sequence[str],
+                    all_ids: Optional[Sequence[str]] = None) -> List[str]:
+        """The notes a run on ``video_ids`` prints about this table: each input
+        video it names no box of (that video gets no person), then its videos
+        that match no input, counted with their boxes (the first ten named).
+
+        ``all_ids``: every input's id, this shard's or not (a record of another
+        shard's video is not one that matches no input); default ``video_ids``.
+
+        Raises:
+            BoxesInputError: it names none of ``video_ids`` (:meth:`missing`).
+        """
+        notes = [f'note: --boxes names no box of video {vid!r}: it gets no person'
+                 for vid in self.missing(video_ids)]
+        unused = self.unused(all_ids or video_ids)
+        if unused:
+            names = ', '.join(repr(k) for k in list(unused)[:10])
+            more = f' and {len(unused) - 10} more' if len(unused) > 10 else ''
+            notes.append(f'note: --boxes {self.source}: {len(unused)} video id(s) match no '
+                         f'input, their {sum(unused.values())} box(es) unused: {names}{more}')
+        return notes
+
     def boxes(self, video_id: str, frame: int) -> np.ndarray:
         """``(n, 5)`` float32 xyxy + score boxes of one frame (``(0, 5)`` when none)."""
         return self.for_video(video_id).get(int(frame), np.zeros((0, 5), np.float32))

@@ -103,3 +103,19 @@ def test_missing_names_the_videos_without_boxes_and_refuses_a_file_for_others(tm
                                               r"'clip'\]\)") as e:
         t.missing(['a', 'b'])
     assert str(e.value).startswith(p)
+
+
+def test_input_notes_name_videos_without_boxes_and_boxes_without_videos(tmp_path):
+    p = _write(tmp_path, RECORDS)
+    # 'clip': 3 person boxes (frames 0, 0, 2; the category-3 one is not a person),
+    # 'Drink/Drink_1_1': 1
+    t = read_boxes(p)
+    assert t.unused(['clip']) == {'Drink/Drink_1_1': 1}
+    assert t.unused(['x/clip', 'Drink_1_1']) == {}
+    assert t.unused(['Drink_1_1']) == {'clip': 3}
+    assert t.input_notes(['clip', 'other']) == [
+        "note: --boxes names no box of video 'other': it gets no person",
+        f"note: --boxes {p}: 1 video id(s) match no input, their 1 box(es) unused: "
+        "'Drink/Drink_1_1'"]
+    # a shard's inputs: the other shard's video is an input, its boxes are not unused
+    assert t.input_notes(['clip'], all_ids=['clip', 'Drink_1_1']) == []

@@ -145,16 +145,6 @@ def _check_args(args):
         check_output_location(args.out, '--out', folder=True, error=CLIError)
 
 
-def _unused_boxes(boxes, video_ids):
-    """``{video id: boxes kept}`` of the boxes file's videos that match no input.
-
-    Ids are matched as :meth:`BoxTable.key_of` does (whole id or base name).
-    """
-    used = {boxes.key_of(v) for v in video_ids}
-    return {k: sum(len(b) for b in frames.values())
-            for k, frames in sorted(boxes.videos.items()) if k not in used}
-
-
 def _models(args, video_ids, all_ids=None):
     """The boxes table (or detector) and the pose model the arguments name.
 
@@ -166,16 +156,8 @@ def _models(args, video_ids, all_ids=None):
         from lowlight_mm.apis.boxes import read_boxes
         boxes = read_boxes(args.boxes, score_thr=args.det_score_thr,
                            frame_base=args.frame_base)
-        for vid in boxes.missing(video_ids):
-            print(f'note: --boxes names no box of video {vid!r}: it gets no person',
-                  file=sys.stderr)
-        unused = _unused_boxes(boxes, all_ids or video_ids)
-        if unused:
-            names = ', '.join(repr(k) for k in list(unused)[:10])
-            more = f' and {len(unused) - 10} more' if len(unused) > 10 else ''
-            print(f'note: --boxes {args.boxes}: {len(unused)} video id(s) match no input, '
-                  f'their {sum(unused.values())} box(es) unused: {names}{more}',
-                  file=sys.stderr)
+        for note in boxes.input_notes(video_ids, all_ids):
+            print(note, file=sys.stderr)
     from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector
     if args.det_config:
         detector = PersonDetector(args.det_config, args.det_checkpoint, device=args.device,
