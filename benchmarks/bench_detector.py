@@ -20,7 +20,8 @@ All four get the same boxes: ``call``'s are compared with
 (mmdet's config) and RTMDet-nano (mmpose's person config) at random weights,
 mmdet's initialisation (``init_weights``: every other class at its prior
 score 0.01) and the person logit and box biases set as in the tests (boxes
-of real sizes, scores spread by the random convolutions); test input ``--det-size`` square. Two test_cfg rows: the online caps
+of real sizes, scores spread by the random convolutions); test input
+``--det-size`` square. Two test_cfg rows: the online caps
 of bench_stream.py (``score_thr`` 0.3, ``nms_pre`` 30 per level,
 ``max_per_img`` 20: the order of candidates a trained detector sends) and
 mmdet's own test_cfg with only ``score_thr`` raised to 0.3 (at random
@@ -104,7 +105,6 @@ def toy_frame(shape=(480, 640)):
 
 def bench_row(args, name, cap, init, frame, tmp):
     from mmdet.apis import inference_detector
-    from lowlight_mm.apis.export import export_network  # noqa: F401  (the tool's path)
     from lowlight_mm.apis.backends import export_onnx
     from lowlight_mm.apis.inference import PersonDetector
     from lowlight_mm.apis.lean import DetectorNetwork

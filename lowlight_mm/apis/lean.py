@@ -8,8 +8,9 @@ arithmetic directly:
 * :class:`LeanDetector`: the test pipeline's ``Resize`` (``mmcv.imrescale`` /
   ``imresize``) and ``Pad`` (``mmcv.impad``), the data preprocessor's channel
   order and normalisation in numpy, the network on a back-end
-  (:mod:`.backends`), and the head's own ``predict_by_feat`` for scores, box
-  decoding, NMS and rescaling.
+  (:mod:`.backends`), then scores, box decoding, NMS and rescaling: in numpy
+  for RTMDet's heads (:class:`PointBoxDecoder`, equal to mmdet's), else by
+  the head's own ``predict_by_feat``.
 * :class:`LeanTopdownPose`: mmpose's ``GetBBoxCenterScale`` + ``TopdownAffine``
   as one ``cv2.warpAffine`` a person, all persons normalised and run at once,
   and the SIKR decoding (sigmoid, max confidence, normalised soft-argmax) in
@@ -352,7 +353,7 @@ class LeanDetector:
 
     @property
     def decoding(self) -> str:
-        """``'numpy'`` (:class:`PointBoxDecoder`) or ``'torch'`` (the head's ``predict_by_feat``)."""
+        """``'numpy'`` (:class:`PointBoxDecoder`) or ``'torch'`` (``predict_by_feat``)."""
         return 'numpy' if self.decoder is not None else 'torch'
 
     def calibration_inputs(self, num_images: Optional[int] = None) -> List[np.ndarray]:
