@@ -37,7 +37,8 @@ from .extract_inputs import ExtractInputError, VideoInput
 from .inference import FrameSourceError, chunked, iter_frames, list_frame_files
 from .skeleton_conversion import check_annotations, keypoint_filter
 
-__all__ = ['PoseExtractor', 'VideoResult', 'ExtractSummary', 'run_extraction',
+__all__ = ['PoseExtractor', 'VideoResult', 'ExtractSummary', 'ExtractOutputs',
+           'extraction_outputs', 'run_extraction',
            'result_jobs', 'write_skeleton_annotation', 'expected_frame_count',
            'MANIFEST_VERSION']
 
@@ -230,6 +231,49 @@ class PoseExtractor:
 def _paths(work_dir: str, video_id: str) -> Tuple[str, str]:
     base = osp.join(work_dir, *video_id.split('/'))
     return base + '.json', base + '.meta.json'
+
+
+@dataclass
+class ExtractOutputs:
+    """Where one extraction run writes (:func:`extraction_outputs`).
+
+    Attributes:
+        to_pkl (bool): ``out`` is a skeleton annotation (``*.pkl``); else a
+            folder of per-video AlphaPose results.
+        work_dir (str): the per-video results and the manifest.
+        out_pkl (str | None): the annotation this run writes (a shard's own,
+            ``<out>.shard-I-of-N.pkl``); None for a folder ``out``.
+        manifest_name (str): ``manifest.json``, or the shard's
+            ``manifest.shard-I-of-N.json``.
+    """
+
+    to_pkl: bool
+    work_dir: str
+    out_pkl: Optional[str]
+    manifest_name: str
+
+
+def extraction_outputs(out: str, work_dir: Optional[str] = None,
+                       shard: Optional[Tuple[int, int]] = None) -> ExtractOutputs:
+    """The outputs of ``extract_poses.py --out OUT [--work-dir W] [--shard I/N]``.
+
+    A ``*.pkl`` ``out`` keeps its per-video results in ``work_dir`` (default
+    ``<out>_poses``); a folder ``out`` holds them itself. Each shard writes its
+    own manifest and annotation, so shards of one job can run at once.
+
+    Raises:
+        ExtractInputError: ``work_dir`` given with a folder ``out``.
+    """
+    to_pkl = out.endswith(('.pkl', '.pickle'))
+    if not to_pkl and work_dir:
+        raise ExtractInputError('--work-dir is for --out *.pkl; with a folder --out the '
+                                'results go there')
+    tag = '' if shard is None else f'.shard-{shard[0]}-of-{shard[1]}'
+    if not to_pkl:
+        return ExtractOutputs(False, out, None, f'manifest{tag}.json')
+    out_pkl = out if shard is None else f'{osp.splitext(out)[0]}{tag}.pkl'
+    return ExtractOutputs(True, work_dir or osp.splitext(out)[0] + '_poses', out_pkl,
+                          f'manifest{tag}.json')
 
 
 def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_dir: str,

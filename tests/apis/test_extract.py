@@ -391,3 +391,19 @@ def test_strict_makes_an_incomplete_clip_an_error(damaged, tmp_path):
     assert r.status == 'failed' and '\n' not in r.error
     assert str(root / 'cut.avi') in r.error and f'{decoded} of 12 frames' in r.error
     assert not (work / 'cut.json').exists() and not (work / 'cut.meta.json').exists()
+
+
+def test_extraction_outputs_of_a_pkl_a_folder_and_a_shard():
+    from lowlight_mm.apis.extract import extraction_outputs
+    from lowlight_mm.apis.extract_inputs import ExtractInputError
+    o = extraction_outputs('data/ann.pkl')
+    assert (o.to_pkl, o.work_dir, o.out_pkl, o.manifest_name) == (
+        True, 'data/ann_poses', 'data/ann.pkl', 'manifest.json')
+    o = extraction_outputs('data/ann.pickle', 'w', shard=(1, 3))
+    assert (o.to_pkl, o.work_dir, o.out_pkl, o.manifest_name) == (
+        True, 'w', 'data/ann.shard-1-of-3.pkl', 'manifest.shard-1-of-3.json')
+    o = extraction_outputs('results', shard=(0, 2))
+    assert (o.to_pkl, o.work_dir, o.out_pkl, o.manifest_name) == (
+        False, 'results', None, 'manifest.shard-0-of-2.json')
+    with pytest.raises(ExtractInputError, match='--work-dir is for --out'):
+        extraction_outputs('results', 'w')

@@ -175,7 +175,7 @@ def main(argv=None):
     """Entry point; returns 0, 2 (bad input) or 3 (some videos failed)."""
     args = parse_args(argv)
     _check_args(args)
-    from lowlight_mm.apis.extract import (PoseExtractor, run_extraction,
+    from lowlight_mm.apis.extract import (PoseExtractor, extraction_outputs, run_extraction,
                                           write_skeleton_annotation)
     from lowlight_mm.apis.extract_inputs import (ExtractInputError, assign_labels,
                                                  collect_inputs)
@@ -188,14 +188,7 @@ def main(argv=None):
     if shard is not None:
         inputs = select_shard(inputs, *shard, key=lambda v: v.id)
 
-    to_pkl = args.out.endswith(('.pkl', '.pickle'))
-    if to_pkl:
-        work_dir = args.work_dir or osp.splitext(args.out)[0] + '_poses'
-    else:
-        if args.work_dir:
-            raise CLIError('--work-dir is for --out *.pkl; with a folder --out the results '
-                           'go there')
-        work_dir = args.out
+    outs = extraction_outputs(args.out, args.work_dir, shard)
 
     inputs, errors = assign_labels(inputs, args.labels, args.label)
     labels = {inp.id: inp.label for inp in inputs}
@@ -212,18 +205,16 @@ def main(argv=None):
                          args.det_checkpoint, args.boxes, det_score_thr=args.det_score_thr,
                          det_cat_id=args.det_cat_id, frame_base=args.frame_base,
                          max_persons=args.max_persons, **backend_kw)
-    tag = '' if shard is None else f'.shard-{shard[0]}-of-{shard[1]}'
-    summary = run_extraction(inputs, extractor, work_dir, fprint, overwrite=args.overwrite,
-                             progress=not args.no_progress,
-                             manifest_name=f'manifest{tag}.json', strict=args.strict)
+    summary = run_extraction(inputs, extractor, outs.work_dir, fprint,
+                             overwrite=args.overwrite, progress=not args.no_progress,
+                             manifest_name=outs.manifest_name, strict=args.strict)
     errors.extend(r.error for r in summary.failed)
-    print(f'extract_poses: {summary.line()}; results in {work_dir}')
+    print(f'extract_poses: {summary.line()}; results in {outs.work_dir}')
 
     written = sum(r.status in ('done', 'skipped') for r in summary.results)
-    if to_pkl and written:
-        out_pkl = args.out if shard is None else f'{osp.splitext(args.out)[0]}{tag}.pkl'
+    if outs.to_pkl and written:
         written = write_skeleton_annotation(
-            summary, labels, out_pkl, split_name, errors, num_person=args.num_person,
+            summary, labels, outs.out_pkl, split_name, errors, num_person=args.num_person,
             short_side=args.short_side, tracker=args.tracker, max_gap=args.max_gap,
             score_thr=args.score_thr, filter_mode=args.filter_mode,
             drop_empty=args.drop_empty, check=args.check)
