@@ -68,7 +68,7 @@ CLIP = 60                           # distinct frames; the camera loops them
 POSE_CFG = 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py'
 POSE_CKPT = 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth'
 ACT_CFG = 'configs/action/stgcn_toy5-lit-keypoint-2d.py'
-ACT_CKPT = 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth'
+ACT_CKPT = 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth'
 
 
 def clip():

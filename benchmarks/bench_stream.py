@@ -87,7 +87,7 @@ POSES = {
     'r50-256x192': ('configs/pose/sikr_fastpose-r50_1xb76-120e_coco-256x192.py', None),
 }
 ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
-          'checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth')
+          'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
 DETECTOR = 'mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py'
 DET_EVERY, WINDOW, STRIDE = 5, 48, 8
 CONTENDERS = ('ours-ort', 'ours-torch', 'hand-loop', 'every-frame')

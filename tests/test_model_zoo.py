@@ -93,6 +93,18 @@ def _entry(name):
     return next(m for _, m in WEIGHTED if m['Name'] == name)
 
 
+def test_the_zoo_st_gcn_carries_the_toy_action_class_names_in_label_order():
+    """The published ST-GCN names its five scores itself (meta['dataset_meta']['classes'],
+    where mmengine's Runner keeps them): ActionStream and video_actions.py need no --labels.
+    The names are the toy action dataset's own list, whose index is the training label."""
+    from lowlight_mm.apis.action_model import checkpoint_classes
+    from lowlight_mm.datasets.toy_actions import ACTIONS
+    stgcn = _entry('stgcn_toy5-lit-keypoint-2d')
+    classes = checkpoint_classes(osp.join(ROOT, stgcn['Weights']))
+    assert classes == list(ACTIONS)
+    assert classes[4] == 'stand up' and len(classes) == 5  # the head's num_classes
+
+
 def _assert_row(got, prefix, row):
     """Every metric of a metafile Results row is re-measured, to 0.001."""
     measured = {k.split('/', 1)[1]: v for k, v in got.items() if k.split('/', 1)[0] == prefix}

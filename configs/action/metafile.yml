@@ -28,5 +28,5 @@ Models:
       top1: 1.0
       top5: 1.0
       mean1: 1.0
-  Weights: checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth
-  Weights SHA256: 8e27b1bbad5b6ecc2ffadcc23e0cb6ba5c45568bdb17823fae0bc772c91b0301
+  Weights: checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth
+  Weights SHA256: 7c7194434e445af00628ae2a1b6fe95d1b913733ae76ccb5c96a1db430390b90

@@ -32,7 +32,7 @@ social_node:
     pose_config: configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py
     pose_checkpoint: checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96_20261221-03e94c42.pth
     action_config: configs/action/stgcn_toy5-lit-keypoint-2d.py
-    action_checkpoint: checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth
+    action_checkpoint: checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth
     labels: toy
     det_every: 5
     window: 48

@@ -20,7 +20,7 @@ ZOO_POSE = {
             '20261221-03e94c42.pth'),
 }
 ZOO_ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
-              'checkpoints/stgcn_toy5-lit-keypoint-2d_20261221-8e27b1bb.pth')
+              'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
 
 
 def _xyxy(xywh):
