@@ -38,7 +38,7 @@ from .inference import FrameSourceError, chunked, iter_frames, list_frame_files
 from .skeleton_conversion import check_annotations, keypoint_filter
 
 __all__ = ['PoseExtractor', 'VideoResult', 'ExtractSummary', 'ExtractOutputs',
-           'extraction_outputs', 'run_extraction',
+           'extraction_outputs', 'extraction_models', 'run_extraction',
            'result_jobs', 'write_skeleton_annotation', 'expected_frame_count',
            'MANIFEST_VERSION']
 
@@ -274,6 +274,41 @@ def extraction_outputs(out: str, work_dir: Optional[str] = None,
     out_pkl = out if shard is None else f'{osp.splitext(out)[0]}{tag}.pkl'
     return ExtractOutputs(True, work_dir or osp.splitext(out)[0] + '_poses', out_pkl,
                           f'manifest{tag}.json')
+
+
+def extraction_models(pose_config: str, pose_checkpoint: str, *, boxes: Optional[str] = None,
+                      det_config: Optional[str] = None, det_checkpoint: Optional[str] = None,
+                      device: str = 'cpu', backend: str = 'torch', det_score_thr: float = 0.5,
+                      det_cat_id: int = 0, det_batch_size: int = 1, pose_batch_size: int = 1,
+                      frame_base: int = 0, det_onnx: Optional[str] = None,
+                      pose_onnx: Optional[str] = None, video_ids: Sequence[str] = (),
+                      all_ids: Optional[Sequence[str]] = None,
+                      note: Callable[[str], None] = lambda line: print(line, file=sys.stderr)):
+    """The person boxes (a ``--boxes`` table or a detector) and the pose model
+    of ``extract_poses.py``'s options, built in that order.
+
+    A boxes table is read first and its notes on ``video_ids`` (and
+    ``all_ids``, every input's id, this shard's or not) go to ``note``
+    (:meth:`BoxTable.input_notes`).
+
+    Returns:
+        tuple: ``(BoxTable | None, PersonDetector | None, BatchTopdownPose)``.
+    """
+    from .boxes import read_boxes
+    from .inference import BatchTopdownPose, PersonDetector
+    table = detector = None
+    if boxes:
+        table = read_boxes(boxes, score_thr=det_score_thr, frame_base=frame_base)
+        for line in table.input_notes(list(video_ids), all_ids):
+            note(line)
+    if det_config:
+        detector = PersonDetector(det_config, det_checkpoint, device=device,
+                                  score_thr=det_score_thr, category=det_cat_id,
+                                  batch_size=det_batch_size, backend=backend,
+                                  onnx_file=det_onnx)
+    pose = BatchTopdownPose(pose_config, pose_checkpoint, device=device,
+                            batch_size=pose_batch_size, backend=backend, onnx_file=pose_onnx)
+    return table, detector, pose
 
 
 def run_extraction(inputs: Sequence[VideoInput], extractor: PoseExtractor, work_dir: str,

@@ -164,8 +164,9 @@ def _no_work(monkeypatch, tool, name):
 
 def test_extract_poses_refuses_an_unwritable_out_before_any_model(va, tmp_path, capsys,
                                                                    monkeypatch):
+    import lowlight_mm.apis.extract as extract
     tool = load_tool('dataset_converters/extract_poses.py')
-    _no_work(monkeypatch, tool, '_models')
+    _no_work(monkeypatch, extract, 'extraction_models')  # the tool imports it when run
     for out in ('/proc/x.pkl', '/proc/results'):
         assert tool.main([str(va['dir'] / 'clip.avi'), '--boxes', str(va['dir'] / 'boxes.json'),
                           '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,

@@ -145,38 +145,13 @@ def _check_args(args):
         check_output_location(args.out, '--out', folder=True, error=CLIError)
 
 
-def _models(args, video_ids, all_ids=None):
-    """The boxes table (or detector) and the pose model the arguments name.
-
-    ``all_ids``: every input's id, this shard's or not (a boxes record of another
-    shard's video is not one that matches no input).
-    """
-    boxes = detector = None
-    if args.boxes:
-        from lowlight_mm.apis.boxes import read_boxes
-        boxes = read_boxes(args.boxes, score_thr=args.det_score_thr,
-                           frame_base=args.frame_base)
-        for note in boxes.input_notes(video_ids, all_ids):
-            print(note, file=sys.stderr)
-    from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector
-    if args.det_config:
-        detector = PersonDetector(args.det_config, args.det_checkpoint, device=args.device,
-                                  score_thr=args.det_score_thr, category=args.det_cat_id,
-                                  batch_size=args.det_batch_size, backend=args.backend,
-                                  onnx_file=args.det_onnx)
-    pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device,
-                            batch_size=args.pose_batch_size, backend=args.backend,
-                            onnx_file=args.pose_onnx)
-    return boxes, detector, pose
-
-
 @cli_main
 def main(argv=None):
     """Entry point; returns 0, 2 (bad input) or 3 (some videos failed)."""
     args = parse_args(argv)
     _check_args(args)
-    from lowlight_mm.apis.extract import (PoseExtractor, extraction_outputs, run_extraction,
-                                          write_skeleton_annotation)
+    from lowlight_mm.apis.extract import (PoseExtractor, extraction_models, extraction_outputs,
+                                          run_extraction, write_skeleton_annotation)
     from lowlight_mm.apis.extract_inputs import (ExtractInputError, assign_labels,
                                                  collect_inputs)
     from lowlight_mm.apis.fingerprint import fingerprint
@@ -193,7 +168,13 @@ def main(argv=None):
     inputs, errors = assign_labels(inputs, args.labels, args.label)
     labels = {inp.id: inp.label for inp in inputs}
 
-    boxes, detector, pose = _models(args, [inp.id for inp in inputs], all_ids)
+    boxes, detector, pose = extraction_models(
+        args.pose_config, args.pose_checkpoint, boxes=args.boxes, det_config=args.det_config,
+        det_checkpoint=args.det_checkpoint, device=args.device, backend=args.backend,
+        det_score_thr=args.det_score_thr, det_cat_id=args.det_cat_id,
+        det_batch_size=args.det_batch_size, pose_batch_size=args.pose_batch_size,
+        frame_base=args.frame_base, det_onnx=args.det_onnx, pose_onnx=args.pose_onnx,
+        video_ids=[inp.id for inp in inputs], all_ids=all_ids)
     print(f'extract_poses: pose {pose.path}' +
           (f'; detector {detector.path}' if detector is not None else ''), flush=True)
     # the back-end is part of a result's identity, so a resumed run does not mix them
