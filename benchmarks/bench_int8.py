@@ -181,7 +181,7 @@ def test_ap(config, ckpt, data, work_dir, net=None):
     """``tools/test.py config ckpt`` on the toy val split, day and night; ``net`` swapped in."""
     from mmengine.config import Config
     from lowlight_mm.engine.runner_utils import build_runner
-    from lowlight_mm.evaluation.testing import apply_test_args
+    from lowlight_mm.evaluation.run_test import apply_test_args
     cfg = Config.fromfile(_p(TEST_CONFIG))
     apply_test_args(cfg, ckpt, work_dir=work_dir, cfg_options={
         'test_dataloader.dataset.data_root': f'{data}/',

@@ -262,3 +262,36 @@ def test_a_non_finite_box_is_refused_naming_the_record(tool, world, tmp_path, ca
     assert tool.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{boxes}: record 0, field 'bbox'" in err[0] and 'finite' in err[0]
+
+
+def test_int8_backend_poses_stay_near_mmposes_float_ones(tool, world, tmp_path, capsys):
+    """--backend onnxruntime-int8 with the zoo's M_b: the quantised graph the export tool writes."""
+    import lowlight_mm  # noqa: F401
+    from mmpose.apis import inference_topdown, init_model
+    from helpers import ROOT
+    config = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
+    ckpt = osp.join(ROOT, 'checkpoints',
+                    'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth')
+    int8 = str(tmp_path / 'pose_int8.onnx')
+    assert load_tool('deployment/export_onnx.py').main(
+        ['pose', config, ckpt, int8, '--int8', '--calib-images', '8']) == 0
+    src, out = osp.join(world['clips'], 'a.avi'), tmp_path / 'ann.pkl'
+    args = [src, '--boxes', world['boxes'], '--pose-config', config, '--pose-checkpoint', ckpt,
+            '--out', str(out), '--no-progress', '--label', '3',
+            '--backend', 'onnxruntime-int8', '--pose-onnx', int8]
+    assert tool.main(args) == 0
+    assert 'pose lean numpy, onnxruntime-int8' in capsys.readouterr().out
+    ann = _load(out)['annotations'][0]
+    model = init_model(config, ckpt, device='cpu')  # the config's flip test, as extraction
+    cap, boxes = cv2.VideoCapture(src), world['truth']['a'].boxes
+    err, conf = [], []
+    for t in range(boxes.shape[1]):
+        ok, img = cap.read()
+        assert ok
+        ref = inference_topdown(model, img, boxes[:, t], bbox_format='xywh')[0].pred_instances
+        err.append(np.linalg.norm(ann['keypoint'][0, t] - ref.keypoints[0], axis=-1))
+        conf.append(ref.keypoint_scores[0] > 0.5)
+    err, conf = np.concatenate(err), np.concatenate(conf)
+    height = float(np.median(boxes[0, :, 3]))
+    # confident joints move by a small part of the person's height under INT8, and do move
+    assert conf.sum() >= 5 and np.median(err[conf]) < 0.02 * height and err.max() > 0

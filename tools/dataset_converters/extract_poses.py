@@ -31,6 +31,7 @@ import sys
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
 
+from lowlight_mm.apis.backends import BACKENDS  # noqa: E402
 from lowlight_mm.utils.cli import (EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL,  # noqa: E402
                                    CLIError, cli_main)
 
@@ -71,9 +72,10 @@ def parse_args(argv=None):
     pose.add_argument('--chunk', type=int, default=32,
                       help='frames decoded and processed together (default 32)')
     pose.add_argument('--device', default='cpu', help='torch device (default cpu)')
-    pose.add_argument('--backend', default='torch', choices=('torch', 'onnxruntime'),
+    pose.add_argument('--backend', default='torch', choices=BACKENDS,
                       help='network back-end of the pose model and detector (onnxruntime: '
-                           'the lean numpy path on ONNX Runtime, CPU)')
+                           'the lean numpy path on ONNX Runtime, CPU; onnxruntime-int8: the '
+                           'same on statically quantised graphs, export_onnx.py --int8)')
     pose.add_argument('--pose-onnx', help='exported pose network (export_onnx.py); default: '
                       'exported at start-up')
     pose.add_argument('--det-onnx', help='exported detector network; default: exported at '
