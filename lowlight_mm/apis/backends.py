@@ -180,7 +180,6 @@ def quantize_onnx(src: str, dst: str, inputs: Sequence[np.ndarray],
         str: ``dst``.
     """
     import os
-    import tempfile
     try:
         from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod,
                                               QuantFormat, QuantType, quantize_static)
@@ -200,10 +199,8 @@ def quantize_onnx(src: str, dst: str, inputs: Sequence[np.ndarray],
             x = next(self.it, None)
             return None if x is None else {name: np.ascontiguousarray(x, np.float32)}
 
-    d = osp.dirname(osp.abspath(dst))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.tmp-', suffix='.onnx', dir=d)
-    os.close(fd)
+    # named for this process, so a rerun after kill -9 sweeps it (fileio.owned_temp)
+    tmp = owned_temp(osp.dirname(osp.abspath(dst)), suffix='.onnx')
     try:
         quantize_static(src, tmp, _Reader(), quant_format=QuantFormat.QDQ,
                         per_channel=per_channel, reduce_range=reduce_range,

@@ -318,3 +318,25 @@ def test_tools_train_refuses_an_unwritable_work_dir_before_building(tmp_path, ca
     assert tool.main([POSE_CFG, '--work-dir', '/proc/wd']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('train: error: --work-dir /proc/wd: ')
+
+
+def test_the_int8_quantisation_temporary_names_its_owner(tmp_path, monkeypatch):
+    import numpy as np
+    import onnxruntime.quantization as q
+    from lowlight_mm.apis.backends import export_onnx, quantize_onnx
+    from lowlight_mm.fileio import owned_prefix
+    import torch
+    src = export_onnx(torch.nn.Conv2d(3, 2, 1), np.zeros((1, 3, 4, 4), np.float32),
+                      str(tmp_path / 'src' / 'net.onnx'), ['out'])
+    stale, live = _plant(tmp_path, '.onnx')
+    seen = []
+
+    def fake_quantize(model_input, model_output, reader, **kw):
+        seen.append(osp.basename(model_output))
+        open(model_output, 'wb').write(b'int8')
+
+    monkeypatch.setattr(q, 'quantize_static', fake_quantize)
+    quantize_onnx(src, str(tmp_path / 'net_int8.onnx'), [np.zeros((1, 3, 4, 4), np.float32)])
+    assert len(seen) == 1 and seen[0].startswith(owned_prefix()) and seen[0].endswith('.onnx')
+    assert not stale.exists() and live.exists()
+    assert (tmp_path / 'net_int8.onnx').read_bytes() == b'int8'
