@@ -104,10 +104,22 @@ def test_output_video_keeps_the_source_rate_and_says_what_runs(setup, tmp_path, 
 
 
 def test_unwritable_video_and_costmap_without_camera_are_errors(setup, tmp_path, capsys):
+    """A video whose folder can be made is written (the folder made); one under a file is
+    refused in one line before any work; --costmap without --camera is refused."""
     tool = setup['tool']
-    assert tool.main(_args(setup, '--out-video', str(tmp_path / 'no' / 'dir' / 'x.avi'))) == 2
+    made = tmp_path / 'no' / 'dir' / 'x.avi'
+    assert tool.main(_args(setup, '--out-video', str(made), '--max-frames', '3')) == 0
+    cap = cv2.VideoCapture(str(made))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 3
+    cap.release()
+    capsys.readouterr()
+    (tmp_path / 'afile').write_text('x')
+    bad = tmp_path / 'afile' / 'x.avi'
+    assert tool.main(_args(setup, '--out-video', str(bad))) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and 'x.avi: OpenCV cannot write' in err[0]
+    assert len(err) == 1 and err[0].startswith(f'video_actions: error: --out-video {bad}: '
+                                               'cannot write there: ')
+    assert (tmp_path / 'afile').read_text() == 'x'
     assert tool.main(_args(setup, '--costmap', str(tmp_path / 'cm'))) == 2
     assert '--costmap needs --camera' in capsys.readouterr().err
     assert not (tmp_path / 'cm').exists()

@@ -6,8 +6,11 @@ confidence bar), nav2 costmaps (``--costmap``, through
 ``lowlight_mm.social.stream.CostmapWriter``) and ROS 2 messages, recorded
 (``--ros2-bag``) or live (``--ros2-publish``, through
 ``lowlight_mm.social.Ros2Sink``), and prints live FPS and the
-per-stage latency. Ctrl-C stops it cleanly: every line written is a whole
-event and the files are closed. The defaults are the fast online ones: the
+per-stage latency. Every output location is checked before any model is
+loaded (exit 2), and every output is written under a temporary name and moved
+into place when the run ends: a failed run leaves the previous files as they
+were, and a run stopped by Ctrl-C or SIGTERM keeps what it wrote (every line
+a whole event). The defaults are the fast online ones: the
 detector every 5th frame (boxes follow the tracks in between), no flip test,
 2 threads, the lean numpy path on ONNX Runtime when it is installed; the
 first lines printed say which of each is in force, and which keypoint
@@ -24,8 +27,11 @@ Example::
 Exit codes: 0 done (or interrupted cleanly), 2 bad input.
 """
 import argparse
+import contextlib
 import os.path as osp
+import signal
 import sys
+import threading
 import time
 
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
@@ -137,17 +143,20 @@ class _Ros2(object):
     def update(self, event, frame):
         self.sink.update(event)
 
-    def close(self):
+    def close(self, discard=False):
+        if discard and self.sink.bag is not None:
+            self.sink.bag.abort()  # a failed run leaves no bag (nor the previous one touched)
         self.sink.close()
 
 
-def _costmap_writer(args):
+def _costmap_writer(args, out_dir):
+    """The CostmapWriter of ``--costmap``, writing into ``out_dir`` (a staged folder)."""
     from lowlight_mm.social.camera import GroundCamera
     from lowlight_mm.social.costmap import GridSpec
     from lowlight_mm.social.stream import CostmapWriter
     camera = GroundCamera.from_intrinsics(*args.camera)
     grid = GridSpec.from_extent(*args.grid)
-    return CostmapWriter(args.costmap, camera, grid, every=args.costmap_every)
+    return CostmapWriter(out_dir, camera, grid, every=args.costmap_every)
 
 
 class _Frames:
@@ -198,6 +207,21 @@ def _check_args(args):
 
 def _wants_ros2(args):
     return bool(args.ros2_bag or args.ros2_publish)
+
+
+def _check_outputs(args):
+    """Refuse an output location that cannot be written, before any model is loaded."""
+    from lowlight_mm.fileio import check_output_location
+    bag = args.ros2_bag
+    if bag and not bag.endswith('.mcap') and osp.exists(bag):
+        raise CLIError(f'--ros2-bag {bag}: a rosbag2 folder must not exist yet (ros2 bag '
+                       'record refuses it too); give a new name, or x.mcap for one file')
+    for option, path, folder in (('--out-jsonl', args.out_jsonl, False),
+                                 ('--out-video', args.out_video, False),
+                                 ('--costmap', args.costmap, True),
+                                 ('--ros2-bag', bag, False)):
+        if path:
+            check_output_location(path, option, folder, error=CLIError)
 
 
 def _names_note(rec):
@@ -268,15 +292,23 @@ def _build_stream(args, source):
     return rec, det, pose, action
 
 
-def _run(args, rec, frames, outs):
-    """Stream the frames into the outputs; (frames done, interrupted, first label, seconds)."""
+def _run(args, rec, frames, outs, stop=None):
+    """Stream the frames into the outputs; (frames done, interrupted, first label, seconds).
+
+    ``stop`` (a :class:`_Stop`) holds Ctrl-C and SIGTERM back while one event is
+    written to every output and while the outputs are moved into place, so a
+    stopped run's events file, video and costmaps end on the same whole event.
+    """
     from lowlight_mm.apis.stream import STAGES
+    hold = stop.hold if stop is not None else (lambda then_stop=True: contextlib.nullcontext())
     t0 = time.perf_counter()
     n, interrupted, first_label = 0, False, None
+    ok = False  # a failed run discards its outputs; a stopped one keeps them
     try:
         for event in rec(frames):
-            outs.write(event, frames.last.get(event['frame']))
-            n += 1
+            with hold():
+                outs.write(event, frames.last.get(event['frame']))
+                n += 1
             if first_label is None and any(t['action'] for t in event['tracks']):
                 first_label = (event['frame'], time.perf_counter() - t0)
             if args.print_every and n % args.print_every == 0:
@@ -286,17 +318,65 @@ def _run(args, rec, frames, outs):
                       flush=True)
             if args.max_frames and n >= args.max_frames:
                 break
-    except KeyboardInterrupt:
-        interrupted = True
+        ok = True
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM, between two events
+        interrupted = ok = True
     finally:
-        outs.close()
+        with hold(then_stop=False):  # a second signal must not tear the move into place
+            outs.close(discard=not ok)
     return n, interrupted, first_label, time.perf_counter() - t0
+
+
+class _Stop:
+    """Ctrl-C and SIGTERM as a clean stop: the run ends between two events.
+
+    A signal outside :meth:`hold` raises ``KeyboardInterrupt`` at once (a read
+    from a stalled camera is stopped too); one inside it is kept until the block
+    ends, so no output is left one event behind the others.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.holding = self.pending = False
+
+    def handler(self, signum, frame):
+        if self.holding:
+            self.pending = True
+        else:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def hold(self, then_stop=True):
+        """Defer a stop signal to the block's end (and then raise it, with ``then_stop``)."""
+        was, self.holding = self.holding, True
+        try:
+            yield
+        finally:
+            self.holding = was
+        if self.pending and then_stop and not was:
+            self.pending = False
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def installed(self):
+        """The handler set for SIGINT and SIGTERM (from the main thread only), then the old ones."""
+        if threading.current_thread() is not threading.main_thread():
+            yield None  # signal handlers can only be set from the main thread
+            return
+        previous = [(s, signal.signal(s, self.handler)) for s in self.SIGNALS]
+        try:
+            yield self
+        finally:
+            for s, h in previous:
+                signal.signal(s, h)
 
 
 @cli_main
 def main(argv=None):
     args = parse_args(argv)
     source = _check_args(args)
+    _check_outputs(args)
     from lowlight_mm.apis.outputs import EventOutputs, source_rate
     from lowlight_mm.apis.stream import STAGES
     rec, det, pose, action = _build_stream(args, source)
@@ -310,10 +390,18 @@ def main(argv=None):
         print(f'video_actions: {action.filter_note}', flush=True)
         print(f'video_actions: class names {_names_note(rec)}', flush=True)
     frames = _Frames(source, args.fps)
-    outs = EventOutputs(args.out_jsonl, args.out_video, rate,
-                        sinks=([_costmap_writer(args)] if args.costmap else []) +
-                        ([_Ros2(args)] if _wants_ros2(args) else []))
-    n, interrupted, first_label, dt = _run(args, rec, frames, outs)
+    # every output goes to a temporary until the run ends (EventOutputs.close)
+    outs = EventOutputs(args.out_jsonl, args.out_video, rate)
+    try:
+        if args.costmap:
+            outs.sinks.append(_costmap_writer(args, outs.stage_dir(args.costmap)))
+        if _wants_ros2(args):
+            outs.sinks.append(_Ros2(args))
+    except BaseException:
+        outs.close(discard=True)
+        raise
+    with _Stop().installed() as stop:
+        n, interrupted, first_label, dt = _run(args, rec, frames, outs, stop)
     st = rec.stats
     means = ', '.join(f'{k} {rec.timing_total[k] / max(n, 1):.1f}' for k in STAGES)
     print(f'video_actions: {n} frames in {dt:.1f} s ({n / max(dt, 1e-9):.1f} FPS); mean ms: '
