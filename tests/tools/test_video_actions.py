@@ -188,3 +188,16 @@ def test_ros2_bag_holds_the_costmaps_of_the_run(setup, tmp_path, capsys):
     assert people >= 1
     assert setup['tool'].main(_args(setup, '--ros2-bag', str(tmp_path / 'b.mcap'))) == 2
     assert '--ros2-bag/--ros2-publish needs --camera' in capsys.readouterr().err
+
+
+def test_int8_pose_beside_a_float_detector(setup, tmp_path, capsys):
+    """--backend onnxruntime-int8 --det-backend onnxruntime: each model runs the back-end named."""
+    from toy_models import RTMDET_TINY, save_random_rtmdet_checkpoint
+    det = save_random_rtmdet_checkpoint(tmp_path / 'det.pth')
+    args = [setup['video'], '--det-config', RTMDET_TINY, '--det-checkpoint', det,
+            '--pose-config', TOY_POSE_CONFIG, '--pose-checkpoint', setup['pose'],
+            '--max-frames', '2', '--print-every', '0',
+            '--backend', 'onnxruntime-int8', '--det-backend', 'onnxruntime']
+    assert setup['tool'].main(args) == 0
+    out = capsys.readouterr().out
+    assert 'detector lean numpy, onnxruntime; pose lean numpy, onnxruntime-int8, flip off' in out

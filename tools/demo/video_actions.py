@@ -36,6 +36,7 @@ import time
 
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
+from lowlight_mm.apis.backends import BACKENDS  # noqa: E402
 from lowlight_mm.utils.cli import CLIError, cli_main  # noqa: E402
 
 TOY_NAMES = ('drink', 'jump', 'pickup', 'sit down', 'stand up')
@@ -63,9 +64,14 @@ def parse_args(argv=None):
     p.add_argument('--det-every', type=int, default=5,
                    help='detect every k-th frame (and after a track is lost); boxes follow '
                         'the tracks in between (default 5, as mmdeploy\'s PoseTracker)')
-    p.add_argument('--backend', choices=('auto', 'torch', 'onnxruntime'), default='auto',
+    p.add_argument('--backend', choices=('auto', ) + BACKENDS, default='auto',
                    help='network back-end of the detector and pose model (auto: onnxruntime '
-                        'when installed)')
+                        'when installed; onnxruntime-int8: statically quantised graphs, '
+                        'export_onnx.py --int8)')
+    p.add_argument('--det-backend', choices=('auto', ) + BACKENDS,
+                   help="the detector's own back-end (default: --backend's); e.g. "
+                        '--backend onnxruntime-int8 --det-backend onnxruntime, where INT8 '
+                        'slows the detector (docs/benchmarks.md)')
     p.add_argument('--det-onnx', help='exported detector network (export_onnx.py); default: '
                    'exported at start-up')
     p.add_argument('--pose-onnx', help='exported pose network; default: exported at start-up')
@@ -270,12 +276,13 @@ def _build_stream(args, source):
     from lowlight_mm.apis.stream import ActionStream
     torch.set_num_threads(args.threads)
     backend = _backend(args.backend)
+    det_backend = backend if args.det_backend is None else _backend(args.det_backend)
     det = hook = None
     if args.boxes:
         hook = _box_hook(args, source)
     else:
         det = PersonDetector(args.det_config, args.det_checkpoint, device=args.device,
-                             score_thr=args.det_score_thr, backend=backend,
+                             score_thr=args.det_score_thr, backend=det_backend,
                              onnx_file=args.det_onnx, threads=args.threads)
     pose = BatchTopdownPose(args.pose_config, args.pose_checkpoint, device=args.device,
                             backend=backend, flip_test=args.flip_test,
