@@ -4,7 +4,9 @@ The input bags are written by rosbags (its own CDR and its own rosbag2
 writer, not the node's), the output bags are read back and decoded by
 rosbags. The models are the zoo's trained toy pose model and toy ST-GCN
 (checkpoints/); the boxes are the rendered ones (the zoo has no detector).
-The clip is a rendered toy video, not camera footage.
+The clip is a rendered toy video, not camera footage; the last test also runs a clip
+of a real photograph (scikit-image's astronaut, zoomed and panned: real image content,
+synthetic motion).
 """
 import json
 import pathlib
@@ -384,3 +386,103 @@ def test_ctrl_c_during_a_bag_replay_finishes_the_bag(clip, tmp_path):
     assert [_ns(m.header.stamp) for m in people] == clip['stamps'][:3]
     assert [p.name for m in people for p in m.people] == ['1', '1', '1']
     assert not [p for p in tmp_path.iterdir() if p.name.startswith('.tmp-')]
+
+
+# A clip of real camera content: scikit-image's astronaut (a 512 x 512 photograph of a
+# person, NASA), seen by a camera that zooms in and pans right and down over 16 frames.
+# Each frame is a crop of the photo resized to 320 x 240 (4:3, BGR) and JPEG-coded, so the
+# frames carry a real photo's texture, noise and JPEG statistics (not a rendered scene).
+# The person's box in photo coordinates was read off the photo by eye (hair top to the
+# photo's bottom edge, left arm to right elbow): x 20..365, y 12..512. Mapped through each
+# crop (clipped to it, then scaled), it is the --boxes record of that frame.
+ASTRO_BOX = (20.0, 12.0, 365.0, 512.0)      # x1, y1, x2, y2 in the photo
+CROP_A, CROP_B = (0, 0, 512, 384), (16, 8, 416, 312)    # x0, y0, w, h (w:h = 4:3)
+
+
+def _astronaut_clip(n=N, size=(320, 240)):
+    from skimage import data
+    photo = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR)
+    frames, boxes = [], np.zeros((1, n, 4))
+    for i in range(n):
+        a = i / (n - 1)
+        x0, y0, w, h = (round(p + a * (q - p)) for p, q in zip(CROP_A, CROP_B))
+        frames.append(cv2.resize(photo[y0:y0 + h, x0:x0 + w], size,
+                                 interpolation=cv2.INTER_AREA))
+        sx, sy = size[0] / w, size[1] / h
+        x1, y1 = (max(ASTRO_BOX[0], x0) - x0) * sx, (max(ASTRO_BOX[1], y0) - y0) * sy
+        x2, y2 = (min(ASTRO_BOX[2], x0 + w) - x0) * sx, (min(ASTRO_BOX[3], y0 + h) - y0) * sy
+        boxes[0, i] = (x1, y1, x2 - x1, y2 - y1)
+    return frames, boxes
+
+
+@pytest.fixture(scope='module')
+def real_clip(tmp_path_factory):
+    """The astronaut clip as the bag will hold it (JPEG bytes), the same bytes as a folder
+    of frames for video_actions.py, and the mapped boxes as --boxes records."""
+    d = tmp_path_factory.mktemp('social_node_real')
+    frames, boxes = _astronaut_clip()
+    frames_dir = d / 'clip'
+    frames_dir.mkdir()
+    for i, img in enumerate(frames):
+        ok, buf = cv2.imencode('.jpeg', img)
+        assert ok
+        (frames_dir / f'{i:04d}.jpg').write_bytes(buf.tobytes())
+    (d / 'clip.json').write_text(json.dumps(boxes_records('clip', boxes)))
+    stamps = [BASE_NS + round(i * 1e9 / FPS) for i in range(N)]
+    bag = write_image_bag(d / 'in_bag', frames, stamps)
+    return dict(dir=d, frames=frames, boxes_xywh=boxes, stamps=stamps, bag=bag,
+                boxes=str(d / 'clip.json'), frames_dir=str(frames_dir),
+                tool=load_tool('ros2/social_node.py'))
+
+
+def test_real_photo_clip_events_equal_video_actions(real_clip, tmp_path, capsys):
+    """Issue 33's "a real clip as a CompressedImage bag: the node's events equal
+    video_actions.py's on the same frames", on frames of a real photograph (scikit-image's
+    astronaut, zoomed and panned), not a camera video: the repository has none."""
+    rc = real_clip
+    # the bag holds what was meant: 16 JPEG CompressedImages of 320 x 240, in stamp order
+    _, msgs = _read_bag(rc['bag'])
+    imgs = [m for t, _, m in msgs if t == '/camera/image_raw/compressed']
+    assert [m.format for m in imgs] == ['jpeg'] * N
+    assert [_ns(m.header.stamp) for m in imgs] == rc['stamps']
+    first = cv2.imdecode(np.asarray(imgs[0].data), cv2.IMREAD_COLOR)
+    assert first.shape == (240, 320, 3)
+    assert np.abs(first.astype(int) - rc['frames'][0]).mean() < 4   # a JPEG of frame 0
+    ev, ref = tmp_path / 'node.jsonl', tmp_path / 'video_actions.jsonl'
+    assert rc['tool'].main(['--params-file', _params(tmp_path, rc), '--input-bag', rc['bag'],
+                            '--output-bag', str(tmp_path / 'o.mcap'),
+                            '--out-jsonl', str(ev)]) == 0
+    assert f'{N} of {N} frames processed in stamp order' in capsys.readouterr().out
+    va = load_tool('demo/video_actions.py')
+    assert va.main([rc['frames_dir'], '--boxes', rc['boxes'], '--video-id', 'clip',
+                    '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
+                    '--action-config', ACT_CFG, '--action-checkpoint', ACT_CKPT,
+                    '--labels', 'toy', '--window', '8', '--stride', '4', '--threads', '1',
+                    '--backend', 'torch', '--fps', str(FPS), '--print-every', '0',
+                    '--out-jsonl', str(ref)]) == 0
+    capsys.readouterr()
+    ours = [json.loads(ln) for ln in ev.read_text().splitlines()]
+    theirs = [json.loads(ln) for ln in ref.read_text().splitlines()]
+    # every frame processed, one track (the astronaut) on each, its box the given one
+    # (--boxes: a detection every frame, so the box is the record's, xywh -> xyxy)
+    assert [e['frame'] for e in ours] == list(range(N))
+    for e in ours:
+        assert len(e['tracks']) == 1, e['frame']
+        x, y, w, h = rc['boxes_xywh'][0, e['frame']]
+        assert e['tracks'][0]['bbox'] == pytest.approx([x, y, x + w, y + h], abs=1e-3)
+    assert len({t['id'] for e in ours for t in e['tracks']}) == 1
+    # the same events as video_actions.py: times and image velocities to rounding (the
+    # node's times are whole-ns stamps), the rest exactly
+    assert len(theirs) == N
+
+    def vel(es):
+        return [v for e in es for t in e['tracks'] for v in (t.get('velocity') or [])]
+
+    def no_vel(es):
+        return [dict(_strip(e), tracks=[{k: v for k, v in t.items() if k != 'velocity'}
+                                        for t in e['tracks']]) for e in es]
+    assert no_vel(ours) == no_vel(theirs)
+    assert [e['time'] for e in ours] == pytest.approx([e['time'] for e in theirs], abs=1e-9)
+    assert vel(ours) == pytest.approx(vel(theirs), rel=1e-6, abs=1e-4) and vel(ours)
+    # the camera moves, so the box does: the velocities are not all zero
+    assert max(abs(v) for v in vel(ours)) > 1.0
