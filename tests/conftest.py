@@ -1,7 +1,15 @@
 """Suite-wide fixtures."""
 import copy
+import os
 
 import pytest
+
+from lowlight_mm.social.dds import loopback_config
+
+# Every DDS participant a test starts, in this process or in a child it spawns, stays
+# on 127.0.0.1 (no multicast, peers at 127.0.0.1 only); the DDS test modules set the
+# same text for their own participants.
+os.environ['CYCLONEDDS_URI'] = loopback_config()
 
 # skip_policy: a skip other than the GPU one fails the run (see tests/skip_policy.py);
 # pytester: to test that plugin (tests/test_skip_policy.py).
@@ -21,6 +29,26 @@ def _restore_default_scope():
     saved = copy.copy(DefaultScope._instance_dict)
     yield
     DefaultScope._instance_dict = saved
+
+
+@pytest.fixture(autouse=True)
+def _reopen_mmengine_log_streams():
+    """Point mmengine loggers whose stream is closed back at the current stdout.
+
+    An MMLogger binds ``sys.stdout`` when it is made. Made inside a test that
+    uses ``capsys``, that is the test's capture buffer, closed when the test
+    ends; a later log line through it (mmengine's default-scope warning, say)
+    makes Python's logging print a "--- Logging error ---" traceback on the
+    stderr of whichever test is running, whose one-line error checks then fail.
+    """
+    import logging
+    import sys
+    from mmengine.logging import MMLogger
+    for logger in list(MMLogger._instance_dict.values()):
+        for h in logger.handlers:
+            if type(h) is logging.StreamHandler and getattr(h.stream, 'closed', False):
+                h.stream = sys.stdout  # not setStream(): it flushes the closed one
+    yield
 
 
 @pytest.fixture(autouse=True, scope='module')
