@@ -26,9 +26,9 @@ FastPose-R18 at width 12 and 128x96, and the toy ST-GCN
 (stgcn_toy5-lit-keypoint-2d), window 48, stride 8. Random weights remain
 only where the zoo has no model, and each row says so: the detector
 (RTMDet-tiny, mmdet's config; test input ``--det-size`` square), and
-FastPose-R50 at 256x192 (``--r50``). At random weights every prior of the
-detector scores the same, so the person logit and box biases are set (as in
-the tests) and the candidates are capped for every contender alike:
+FastPose-R50 at 256x192 (``--r50``). The detector is built as the tests
+build it: mmdet's ``init_weights`` (every class at its prior), then the
+person logit and box biases set and the candidates are capped for every contender alike:
 ``score_thr`` 0.3, ``nms_pre`` 30 per level, ``max_per_img`` 20; its boxes
 are then replaced by the rendered people's boxes (ours: ``boxes_hook``; the
 hand loop: the same replacement), so pose and action do the work of two
@@ -119,6 +119,11 @@ def build(det_size, pose_name):
     torch.manual_seed(0)
     with quiet():
         det = init_detector(det_config(det_size), None, device='cpu')
+        # mmdet's own initialisation first (every class at its prior, as the tests and
+        # bench_detector.py build it): without it every class of every prior passes 0.3,
+        # and the tie-breaking sort of ~128 000 equal scores, an artefact no trained
+        # detector has, costs the detector call half its network again
+        det.init_weights()
         with torch.no_grad():  # the test helper's biases: boxes with real sizes and scores
             for conv in det.bbox_head.rtm_cls:
                 conv.bias[0] = 3.0
