@@ -25,13 +25,14 @@ a box that lost its person does not live on.
 
 numpy and scipy; :class:`~lowlight_mm.apis.stream.StreamSession` runs it.
 """
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..bridge.detections import keypoint_boxes
+from ..utils.options import options_of
 
 __all__ = ['FollowRule', 'Schedule', 'boxes_from_keypoints', 'nms', 'box_iou',
            'follow_box', 'visible_fraction', 'merge_detections']
@@ -99,15 +100,7 @@ class Schedule:
     @classmethod
     def of(cls, spec: Union[None, dict, 'Schedule']) -> 'Schedule':
         """A Schedule from None (the defaults), a dict of its fields, or itself."""
-        if spec is None:
-            return cls()
-        if isinstance(spec, cls):
-            return spec
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(spec) - known)
-        if bad:
-            raise ValueError(f'schedule: unknown key(s) {bad}; expected some of {sorted(known)}')
-        return cls(**spec)
+        return options_of(cls, spec, 'schedule')
 
 
 def boxes_from_keypoints(keypoints: np.ndarray, scores: np.ndarray, img_shape,

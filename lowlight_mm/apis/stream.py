@@ -36,7 +36,7 @@ Each event::
 """
 import time
 from collections import OrderedDict
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Callable, Dict, Iterator, List, Optional, Sequence, Union
 
 import numpy as np
@@ -44,6 +44,7 @@ import numpy as np
 from ..bridge.detections import sanitize, xyxy_to_xywh
 from ..bridge.tracking import OnlineTracker
 from ..datasets.arid import ARID5_NAMES, ARID5_NTU60
+from ..utils.options import options_of
 from .action_model import ActionModel
 from .follow import (FollowRule, Schedule, boxes_from_keypoints, follow_box,  # noqa: F401
                      merge_detections, nms, visible_fraction)
@@ -84,16 +85,7 @@ class Recognition:
     @classmethod
     def of(cls, spec) -> 'Recognition':
         """A Recognition from None (the defaults), a dict of its fields, or itself."""
-        if spec is None:
-            return cls()
-        if isinstance(spec, cls):
-            return spec
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(spec) - known)
-        if bad:
-            raise ValueError(f'recognition: unknown key(s) {bad}; expected some of '
-                             f'{sorted(known)}')
-        return cls(**spec)
+        return options_of(cls, spec, 'recognition')
 
 
 class ActionStream:
