@@ -1,10 +1,30 @@
-"""Helpers shared by tests: the repo root, loading tools/ scripts, toy-world config options."""
+"""Helpers shared by tests: the repo root, loading tools/ scripts, the model zoo, toy-world config options."""
 import importlib.util
 import os.path as osp
 import sys
 
 ROOT = osp.dirname(osp.dirname(osp.abspath(__file__)))
 TOOLS = osp.join(ROOT, 'tools')
+
+
+def zoo_model(name):
+    """(config, weights), absolute paths, of the model zoo's entry ``name``, as its metafile
+    gives them (tests/test_model_zoo.py checks the file and its sha256), so a republished
+    checkpoint needs no test edit."""
+    import yaml
+    with open(osp.join(ROOT, 'model-index.yml')) as f:
+        metafiles = yaml.safe_load(f)['Import']
+    for rel in metafiles:
+        with open(osp.join(ROOT, rel)) as f:
+            for m in yaml.safe_load(f)['Models']:
+                if m['Name'] == name and m.get('Weights'):
+                    return osp.join(ROOT, m['Config']), osp.join(ROOT, m['Weights'])
+    raise KeyError(f'no published model {name!r} in the metafiles of model-index.yml')
+
+
+ZOO_M_B = zoo_model('sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96')  # day
+ZOO_M_A = zoo_model('sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96')  # night
+ZOO_STGCN = zoo_model('stgcn_toy5-lit-keypoint-2d')
 
 
 def load_tool(relpath):

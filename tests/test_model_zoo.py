@@ -45,12 +45,12 @@ def test_every_weights_path_is_in_the_checkout_and_matches_its_sha256(rel, entry
     m = PUBLISHED.match(osp.basename(w))
     assert m and m['name'] == entry['Name'] and m['sha8'] == sha[:8], osp.basename(w)
     # A clean clone has only what git tracks. `.git` is a directory in a clone and a
-    # file in a worktree; git answers for both, and the test is skipped only where
-    # there is no checkout at all (an unpacked sdist).
+    # file in a worktree; git answers for both. Outside a checkout (an unpacked sdist)
+    # the question has no answer, and the suite's skip policy allows no skip: say so.
     inside = subprocess.run(['git', 'rev-parse', '--is-inside-work-tree'], cwd=ROOT,
                             capture_output=True, text=True)
-    if inside.returncode != 0 or inside.stdout.strip() != 'true':
-        pytest.skip(f'{ROOT} is not a git checkout: whether a clone has {w} is unknown')
+    assert inside.returncode == 0 and inside.stdout.strip() == 'true', \
+        f'{ROOT} is not a git checkout: whether a clone has {w} cannot be checked here'
     r = subprocess.run(['git', 'ls-files', '--error-unmatch', w], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 0, f'{w} is not tracked by git: a clone would not have it'

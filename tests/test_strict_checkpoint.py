@@ -13,13 +13,10 @@ import re
 import pytest
 import torch
 
-from helpers import ROOT, load_tool
+from helpers import ZOO_M_B, ZOO_STGCN, load_tool
 
-POSE_CFG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-POSE_CKPT = osp.join(ROOT, 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
-                     '20261221-f5aba87f.pth')
-ACT_CFG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
-ACT_CKPT = osp.join(ROOT, 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
+POSE_CFG, POSE_CKPT = ZOO_M_B
+ACT_CFG, ACT_CKPT = ZOO_STGCN
 
 
 def _keys(model):

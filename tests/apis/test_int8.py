@@ -4,12 +4,10 @@ import os.path as osp
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import ZOO_M_B
 from lowlight_mm.testing.videos import ToyActor, render_toy_frames
 
-ZOO_CONFIG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-ZOO_CKPT = osp.join(ROOT, 'checkpoints',
-                    'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth')
+ZOO_CONFIG, ZOO_CKPT = ZOO_M_B
 
 
 @pytest.fixture(scope='module')

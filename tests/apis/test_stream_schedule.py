@@ -3,24 +3,16 @@
 Expected values come from outside the schedule: the rendered boxes of the toy
 video, and a run of the same stream that detects on every frame.
 """
-import os.path as osp
 
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import ZOO_M_A, ZOO_M_B, ZOO_STGCN
 from lowlight_mm.apis.stream_eval import assign_to_truth, compare_runs
 from lowlight_mm.testing.videos import ToyActor, darken, render_toy_frames
 
-ZOO_POSE = {
-    'M_b': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py',
-            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth'),
-    'M_a': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py',
-            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96_'
-            '20261221-03e94c42.pth'),
-}
-ZOO_ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
-              'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
+ZOO_POSE = {'M_b': ZOO_M_B, 'M_a': ZOO_M_A}
+ZOO_ACTION = ZOO_STGCN
 
 
 def _xyxy(xywh):
@@ -86,7 +78,7 @@ def zoo_clip():
 @pytest.fixture(scope='module')
 def zoo_action():
     from lowlight_mm.apis.action_model import ActionModel
-    return ActionModel(tuple(osp.join(ROOT, p) for p in ZOO_ACTION))
+    return ActionModel(ZOO_ACTION)
 
 
 @pytest.mark.parametrize('model', ['M_b', 'M_a'])
@@ -97,7 +89,7 @@ def test_the_schedule_holds_with_the_zoo_models_lit_and_dark(model, zoo_clip, zo
     from lowlight_mm.apis.inference import BatchTopdownPose
     from lowlight_mm.apis.stream import ActionStream
     toy, videos = zoo_clip
-    pose = BatchTopdownPose(*(osp.join(ROOT, p) for p in ZOO_POSE[model]), backend='torch')
+    pose = BatchTopdownPose(*ZOO_POSE[model], backend='torch')
     truth = _xyxy(toy.boxes)
 
     def hook(i, _):  # the rendered boxes on detection frames (a perfect detector)

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from helpers import load_tool
+from helpers import ZOO_M_B, load_tool
 from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
 from toy_models import TOY_POSE_CONFIG, save_random_pose_checkpoint, save_random_rtmdet_checkpoint
 
@@ -268,10 +268,7 @@ def test_int8_backend_poses_stay_near_mmposes_float_ones(tool, world, tmp_path, 
     """--backend onnxruntime-int8 with the zoo's M_b: the quantised graph the export tool writes."""
     import lowlight_mm  # noqa: F401
     from mmpose.apis import inference_topdown, init_model
-    from helpers import ROOT
-    config = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-    ckpt = osp.join(ROOT, 'checkpoints',
-                    'sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_20261221-f5aba87f.pth')
+    config, ckpt = ZOO_M_B
     int8 = str(tmp_path / 'pose_int8.onnx')
     assert load_tool('deployment/export_onnx.py').main(
         ['pose', config, ckpt, int8, '--int8', '--calib-images', '8']) == 0

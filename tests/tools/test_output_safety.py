@@ -16,12 +16,10 @@ import sys
 
 import pytest
 
-from helpers import ROOT, load_tool
+from helpers import ZOO_M_B, load_tool
 from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
 
-POSE_CFG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-POSE_CKPT = osp.join(ROOT, 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
-                     '20261221-f5aba87f.pth')
+POSE_CFG, POSE_CKPT = ZOO_M_B
 OLD = b'{"frame": 0, "old": true}\n' * 1000  # a previous run's events file
 
 

@@ -19,14 +19,11 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from helpers import ROOT, load_tool
+from helpers import ROOT, ZOO_M_B, ZOO_STGCN, load_tool
 from lowlight_mm.testing.videos import ToyActor, boxes_records, render_toy_frames
 
-POSE_CFG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-POSE_CKPT = osp.join(ROOT, 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
-                     '20261221-f5aba87f.pth')
-ACT_CFG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
-ACT_CKPT = osp.join(ROOT, 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
+POSE_CFG, POSE_CKPT = ZOO_M_B
+ACT_CFG, ACT_CKPT = ZOO_STGCN
 # the floor-facing camera of the toy video (320 x 240): f 320 px, 1.2 m up, 0.3 rad down
 K = (320.0, 320.0, 160.0, 120.0)
 BASE_NS = 1_700_000_000_123_456_789   # an epoch stamp that float seconds cannot hold exactly

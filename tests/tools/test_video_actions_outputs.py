@@ -13,14 +13,11 @@ import sys
 
 import pytest
 
-from helpers import ROOT, load_tool
+from helpers import ROOT, ZOO_M_B, ZOO_STGCN, load_tool
 from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
 
-POSE_CFG = osp.join(ROOT, 'configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py')
-POSE_CKPT = osp.join(ROOT, 'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
-                     '20261221-f5aba87f.pth')
-ACT_CFG = osp.join(ROOT, 'configs/action/stgcn_toy5-lit-keypoint-2d.py')
-ACT_CKPT = osp.join(ROOT, 'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
+POSE_CFG, POSE_CKPT = ZOO_M_B
+ACT_CFG, ACT_CKPT = ZOO_STGCN
 CAM = ['--camera', '320', '320', '160', '120', '1.2', '0.3']
 OLD = b'{"frame": 0, "old": true}\n' * 1000  # a previous run's events file
 
