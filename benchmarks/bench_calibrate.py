@@ -1,5 +1,5 @@
 """The night presets' cost: converter throughput at 'arid' beside 'default',
-and the calibration fit's wall time (issue #27).
+and the calibration fit's wall time.
 
 Figures (benchmarks/protocol.py: one warm-up each, then ``--rounds``
 interleaved rounds; the median over all rounds with its min-max):
@@ -28,7 +28,7 @@ interleaved rounds; the median over all rounds with its min-max):
   mean and std, their errors against the published constants, the cast
   (largest channel deviation from the channels' average) and the per-image
   mean's spread (min, median, max of each photo's channel-average mean
-  against the target's). Goals (issue #35) at 'arid' and 'arid15': mean 10
+  against the target's). Goals at 'arid' and 'arid15': mean 10
   %, std 15 %, cast 5 %.
 
 Usage::
@@ -120,7 +120,7 @@ def photos(seeds, presets):
               f'cast 5 %]', flush=True)
 
 
-def main(argv=None):
+def _args(argv):
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--workers', type=int, default=2)
     p.add_argument('--images', type=int, default=200)
@@ -133,78 +133,96 @@ def main(argv=None):
                    help='presets of the photos section')
     p.add_argument('--toy-val', default=None, help='toy annotation file (toyval)')
     p.add_argument('--seeds', type=int, default=5, help='toyval seeds 0..N-1')
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def toy_val_fit(ann, seeds):
+    """'arid' fitted to the split's own images (seeds 100-103 pooled, draws
+    the check never uses), then checked per seed: how far one seed's twins
+    of these images move once the preset fits them."""
+    from lowlight_mm.lowlight import calibrate as cal
+    t0 = time.perf_counter()
+    res = cal.calibrate('arid', [d[..., ::-1] for _, d in _toy_days(ann)],
+                        preset='arid', seeds=range(100, 104))
+    print(f'toyval-fit: arid fitted on the split itself in {time.perf_counter() - t0:.1f} s: '
+          f'{res["ranges"]}', flush=True)
+    toy_val(ann, seeds, presets=('arid', ), ranges=res['ranges'], label='toyval-fit_arid')
+
+
+def converter(tmp, rng, args, presets):
+    """Each preset's converter rate against the decode + encode loop alone."""
+    from lowlight_mm.lowlight import twin
+    src = osp.join(tmp, 'src')
+    os.makedirs(src)
+    names = [f'{i:012d}.jpg' for i in range(args.images)]
+    for n in names:
+        with open(osp.join(src, n), 'wb') as f:
+            f.write(coco_like_jpeg(rng))
+    tasks = list(enumerate(names))
+
+    def cfg(out, preset):
+        return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
+                    preset=preset, ranges={}, jpeg_quality=95)
+
+    contenders = {pr: (lambda pr=pr: run_pass(twin.convert_one_isp, tasks, args.workers,
+                                              cfg(pr, pr))) for pr in presets}
+    contenders['io'] = lambda: run_pass(_io_only, tasks, args.workers, cfg('io', 'default'))
+    t = interleaved(contenders, args.rounds, warmup=1)
+    for pr in presets:
+        rate_line(f'converter_640x480_{pr}', t[pr], t['io'], args.images, 'img/s',
+                  note=f'{args.workers} workers each; peer decode_encode_only; '
+                       'goal: arid >= 100 img/s on 2 cores')
+
+
+def calibration(rng, frames, rounds):
+    """The fit's wall time: target frames from a known camera, sources other images."""
+    from lowlight_mm.lowlight import calibrate as cal
+    from lowlight_mm.lowlight import isp
+    from lowlight_mm.lowlight import stats as st
+    imgs = [cv2.imdecode(np.frombuffer(coco_like_jpeg(rng), np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+            for _ in range(2 * frames)]
+    known = dict(darkness='loguniform', darkness_range=(0.02, 0.1), black=0.003,
+                 tint=(1.1, 1.0, 0.9), chroma_nr=9, shot_range=(1e-3, 1e-2))
+    target = [isp.synthesize(im, 7, i, **known)[0] for i, im in enumerate(imgs[:frames])]
+    sources = imgs[frames:]
+    fit = Timing('calibrate')
+    for r in range(rounds + 1):  # 0: warm-up
+        t0 = time.perf_counter()
+        res = cal.calibrate(st.image_stats(target), sources, preset="arid")
+        if r:
+            fit.times.append(time.perf_counter() - t0)
+    print(f'calibrate_{frames}_frames: {fit.fmt(1.0, "s")}  [target stats of '
+          f'{frames} 640x480 frames + fit on {len(sources)} sources (at <= 256 px), '
+          f'{res["iterations"]} rounds; within {res["within"]}; goal: < 30 s]',
+          flush=True)
+
+
+def main(argv=None):
+    args = _args(argv)
     sections = args.sections.split(',')
     if 'photos' in sections:
         photos(args.seeds, args.photo_presets.split(','))
     if 'toyval' in sections:
         toy_val(args.toy_val, args.seeds)
     if 'toyval-fit' in sections:
-        # 'arid' fitted to the split's own images (seeds 100-103 pooled,
-        # draws the check below never uses), then checked per seed: how far
-        # one seed's twins of these images move once the preset fits them.
-        from lowlight_mm.lowlight import calibrate as cal
-        t0 = time.perf_counter()
-        res = cal.calibrate('arid', [d[..., ::-1] for _, d in _toy_days(args.toy_val)],
-                            preset='arid', seeds=range(100, 104))
-        print(f'toyval-fit: arid fitted on the split itself in {time.perf_counter() - t0:.1f} s: '
-              f'{res["ranges"]}', flush=True)
-        toy_val(args.toy_val, args.seeds, presets=('arid', ), ranges=res['ranges'],
-                label='toyval-fit_arid')
+        toy_val_fit(args.toy_val, args.seeds)
     if not {'converter', 'calibrate'} & set(sections):
         return 0
     cv2.setNumThreads(1)
-    from lowlight_mm.lowlight import calibrate as cal
-    from lowlight_mm.lowlight import isp, twin
-    from lowlight_mm.lowlight import stats as st
     presets = args.presets.split(',')
     print(f'# knobs: workers={args.workers} images={args.images} (640x480 JPEG q90 in, '
           f'q95 out) rounds={args.rounds} warmup=1 presets={presets} frames={args.frames} '
           f'cv2 threads=1 OMP_NUM_THREADS={os.environ.get("OMP_NUM_THREADS")}', flush=True)
     print(f'# {load_average()}', flush=True)
+    rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
-        src = osp.join(tmp, 'src')
-        os.makedirs(src)
-        rng = np.random.default_rng(0)
-        names = [f'{i:012d}.jpg' for i in range(args.images)]
-        for n in names:
-            with open(osp.join(src, n), 'wb') as f:
-                f.write(coco_like_jpeg(rng))
-        tasks = list(enumerate(names))
-
-        def cfg(out, preset):
-            return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
-                        preset=preset, ranges={}, jpeg_quality=95)
-
-        if 'converter' not in sections:
-            tasks = []
-        contenders = {pr: (lambda pr=pr: run_pass(twin.convert_one_isp, tasks, args.workers,
-                                                  cfg(pr, pr))) for pr in presets}
-        contenders['io'] = lambda: run_pass(_io_only, tasks, args.workers, cfg('io', 'default'))
-        t = interleaved(contenders, args.rounds, warmup=1) if tasks else {}
-        for pr in (presets if tasks else []):
-            rate_line(f'converter_640x480_{pr}', t[pr], t['io'], args.images, 'img/s',
-                      note=f'{args.workers} workers each; peer decode_encode_only; '
-                           'goal: arid >= 100 img/s on 2 cores')
-
-        # Calibration: target frames from a known camera, sources other images.
-        imgs = [cv2.imdecode(np.frombuffer(coco_like_jpeg(rng), np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
-                for _ in range(2 * args.frames)]
-        known = dict(darkness='loguniform', darkness_range=(0.02, 0.1), black=0.003,
-                     tint=(1.1, 1.0, 0.9), chroma_nr=9, shot_range=(1e-3, 1e-2))
-        target = [isp.synthesize(im, 7, i, **known)[0] for i, im in enumerate(imgs[:args.frames])]
-        sources = imgs[args.frames:]
-        fit = Timing('calibrate')
-        for r in range(args.rounds + 1 if 'calibrate' in sections else 0):  # 0: warm-up
-            t0 = time.perf_counter()
-            res = cal.calibrate(st.image_stats(target), sources, preset="arid")
-            if r:
-                fit.times.append(time.perf_counter() - t0)
-        if fit.times:
-            print(f'calibrate_{args.frames}_frames: {fit.fmt(1.0, "s")}  [target stats of '
-              f'{args.frames} 640x480 frames + fit on {len(sources)} sources (at <= 256 px), '
-                  f'{res["iterations"]} rounds; within {res["within"]}; goal: < 30 s]',
-                  flush=True)
+        if 'converter' in sections and args.images:
+            converter(tmp, rng, args, presets)
+        else:
+            for _ in range(args.images):  # the calibration images follow these
+                coco_like_jpeg(rng)
+        if 'calibrate' in sections:
+            calibration(rng, args.frames, args.rounds)
     print(f'# {load_average()}')
     return 0
 

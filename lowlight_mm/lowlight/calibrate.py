@@ -32,6 +32,7 @@ The iteration stops once the channel means are within 2 %, the mean std
 within 3 % and the noise curve within 5 % (well inside the goals: 10, 15,
 25 %), or after ``max_iter`` rounds.
 """
+import dataclasses
 import math
 import time
 
@@ -40,10 +41,10 @@ import numpy as np
 
 from . import isp, stats as st
 
-__all__ = ['calibrate', 'fit_exposure', 'simulate', 'compare', 'source_frames',
+__all__ = ['calibrate', 'FitVector', 'fit_exposure', 'simulate', 'compare', 'source_frames',
            'TOLERANCES', 'target_stats', 'CAST_KEPT']
 
-#: goals of issue #27: relative errors of the per-channel mean, std and the
+#: the fit's goals: relative errors of the per-channel mean, std and the
 #: noise-level curve (over the intensities both cover).
 TOLERANCES = dict(mean=0.10, std=0.15, noise=0.25)
 _STOP = dict(mean=0.02, std=0.03, noise=0.05)
@@ -314,6 +315,164 @@ def fit_exposure(target, sources, preset='arid', seeds=(0, ), cast_kept=CAST_KEP
                 errors=dict(mean=err_m.tolist(), cv=float(err_cv)), iterations=it)
 
 
+@dataclasses.dataclass(frozen=True)
+class FitVector:
+    """The fit's free parameters, on the scales its steps work in.
+
+    Attributes:
+        log_c (float): log of the darkness centre ``c``.
+        beta (float): the black point as a fraction of ``c``: scaling ``c``
+            then scales signal and black point alike, the std/mean ratio
+            hardly moves, and the two 1-D solves barely interact.
+        log_tint (np.ndarray): (3,) log of the white-balance tint.
+        log_a (float): log of the noise factor (shot and read alike).
+    """
+    log_c: float
+    beta: float
+    log_tint: np.ndarray
+    log_a: float = 0.0
+
+    @classmethod
+    def start(cls, base):
+        """The vector at a resolved preset's ranges (``c`` the geometric
+        centre of its ``darkness_range``)."""
+        lo, hi = base['darkness_range']
+        log_c = 0.5 * math.log(lo * hi)
+        return cls(log_c=log_c, beta=float(base.get('black', 0.0)) / math.exp(log_c),
+                   log_tint=np.log(np.asarray(base.get('tint', (1.0, 1.0, 1.0)), float)))
+
+    def with_(self, **change):
+        """A copy with ``change``d fields."""
+        return dataclasses.replace(self, **change)
+
+    def ranges(self, base, spread, with_noise):
+        """The fitted ranges at this vector: overrides of ``base`` (a
+        resolved preset), rounded to 5 significant digits."""
+        c = math.exp(self.log_c)
+        r = dict(darkness='loguniform',
+                 darkness_range=(_sig(c / spread), _sig(min(1.0, c * spread))),
+                 black=_sig(min(self.beta * c, _BLACK_MAX)),
+                 tint=tuple(_sig(t) for t in np.exp(self.log_tint)),
+                 chroma_nr=int(base.get('chroma_nr', 0)))
+        if base.get('exposure'):
+            # a target preset: the fitted fixed ranges replace its
+            # auto-exposure (which would reset darkness, black and tint)
+            r['exposure'] = ()
+        if with_noise:
+            a, shot = math.exp(self.log_a), base['shot_range']
+            # shot * a; read follows on Brooks et al.'s line (read_line kept).
+            r['shot_range'] = (_sig(shot[0] * a), _sig(shot[1] * a))
+        return r
+
+
+class _Twins:
+    """What the fit measures: the pooled twins of the sources under a
+    :class:`FitVector`'s ranges, and their statistics."""
+
+    def __init__(self, sources, preset, ranges, seeds, keys, spread, with_noise, bins):
+        self.sources, self.preset, self.overrides = sources, preset, dict(ranges or {})
+        self.seeds, self.keys, self.spread = seeds, keys, spread
+        self.with_noise, self.bins = with_noise, bins
+        self.base = isp.resolve_ranges(preset, **self.overrides)
+
+    def ranges(self, v):
+        """:meth:`FitVector.ranges` on this fit's preset."""
+        return v.ranges(self.base, self.spread, self.with_noise)
+
+    def stats(self, v, noise=False):
+        """``(fitted ranges, stats dict of the twins)`` at ``v``; the noise
+        curve only with ``noise``."""
+        fit = self.ranges(v)
+        full = isp.resolve_ranges(self.preset, **dict(self.overrides, **fit))
+        twins = [t for sd in self.seeds for t in simulate(self.sources, full, sd, self.keys)]
+        return fit, _twin_stats(twins, self.bins, noise)
+
+    def log_level(self, v):
+        """``(log mean, log std/mean)`` of the twins at ``v``, guarded
+        against all-black twins."""
+        tw = self.stats(v)[1]
+        m, s = max(np.mean(tw['mean']), 1e-6), max(np.mean(tw['std']), 1e-6)
+        return math.log(m), math.log(s / m)
+
+
+def _solve_level(twins, v, goal_mean, goal_cv, fit_black):
+    """Coordinate steps, each a monotone 1-D solve: the darkness for the
+    mean, then the black point for the std/mean ratio; then the darkness
+    once more (in the darkest targets the noise floor does not scale with
+    ``c``)."""
+    def solve_c(v):
+        return _solve_near(lambda t: twins.log_level(v.with_(log_c=t))[0], v.log_c, 0.5,
+                           _LOG_K_MIN, 0.0, goal_mean, 0.005)
+
+    v = v.with_(log_c=solve_c(v))
+    if fit_black:
+        v = v.with_(beta=_solve_near(lambda t: twins.log_level(v.with_(beta=t))[1], v.beta,
+                                     0.05, 0.0, _BETA_MAX, goal_cv, 0.01))
+        v = v.with_(log_c=solve_c(v))
+    return v
+
+
+def _tint_and_noise_step(v, twin, err, t_mean, expo, with_noise):
+    """The closed-form steps: the tint from the channels' means relative to
+    the overall one (output ~ tint**(1 / gamma); half steps, as the black
+    point makes the output steeper than that power; the darkness carries
+    the level), and the noise factor from the mean log sigma ratio over the
+    shared bins, doubled (noise std ~ sqrt(a) at every intensity)."""
+    m = np.asarray(twin['mean'])
+    rel = np.log(t_mean / m) - math.log(t_mean.mean() / m.mean())
+    log_tint = v.log_tint + 0.5 * expo * rel
+    log_tint -= log_tint.mean()
+    v = v.with_(log_tint=log_tint)
+    if with_noise and err['noise'] is not None:
+        lr = [-math.log1p(t) for t in err['noise'] if t is not None]
+        v = v.with_(log_a=float(np.clip(v.log_a + 2 * np.mean(lr), -8, 8)))
+    return v
+
+
+def _converged(err, twin, t_std, with_noise):
+    """Every statistic within :data:`_STOP` (the std as one ratio: its
+    channel balance follows)."""
+    return bool(np.abs(err['mean']).max() < _STOP['mean']
+                and abs(np.mean(twin['std']) / t_std.mean() - 1) < _STOP['std']
+                and (not with_noise or (err['noise_max'] is not None
+                                        and err['noise_max'] < _STOP['noise'])))
+
+
+def _round_line(it, err):
+    nm = err['noise_max']
+    return (f'calibrate: round {it}: mean err {np.round(err["mean"], 3).tolist()}, std err '
+            f'{np.round(err["std"], 3).tolist()}, noise err max '
+            f'{nm if nm is None else round(nm, 3)}')
+
+
+def _within(err):
+    """Per statistic, whether :func:`compare`'s errors ``err`` are within
+    :data:`TOLERANCES` (``noise`` None without a noise curve)."""
+    return dict(mean=bool(np.abs(err['mean']).max() <= TOLERANCES['mean']),
+                std=bool(np.abs(err['std']).max() <= TOLERANCES['std']),
+                noise=None if err['noise_max'] is None
+                else bool(err['noise_max'] <= TOLERANCES['noise']))
+
+
+def _check_inputs(sources, keys, spread, seed, seeds):
+    """The seeds to pool; ValueError on what :func:`calibrate` refuses."""
+    if not sources:
+        raise ValueError('calibration needs at least one source image')
+    if keys is not None and len(keys) != len(sources):
+        raise ValueError(f'{len(keys)} keys for {len(sources)} source images')
+    if spread < 1:
+        raise ValueError(f'spread must be >= 1, got {spread}')
+    for i, f in enumerate(sources):
+        if min(f.shape[:2]) < st.MIN_SIDE:
+            raise ValueError(f'source image {i} is {f.shape[1]}x{f.shape[0]} pixels; '
+                             f'the noise estimator of the fit needs at least '
+                             f'{st.MIN_SIDE}x{st.MIN_SIDE}')
+    seeds = [seed] if seeds is None else [int(v) for v in seeds]
+    if not seeds:
+        raise ValueError('seeds must list at least one seed')
+    return seeds
+
+
 def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
               max_iter=8, fit_noise=True, fit_black=True, keys=None, log=None,
               seeds=None):
@@ -360,117 +519,31 @@ def calibrate(target, sources, preset='arid', ranges=None, seed=0, spread=3.0,
         StatsError: a target below the minimum (see :func:`target_stats`).
     """
     t0 = time.perf_counter()
-    if not sources:
-        raise ValueError('calibration needs at least one source image')
-    if keys is not None and len(keys) != len(sources):
-        raise ValueError(f'{len(keys)} keys for {len(sources)} source images')
-    if spread < 1:
-        raise ValueError(f'spread must be >= 1, got {spread}')
-    for i, f in enumerate(sources):
-        if min(f.shape[:2]) < st.MIN_SIDE:
-            raise ValueError(f'source image {i} is {f.shape[1]}x{f.shape[0]} pixels; '
-                             f'the noise estimator of the fit needs at least '
-                             f'{st.MIN_SIDE}x{st.MIN_SIDE}')
-    seeds = [seed] if seeds is None else [int(v) for v in seeds]
-    if not seeds:
-        raise ValueError('seeds must list at least one seed')
+    seeds = _check_inputs(sources, keys, spread, seed, seeds)
     tgt = target_stats(target)
-    sources = source_frames(sources)
-    base = isp.resolve_ranges(preset, **(ranges or {}))
     tcurve = _curve(tgt)
     with_noise = fit_noise and tcurve is not None
-    bins = len(tcurve[0]) - 1 if with_noise else 32
-    # output ~ (tint k x_lin - black)**(1 / gamma)
-    expo = float(np.mean(base['gamma_range']))
-    lo, hi = base['darkness_range']
-    log_c0 = 0.5 * math.log(lo * hi)
-    # The black point as a fraction beta of the darkness centre c: scaling
-    # c then scales signal and black point alike, the std/mean ratio hardly
-    # moves, and the two 1-D solves below barely interact.
-    x = dict(log_c=log_c0, beta=float(base.get('black', 0.0)) / math.exp(log_c0),
-             log_tint=np.log(np.asarray(base.get('tint', (1.0, 1.0, 1.0)), float)),
-             log_a=0.0)  # noise: common factor of shot and read
-    shot0 = base['shot_range']
+    twins = _Twins(source_frames(sources), preset, ranges, seeds, keys, spread, with_noise,
+                   bins=len(tcurve[0]) - 1 if with_noise else 32)
+    expo = float(np.mean(twins.base['gamma_range']))  # output ~ (... x_lin)**(1 / gamma)
+    v = FitVector.start(twins.base)
     t_mean, t_std = np.asarray(tgt['mean'], float), np.asarray(tgt['std'], float)
     goal_mean = math.log(t_mean.mean())
     goal_cv = math.log(t_std.mean() / t_mean.mean())
-
-    def current(**change):
-        v = dict(x, **change)
-        c = math.exp(v['log_c'])
-        r = dict(darkness='loguniform',
-                 darkness_range=(_sig(c / spread), _sig(min(1.0, c * spread))),
-                 black=_sig(min(v['beta'] * c, _BLACK_MAX)),
-                 tint=tuple(_sig(t) for t in np.exp(v['log_tint'])),
-                 chroma_nr=int(base.get('chroma_nr', 0)))
-        if base.get('exposure'):
-            # a target preset: the fitted fixed ranges replace its
-            # auto-exposure (which would reset darkness, black and tint)
-            r['exposure'] = ()
-        if with_noise:
-            a = math.exp(v['log_a'])
-            # shot * a; read follows on Brooks et al.'s line (read_line kept).
-            r['shot_range'] = (_sig(shot0[0] * a), _sig(shot0[1] * a))
-        return r
-
-    def evaluate(noise=False, **change):
-        fit = current(**change)
-        full = isp.resolve_ranges(preset, **dict(ranges or {}, **fit))
-        twins = [t for sd in seeds for t in simulate(sources, full, sd, keys)]
-        return fit, _twin_stats(twins, bins, noise)
-
-    def logs(**change):  # log mean and log std/mean, guarded against all-black
-        tw = evaluate(**change)[1]
-        m, s = max(np.mean(tw['mean']), 1e-6), max(np.mean(tw['std']), 1e-6)
-        return math.log(m), math.log(s / m)
-
     it, err = 0, None
     for it in range(1, max_iter + 1):
-        # Coordinate steps, each a monotone 1-D solve: the darkness for the
-        # mean, then the black point for the std/mean ratio.
-        # (The darkness once more after the black point: in the darkest
-        # targets the noise floor does not scale with c.)
-        solve_c = (lambda: _solve_near(lambda v: logs(log_c=v)[0], x['log_c'], 0.5,
-                                       _LOG_K_MIN, 0.0, goal_mean, 0.005))
-        x['log_c'] = solve_c()
-        if fit_black:
-            x['beta'] = _solve_near(lambda v: logs(beta=v)[1], x['beta'], 0.05,
-                                    0.0, _BETA_MAX, goal_cv, 0.01)
-            x['log_c'] = solve_c()
-        fit, twin = evaluate(noise=with_noise)
+        v = _solve_level(twins, v, goal_mean, goal_cv, fit_black)
+        fit, twin = twins.stats(v, noise=with_noise)
         err = compare(twin, tgt)
-        m = np.asarray(twin['mean'])
         if log:
-            log(f'calibrate: round {it}: mean err '
-                f'{np.round(err["mean"], 3).tolist()}, std err '
-                f'{np.round(err["std"], 3).tolist()}, noise err max '
-                f'{err["noise_max"] if err["noise_max"] is None else round(err["noise_max"], 3)}')
-        # The std is fitted as one ratio; its channel balance follows.
-        done = (np.abs(err['mean']).max() < _STOP['mean']
-                and abs(np.mean(twin['std']) / t_std.mean() - 1) < _STOP['std']
-                and (not with_noise or (err['noise_max'] is not None
-                                        and err['noise_max'] < _STOP['noise'])))
-        if done or it == max_iter:
+            log(_round_line(it, err))
+        if _converged(err, twin, t_std, with_noise) or it == max_iter:
             break
-        # Tint: the channels' means relative to the overall one, output
-        # ~ tint**(1 / gamma); half steps, as the black point makes
-        # the output steeper than that power.
-        rel = np.log(t_mean / m) - math.log(t_mean.mean() / m.mean())
-        x['log_tint'] = x['log_tint'] + 0.5 * expo * rel
-        x['log_tint'] -= x['log_tint'].mean()  # the darkness carries the level
-        if with_noise and err['noise'] is not None:
-            # Noise std ~ sqrt(a) at every intensity: the mean log ratio over
-            # the shared bins, doubled.
-            lr = [-math.log1p(v) for v in err['noise'] if v is not None]
-            x['log_a'] = float(np.clip(x['log_a'] + 2 * np.mean(lr), -8, 8))
-    within = dict(mean=bool(np.abs(err['mean']).max() <= TOLERANCES['mean']),
-                  std=bool(np.abs(err['std']).max() <= TOLERANCES['std']),
-                  noise=None if err['noise_max'] is None
-                  else bool(err['noise_max'] <= TOLERANCES['noise']))
+        v = _tint_and_noise_step(v, twin, err, t_mean, expo, with_noise)
     return dict(ranges=fit, preset=preset, base_ranges=dict(ranges or {}),
                 seed=seed, seeds=seeds, spread=spread,
                 target=dict(mean=list(map(float, t_mean)), std=list(map(float, t_std)),
                             noise_curve=tcurve is not None),
                 twin=dict(mean=twin['mean'], std=twin['std']), errors=err,
-                within=within, iterations=it, sources=len(sources),
+                within=_within(err), iterations=it, sources=len(sources),
                 seconds=round(time.perf_counter() - t0, 2))

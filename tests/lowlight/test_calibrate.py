@@ -133,6 +133,41 @@ def test_target_without_noise_curve_keeps_the_noise():
         cal.calibrate('arid', [])
 
 
+def test_fit_vector_ranges_by_hand():
+    """A preset with darkness (0.01, 0.04), black 0.002: the centre is 0.02
+    and the black point 0.1 of it; spread 3 gives (0.0066667, 0.06); a
+    noise factor 4 scales the shot range by 4; the black point is capped at
+    0.05 and the darkness range at 1; a target preset's exposure goes off."""
+    base = dict(darkness_range=(0.01, 0.04), black=0.002, tint=(1.2, 1.0, 0.8), chroma_nr=9,
+                shot_range=(1e-3, 1e-2), exposure=(0.06, 0.05, 0.05, 1.2))
+    v = cal.FitVector.start(base)
+    assert v.log_c == pytest.approx(np.log(0.02)) and v.beta == pytest.approx(0.1)
+    assert v.ranges(base, 3.0, with_noise=False) == dict(
+        darkness='loguniform', darkness_range=(0.0066667, 0.06), black=0.002,
+        tint=(1.2, 1.0, 0.8), chroma_nr=9, exposure=())
+    r = v.with_(log_a=np.log(4.0), beta=2.0, log_c=np.log(0.5)).ranges(base, 3.0, True)
+    assert r['shot_range'] == (0.004, 0.04) and r['black'] == 0.05
+    assert r['darkness_range'] == (0.16667, 1.0)
+    assert 'exposure' not in v.ranges(dict(base, exposure=()), 3.0, False)
+
+
+def test_tint_and_noise_steps_by_hand():
+    """Target means (0.2, 0.1, 0.1) on twins at (0.1, 0.1, 0.1), gamma 2:
+    the channels' log ratios to the overall one are (log 2, 0, 0) - log 4/3;
+    the full power-law step (gamma x that) halved and centred is
+    (2/3, -1/3, -1/3) log 2. Twin noise half the target's on every shared
+    bin: the shot noise goes up 4x (std ~ sqrt)."""
+    v = cal.FitVector(log_c=-3.0, beta=0.1, log_tint=np.zeros(3))
+    err = dict(noise=[-0.5, None, -0.5])
+    out = cal._tint_and_noise_step(v, dict(mean=[0.1, 0.1, 0.1]), err,
+                                   np.array([0.2, 0.1, 0.1]), 2.0, with_noise=True)
+    np.testing.assert_allclose(out.log_tint, np.log(2) * np.array([2, -1, -1]) / 3)
+    assert out.log_a == pytest.approx(np.log(4.0)) and (out.log_c, out.beta) == (-3.0, 0.1)
+    same = cal._tint_and_noise_step(v, dict(mean=[0.1, 0.1, 0.1]), err,
+                                    np.array([0.2, 0.1, 0.1]), 2.0, with_noise=False)
+    assert same.log_a == 0.0
+
+
 @pytest.fixture(scope='module')
 def toy_val():
     """The toy val split of make_toy_coco.py's defaults (ids 401-500), at
@@ -232,22 +267,58 @@ def test_presets_without_the_new_keys_do_not_get_them():
         isp.resolve_ranges('arid', tint=(1.0, 0.0, 1.0))
 
 
+def _fit_twins(images, ranges, seed, keys):
+    """The fit's twins, made here: image i under ``ranges`` of 'arid', drawn
+    from ``(seed, keys[i])`` and its noise from ``(seed, keys[i], 'noise')``,
+    at most 256 px a side (INTER_AREA) as the fit sees them."""
+    full = isp.resolve_ranges('arid', **ranges)
+    out = []
+    for key, im in zip(keys, images):
+        s = 256 / max(im.shape[:2])
+        if s < 1:
+            im = cv2.resize(im, (round(im.shape[1] * s), round(im.shape[0] * s)),
+                            interpolation=cv2.INTER_AREA)
+        p = isp.sample_params(isp.derive_rng(seed, *key), **full)
+        out.append(isp.apply(im, p, isp.derive_rng(seed, *key, 'noise')))
+    return out
+
+
+def _assert_fits(m, s, target):
+    """Plain-numpy twin statistics within the goals of the target constants."""
+    assert np.all(np.abs(m / np.asarray(target['mean']) - 1) <= 0.10), (m, target)
+    assert np.all(np.abs(s / np.asarray(target['std']) - 1) <= 0.15), (s, target)
+
+
 def test_random_low_light_calibrates_at_build_time(tmp_path):
+    """The transform's fitted ranges give twins (made here with plain isp
+    calls on the fit's keys, measured with numpy) on the target constants,
+    which the preset alone misses by far; its record reports those twins."""
     from lowlight_mm.datasets.transforms import RandomLowLight
     d = tmp_path / 'day'
     d.mkdir()
-    for i, im in enumerate(_day(6, 4, 48, 64)):
+    day = _day(6, 4, 48, 64)
+    for i, im in enumerate(day):
         cv2.imwrite(str(d / f'{i}.png'), im[..., ::-1])
     target = dict(mean=[0.07, 0.06, 0.06], std=[0.08, 0.075, 0.07])
     t = RandomLowLight(preset='arid', calibrate_to=target, calibrate_images=str(d),
                        calibrate_frames=4, seed=1)
-    direct = cal.calibrate(target, st.load_frames(str(d)), preset='arid', seed=1)
-    assert t.ranges == direct['ranges'] and t.calibration['within']['mean']
+    keys = [('calibrate', i) for i in range(4)]
+    m, s = _numpy_mean_std(_fit_twins(day, t.ranges, 1, keys))
+    _assert_fits(m, s, target)
+    np.testing.assert_allclose(t.calibration['twin']['mean'], m, rtol=1e-6)
+    np.testing.assert_allclose(t.calibration['twin']['std'], s, rtol=1e-6)
+    assert t.calibration['within']['mean']
+    m0, _ = _numpy_mean_std(_fit_twins(day, {}, 1, keys))
+    assert np.abs(m0 / np.asarray(target['mean']) - 1).max() > 0.2, m0
     with pytest.raises(ValueError, match='calibrate_images'):
         RandomLowLight(preset='arid', calibrate_to=target)
 
 
 def test_converter_records_the_fit(tmp_path):
+    """The recorded fit is measured here again (its twins made with plain
+    isp calls on the image ids, numpy statistics against the target
+    constants), and the twins written are isp's under the recorded ranges,
+    not the preset's alone."""
     from lowlight_mm.lowlight.convert import convert_coco_to_night
     root = str(tmp_path)
     toy.make_split(root, 'val', 4, seed=3)
@@ -270,6 +341,23 @@ def test_converter_records_the_fit(tmp_path):
     fitted = record['ranges']
     for k, v in fitted.items():  # the ranges used are the fitted ones
         assert info['ranges'][k] == v, k
+    with open(ann) as f:
+        images = json.load(f)['images']
+    day = [cv2.imread(osp.join(root, 'images', 'val', im['file_name'])) for im in images]
+    m, s = _numpy_mean_std(_fit_twins([d[..., ::-1] for d in day], fitted, 0,
+                                      [(im['id'], ) for im in images]))
+    _assert_fits(m, s, target)
+    np.testing.assert_allclose(record['twin']['mean'], m, rtol=1e-6)
+    np.testing.assert_allclose(record['twin']['std'], s, rtol=1e-6)
+    np.testing.assert_allclose(record['errors']['mean'], m / target['mean'] - 1, atol=1e-6)
+    for im, d in zip(images, day):
+        got = cv2.imread(osp.join(root, 'night', im['file_name'])).astype(int)
+        fit_twin, preset_twin = (isp.synthesize(d, 0, im['id'], preset='arid',
+                                                channel_order='bgr', **r)[0]
+                                 for r in (fitted, {}))
+        # a JPEG of the fitted twin, far from the preset's own
+        d_fit, d_preset = (np.abs(got - t.astype(int)).mean() for t in (fit_twin, preset_twin))
+        assert d_fit < 0.5 * d_preset, (im['file_name'], d_fit, d_preset)
 
 
 def test_converter_fits_pooled_seeds_and_writes_the_run_seed(tmp_path):

@@ -1,4 +1,4 @@
-"""The minimum of footage that stats/calibration accept (issue #34, defect 6).
+"""The minimum of footage that stats/calibration accept.
 
 Below it each case is refused with a StatsError (an InputError: one line,
 exit 2 in the tools) naming the cause; before, a 2x2 frame raised an
