@@ -17,7 +17,6 @@ Two forms are read (docs/extract_poses.md has the full schema):
 0-based in decode order; ``score`` defaults to 1 and ``category_id`` to 1
 (person); other categories are skipped. Pure numpy and the stdlib.
 """
-import json
 import os.path as osp
 import re
 from typing import Dict, List, Optional, Sequence
@@ -26,6 +25,7 @@ import numpy as np
 
 from ..bridge.detections import xywh_to_xyxy
 from ..bridge.parsing import BridgeInputError
+from ..utils.json_files import JSONFileError, read_json
 from .inference import VIDEO_EXTS
 
 __all__ = ['BoxesInputError', 'BoxTable', 'read_boxes']
@@ -207,12 +207,9 @@ def read_boxes(path: str, score_thr: float = 0.0, frame_base: int = 0,
 def _load(path, frame_base):
     """The file's image table (None for the list form) and its box records."""
     try:
-        with open(path, encoding='utf-8') as f:
-            data = json.load(f)
-    except OSError as e:
-        raise BoxesInputError(path, f'cannot read: {e}') from None
-    except ValueError as e:
-        raise BoxesInputError(path, f'malformed JSON: {e}') from None
+        data = read_json(path, missing='cannot read (no such file)', invalid='malformed JSON')
+    except JSONFileError as e:
+        raise BoxesInputError(path, e.cause) from None
     if isinstance(data, dict):
         images = _image_table(path, data.get('images'), frame_base)
         recs = data.get('annotations', data.get('detections'))

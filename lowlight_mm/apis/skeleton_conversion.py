@@ -14,7 +14,6 @@ optional ``--check``, which a torch-free conversion never runs).
 """
 import argparse
 import glob
-import json
 import os.path as osp
 import sys
 from functools import partial
@@ -23,6 +22,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 from ..bridge.skeleton import VideoJob, convert_videos, write_annotations
 from ..thresholds.filter import filter_keypoints
 from ..utils.cli import EXIT_OK, EXIT_PARTIAL, CLIError
+from ..utils.json_files import read_json
 from ..utils.labels import LabelEntry
 from ..utils.pipelines import find_transform
 
@@ -225,11 +225,8 @@ def _frame_dir(path: str, root: str) -> str:
 
 def read_frame_map(path: str) -> dict:
     """``--frame-map``: per video ``{frame_dir: {image_id: frame}}`` or one flat map."""
-    try:
-        with open(path, encoding='utf-8') as f:
-            data = json.load(f)
-    except (OSError, ValueError) as e:
-        raise CLIError(f'--frame-map {path}: cannot read: {e}') from None
+    data = read_json(path, lambda m: CLIError(f'--frame-map {m}'),
+                     missing='cannot read (no such file)', invalid='cannot read: not valid JSON')
     if not isinstance(data, dict) or not data:
         raise CLIError(f'--frame-map {path}: expected a non-empty JSON object')
     nested = all(isinstance(v, dict) for v in data.values())

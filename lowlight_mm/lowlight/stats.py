@@ -31,7 +31,6 @@ Everything here is numpy/cv2 on arrays; :func:`load_frames` reads a folder
 of images, a video or a list of videos.
 """
 import glob
-import json
 import math
 import os.path as osp
 
@@ -39,6 +38,7 @@ import cv2
 import numpy as np
 
 from ..utils.cli import InputError
+from ..utils.json_files import read_json
 
 __all__ = ['IMAGE_EXTS', 'VIDEO_EXTS', 'LUMA601', 'IMMERKAER_KERNEL',
            'load_frames', 'channel_stats', 'luminance_histogram',
@@ -377,13 +377,7 @@ def load_stats(path):
     Raises:
         StatsError: missing file, bad JSON, or malformed fields.
     """
-    if not osp.isfile(path):
-        raise StatsError(f'{path}: no such file or folder')
-    try:
-        with open(path) as f:
-            d = json.load(f)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise StatsError(f'{path}: not valid JSON ({e})') from None
+    d = read_json(path, StatsError, missing='no such file or folder')
     for key in ('mean', 'std'):
         v = d.get(key) if isinstance(d, dict) else None
         if not (isinstance(v, list) and len(v) == 3

@@ -26,7 +26,7 @@ class JSONFileError(InputError):
 
 
 def read_json(path, error: Optional[Callable[[str], Exception]] = None,
-              missing: str = 'no such file') -> Any:
+              missing: str = 'no such file', invalid: str = 'not valid JSON') -> Any:
     """The parsed JSON file at ``path``.
 
     Args:
@@ -34,11 +34,13 @@ def read_json(path, error: Optional[Callable[[str], Exception]] = None,
         error (callable, optional): the exception class (or factory) raised
             with the message ``'<path>: <cause>'``; default :class:`JSONFileError`.
         missing (str): the cause when the file does not exist.
+        invalid (str): the cause, before ``(<where>)``, when it is not JSON.
 
     Raises:
         InputError: (or ``error``) the file is missing (``missing``), cannot
-            be read (``cannot read (<reason>)``) or is not JSON (``not valid
-            JSON (<where>)``; an empty file is a torn write).
+            be read (``cannot read (<reason>)``) or is not JSON (``invalid``,
+            default ``not valid JSON``, then ``(<where>)``; an empty file is
+            a torn write).
     """
     def fail(cause):
         return JSONFileError(path, cause) if error is None else error(f'{path}: {cause}')
@@ -49,15 +51,15 @@ def read_json(path, error: Optional[Callable[[str], Exception]] = None,
     except FileNotFoundError:
         raise fail(missing) from None
     except UnicodeDecodeError as e:
-        raise fail(f'not valid JSON ({e})') from None
+        raise fail(f'{invalid} ({e})') from None
     except OSError as e:
         raise fail(f'cannot read ({e.strerror or e})') from None
     if not text.strip():
-        raise fail('not valid JSON (the file is empty: a torn write, or not written yet)')
+        raise fail(f'{invalid} (the file is empty: a torn write, or not written yet)')
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:
-        raise fail(f'not valid JSON ({e})') from None
+        raise fail(f'{invalid} ({e})') from None
 
 
 def read_json_or_none(path, expect: Optional[type] = None) -> Any:

@@ -22,11 +22,11 @@ extension (``extract_poses.py``), ``/``-separated; ``\\`` is read as ``/``.
 Stdlib only.
 """
 import csv
-import json
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
 from .cli import InputError
+from .json_files import read_json
 
 __all__ = ['LabelsInputError', 'LabelEntry', 'read_label_table', 'read_labels', 'label_of']
 
@@ -77,11 +77,9 @@ def _splits(line: str) -> List[List[str]]:
     return [[c for c in cells if c], loose]
 
 
-def _read_json(path: str, text: str) -> Dict[str, LabelEntry]:
-    try:
-        data = json.loads(text)
-    except ValueError as e:
-        raise LabelsInputError(f'--labels {path}: malformed JSON: {e}') from None
+def _read_json(path: str) -> Dict[str, LabelEntry]:
+    data = read_json(path, lambda m: LabelsInputError(f'--labels {m}'),
+                     missing='cannot read (no such file)', invalid='malformed JSON')
     if not isinstance(data, dict):
         raise LabelsInputError(f'--labels {path}: expected an object {{video id: label}}, '
                                f'got {type(data).__name__}')
@@ -92,7 +90,12 @@ def _read_json(path: str, text: str) -> Dict[str, LabelEntry]:
     return {k.replace('\\', '/'): LabelEntry(v) for k, v in data.items()}
 
 
-def _read_text(path: str, text: str) -> Dict[str, LabelEntry]:
+def _read_text(path: str) -> Dict[str, LabelEntry]:
+    try:
+        with open(path, encoding='utf-8') as f:
+            text = f.read()
+    except (OSError, UnicodeDecodeError) as e:
+        raise LabelsInputError(f'--labels {path}: cannot read: {e}') from None
     out, first = {}, True
     for n, line in enumerate(text.splitlines(), 1):
         s = line.strip()
@@ -125,13 +128,7 @@ def read_label_table(path: str) -> Dict[str, LabelEntry]:
     Raises:
         LabelsInputError: unreadable, malformed, or no labels in it.
     """
-    try:
-        with open(path, encoding='utf-8') as f:
-            text = f.read()
-    except (OSError, UnicodeDecodeError) as e:
-        raise LabelsInputError(f'--labels {path}: cannot read: {e}') from None
-    reader = _read_json if path.lower().endswith('.json') else _read_text
-    out = reader(path, text)
+    out = (_read_json if path.lower().endswith('.json') else _read_text)(path)
     if not out:
         raise LabelsInputError(f'--labels {path}: no labels in it')
     return out

@@ -90,6 +90,11 @@ def test_malformed_json_names_the_file(tmp_path):
     p.write_text('[{"video": ')
     with pytest.raises(BoxesInputError, match='x.json: malformed JSON'):
         read_boxes(str(p))
+    p.write_text('')
+    with pytest.raises(BoxesInputError, match='x.json: malformed JSON'):
+        read_boxes(str(p))
+    with pytest.raises(BoxesInputError, match='y.json: cannot read'):
+        read_boxes(str(tmp_path / 'y.json'))
 
 
 def test_missing_names_the_videos_without_boxes_and_refuses_a_file_for_others(tmp_path):

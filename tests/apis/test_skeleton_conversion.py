@@ -55,6 +55,8 @@ def test_read_frame_map_nested_flat_and_bad(tmp_path):
         p.write_text(text)
         with pytest.raises(CLIError, match=msg):
             read_frame_map(str(p))
+    with pytest.raises(CLIError, match='--frame-map .*nope.json: cannot read'):
+        read_frame_map(str(tmp_path / 'nope.json'))
 
 
 def test_make_jobs_takes_labels_shapes_and_frame_maps():

@@ -149,3 +149,15 @@ def test_load_stats_checks_fields(tmp_path):
     p.write_text('{"mean": [0.1, 0.1, 0.1], "std": [0.1, 0.1, 0.1]}')
     assert st.load_stats(str(p))['mean'] == [0.1] * 3
     assert math.isfinite(st.load_stats(str(p))['std'][0])
+
+
+@pytest.mark.parametrize('content, why', [(None, 'no such file or folder'),
+                                          ('{"mean": ', 'not valid JSON'),
+                                          ('', 'not valid JSON')])
+def test_load_stats_names_an_unreadable_file(tmp_path, content, why):
+    p = tmp_path / 's.json'
+    if content is not None:
+        p.write_text(content)
+    with pytest.raises(st.StatsError, match=why) as e:
+        st.load_stats(str(p))
+    assert str(e.value).startswith(f'{p}: {why}')

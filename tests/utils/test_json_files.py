@@ -42,6 +42,15 @@ def test_the_callers_error_and_missing_cause(tmp_path):
         read_json(str(tmp_path), OwnError)  # a directory
 
 
+@pytest.mark.parametrize('content', [b'', b'{"x": ', b'\xff\xfe{}'])
+def test_the_callers_invalid_cause(tmp_path, content):
+    p = tmp_path / 'c.json'
+    p.write_bytes(content)
+    with pytest.raises(JSONFileError) as e:
+        read_json(str(p), invalid='malformed JSON')
+    assert e.value.cause.startswith('malformed JSON (') and 'not valid JSON' not in str(e.value)
+
+
 def test_the_lenient_read_checks_the_type(tmp_path):
     p = tmp_path / 'd.json'
     p.write_text('[1]')

@@ -79,6 +79,11 @@ def test_bad_json_and_unreadable_files(tmp_path):
             read_labels(str(j))
     with pytest.raises(LabelsInputError, match='cannot read'):
         read_labels(str(tmp_path / 'missing.txt'))
+    with pytest.raises(LabelsInputError, match=r'--labels .*missing\.json: cannot read'):
+        read_labels(str(tmp_path / 'missing.json'))
+    j.write_text('')
+    with pytest.raises(LabelsInputError, match='l.json: malformed JSON'):
+        read_labels(str(j))
     b = tmp_path / 'latin1.txt'
     b.write_bytes(b'caf\xe9 1\n')
     with pytest.raises(LabelsInputError, match='cannot read'):
