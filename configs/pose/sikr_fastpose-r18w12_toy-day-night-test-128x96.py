@@ -9,22 +9,11 @@
 #       --out-ann data/toy_coco/annotations/toy_val_night.json --seed 0
 #   python tools/test.py configs/pose/sikr_fastpose-r18w12_toy-day-night-test-128x96.py CKPT
 _base_ = ['./sikr_fastpose-r18w12_toy-online-128x96.py', '../_base_/day_night_test.py']
+from lowlight_mm.utils.day_night_test import day_night_test  # noqa: E402
 
-test_pipeline = [
-    dict(t, meta_keys=_base_.pack_keys) if t['type'] == 'PackPoseInputs' else t
-    for t in _base_.val_pipeline
-]
-test_dataloader = dict(
-    dataset=dict(
-        type='CocoNightDataset',
-        mode='both',
-        night_data_prefix=dict(img='images/val_night/'),
-        pipeline=test_pipeline))
 # Each domain's results file (COCO results, per-keypoint scores) goes to
 # <score_prefix>{day,night}.keypoints.json; move it with
 #   --cfg-options test_evaluator.0.outfile_prefix=DIR/day test_evaluator.1.outfile_prefix=DIR/night
 score_prefix = 'work_dirs/toy_day_night/scores/'
-test_evaluator = [
-    dict(type='DomainCocoMetric', domain=d, ann_file=_base_.val_evaluator.ann_file,
-         outfile_prefix=score_prefix + d) for d in ('day', 'night')
-]
+test_pipeline, test_dataloader, test_evaluator = day_night_test(
+    _base_, night_img='images/val_night/', score_prefix=score_prefix)
