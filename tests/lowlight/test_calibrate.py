@@ -49,6 +49,22 @@ def _twins(images, preset, ranges, seed=0):
             for i, im in enumerate(images)]
 
 
+def _fit_twins(images, ranges, seed, keys):
+    """The fit's twins, made here: image i under ``ranges`` of 'arid', drawn
+    from ``(seed, keys[i])`` and its noise from ``(seed, keys[i], 'noise')``,
+    at most 256 px a side (INTER_AREA) as the fit sees them."""
+    full = isp.resolve_ranges('arid', **ranges)
+    out = []
+    for key, im in zip(keys, images):
+        s = 256 / max(im.shape[:2])
+        if s < 1:
+            im = cv2.resize(im, (round(im.shape[1] * s), round(im.shape[0] * s)),
+                            interpolation=cv2.INTER_AREA)
+        p = isp.sample_params(isp.derive_rng(seed, *key), **full)
+        out.append(isp.apply(im, p, isp.derive_rng(seed, *key, 'noise')))
+    return out
+
+
 @pytest.fixture(scope='module')
 def round_trip():
     """20 target frames of 20 day images through KNOWN; the fit on those and
@@ -106,13 +122,9 @@ def test_pooled_seeds_fit_the_pooled_twins(round_trip):
     sources, target = round_trip['sources'][:6], round_trip['target']
     res = cal.calibrate(target, sources, preset='arid', seeds=[0, 1, 2], spread=2.0,
                         max_iter=2, fit_noise=False)
-    full = isp.resolve_ranges('arid', **res['ranges'])
-    twins = []
-    for seed in range(3):
-        for i, im in enumerate(cal.source_frames(sources)):
-            p = isp.sample_params(isp.derive_rng(seed, 'calibrate', i), **full)
-            twins.append(isp.apply(im, p, isp.derive_rng(seed, 'calibrate', i, 'noise')))
-    m, s = _numpy_mean_std(twins)
+    keys = [('calibrate', i) for i in range(len(sources))]
+    m, s = _numpy_mean_std([t for seed in range(3)
+                            for t in _fit_twins(sources, res['ranges'], seed, keys)])
     np.testing.assert_allclose(res['twin']['mean'], m, rtol=1e-6)
     np.testing.assert_allclose(res['twin']['std'], s, rtol=1e-6)
     assert res['seeds'] == [0, 1, 2]
@@ -265,22 +277,6 @@ def test_presets_without_the_new_keys_do_not_get_them():
         isp.resolve_ranges('arid', black=1.0)
     with pytest.raises(ValueError, match='tint must be 3 positive'):
         isp.resolve_ranges('arid', tint=(1.0, 0.0, 1.0))
-
-
-def _fit_twins(images, ranges, seed, keys):
-    """The fit's twins, made here: image i under ``ranges`` of 'arid', drawn
-    from ``(seed, keys[i])`` and its noise from ``(seed, keys[i], 'noise')``,
-    at most 256 px a side (INTER_AREA) as the fit sees them."""
-    full = isp.resolve_ranges('arid', **ranges)
-    out = []
-    for key, im in zip(keys, images):
-        s = 256 / max(im.shape[:2])
-        if s < 1:
-            im = cv2.resize(im, (round(im.shape[1] * s), round(im.shape[0] * s)),
-                            interpolation=cv2.INTER_AREA)
-        p = isp.sample_params(isp.derive_rng(seed, *key), **full)
-        out.append(isp.apply(im, p, isp.derive_rng(seed, *key, 'noise')))
-    return out
 
 
 def _assert_fits(m, s, target):
