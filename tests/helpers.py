@@ -72,3 +72,26 @@ def cfg_options(mapping):
 def half_width_options():
     """HALF_WIDTH as --cfg-options strings."""
     return cfg_options(HALF_WIDTH)
+
+
+# The ROS 2 types rosbags' stores lack, from their upstream .msg files (comments dropped),
+# not from the package's copy in lowlight_mm/social/ros2_msgs.py, so the tests that decode
+# our bytes with rosbags check that copy: map_msgs from ros-planning/navigation_msgs,
+# people_msgs from wg-perception/people (branch ros2).
+ROS2_MSGS_NOT_IN_ROSBAGS = {
+    'map_msgs/msg/OccupancyGridUpdate': 'std_msgs/Header header\nint32 x\nint32 y\n'
+                                        'uint32 width\nuint32 height\nint8[] data\n',
+    'people_msgs/msg/Person': 'string name\ngeometry_msgs/Point position\n'
+                              'geometry_msgs/Point velocity\nfloat64 reliability\n'
+                              'string[] tagnames\nstring[] tags\n',
+    'people_msgs/msg/People': 'std_msgs/Header header\npeople_msgs/Person[] people\n',
+}
+
+
+def ros2_typestore():
+    """rosbags' ROS 2 Humble typestore with :data:`ROS2_MSGS_NOT_IN_ROSBAGS` registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    for name, text in ROS2_MSGS_NOT_IN_ROSBAGS.items():
+        ts.register(get_types_from_msg(text, name))
+    return ts

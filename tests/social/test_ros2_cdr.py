@@ -8,8 +8,8 @@ import os.path as osp
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from helpers import ROS2_MSGS_NOT_IN_ROSBAGS, ros2_typestore
 from lowlight_mm.social import ros2_msgs as m
 from lowlight_mm.social.costmap import GridSpec, Person, SocialCostmap
 from lowlight_mm.social.nav2 import cost_to_occupancy
@@ -19,31 +19,10 @@ from lowlight_mm.utils.cli import InputError
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 
-# map_msgs is not in rosbags' stores: its definition, copied from ros-planning/
-# navigation_msgs (map_msgs/msg/OccupancyGridUpdate.msg), comments dropped.
-MAP_MSGS_UPDATE = """std_msgs/Header header
-int32 x
-int32 y
-uint32 width
-uint32 height
-int8[] data
-"""
-# people_msgs is not in rosbags' stores either: wg-perception/people, branch
-# ros2, people_msgs/msg/Person.msg and People.msg, comments dropped.
-PEOPLE_PERSON = """string name
-geometry_msgs/Point position
-geometry_msgs/Point velocity
-float64 reliability
-string[] tagnames
-string[] tags
-"""
-PEOPLE_PEOPLE = """std_msgs/Header header
-people_msgs/Person[] people
-"""
-TS = get_typestore(Stores.ROS2_HUMBLE)
-TS.register(get_types_from_msg(MAP_MSGS_UPDATE, 'map_msgs/msg/OccupancyGridUpdate'))
-TS.register(get_types_from_msg(PEOPLE_PERSON, 'people_msgs/msg/Person'))
-TS.register(get_types_from_msg(PEOPLE_PEOPLE, 'people_msgs/msg/People'))
+# map_msgs and people_msgs are not in rosbags' stores: helpers registers their upstream
+# definitions.
+MAP_MSGS_UPDATE = ROS2_MSGS_NOT_IN_ROSBAGS['map_msgs/msg/OccupancyGridUpdate']
+TS = ros2_typestore()
 
 
 def to_rosbags(msg):

@@ -1,8 +1,8 @@
 """Live DDS publishing on the loopback interface only, received by a separate Cyclone DDS process.
 
 Every participant here is configured loopback-only (``CYCLONEDDS_URI`` set to
-:func:`loopback_config` for this process and the subscriber's, and
-``loopback=True``): no multicast, peers at 127.0.0.1, nothing leaves the
+:func:`loopback_config`, by tests/conftest.py for this process and here for the
+subscriber's, and ``loopback=True``): no multicast, peers at 127.0.0.1, nothing leaves the
 machine. Receive loops are bounded in count and time.
 """
 import os
@@ -15,8 +15,8 @@ import os.path as osp
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from helpers import ros2_typestore
 from lowlight_mm.social.costmap import GridSpec, Person, SocialCostmap
 from lowlight_mm.social.dds import DdsPublisher, loopback_config, with_padding
 from lowlight_mm.social.nav2 import cost_to_occupancy
@@ -28,20 +28,7 @@ GRID = GridSpec(0.1, -1.0, -3.0, 60, 40)
 LAYER = SocialCostmap(speed_threshold=0.1)
 # a domain id away from ROS's default 0 and from the usual small ones, per process
 DOMAIN = 150 + os.getpid() % 80
-TS = get_typestore(Stores.ROS2_HUMBLE)
-TS.register(get_types_from_msg('std_msgs/Header header\nint32 x\nint32 y\nuint32 width\n'
-                               'uint32 height\nint8[] data\n', 'map_msgs/msg/OccupancyGridUpdate'))
-
-
-@pytest.fixture(autouse=True, scope='module')
-def _loopback_only():
-    old = os.environ.get('CYCLONEDDS_URI')
-    os.environ['CYCLONEDDS_URI'] = loopback_config()
-    yield
-    if old is None:
-        del os.environ['CYCLONEDDS_URI']
-    else:
-        os.environ['CYCLONEDDS_URI'] = old
+TS = ros2_typestore()   # with map_msgs (tests/helpers.py)
 
 
 def _listen(topic, count, timeout, out):

@@ -4,8 +4,9 @@ The camera here is the test's own Cyclone DDS writer: its IDL types are
 written out below (not the package's), and each sample is rosbags' CDR of a
 ``sensor_msgs/msg/Image``, so nothing on the input side shares the node's
 code. What the node sends is decoded by rosbags. Every participant is
-loopback-only (``CYCLONEDDS_URI`` set to :func:`loopback_config` for this
-process and the node's), and every wait is bounded in count and time.
+loopback-only (``CYCLONEDDS_URI`` set to :func:`loopback_config` by
+tests/conftest.py for this process, and here for the node's), and every wait
+is bounded in count and time.
 """
 import json
 import os
@@ -22,8 +23,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from helpers import ros2_typestore
 from lowlight_mm.social.dds import DdsReceiver, loopback_config
 from lowlight_mm.social.ros2_msgs import sink_topics
 from lowlight_mm.social.subscriber import ImageSubscriber
@@ -31,26 +32,8 @@ from lowlight_mm.testing.videos import ToyActor, boxes_records, render_toy_frame
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DOMAIN = 120 + os.getpid() % 25   # away from ROS's default 0 and test_ros2_dds's 150..229
-TS = get_typestore(Stores.ROS2_HUMBLE)
-TS.register(get_types_from_msg('string name\ngeometry_msgs/Point position\n'
-                               'geometry_msgs/Point velocity\nfloat64 reliability\n'
-                               'string[] tagnames\nstring[] tags\n', 'people_msgs/msg/Person'))
-TS.register(get_types_from_msg('std_msgs/Header header\npeople_msgs/Person[] people\n',
-                               'people_msgs/msg/People'))
-TS.register(get_types_from_msg('std_msgs/Header header\nint32 x\nint32 y\nuint32 width\n'
-                               'uint32 height\nint8[] data\n', 'map_msgs/msg/OccupancyGridUpdate'))
+TS = ros2_typestore()   # with people_msgs and map_msgs (tests/helpers.py)
 T = TS.types
-
-
-@pytest.fixture(autouse=True, scope='module')
-def _loopback_only():
-    old = os.environ.get('CYCLONEDDS_URI')
-    os.environ['CYCLONEDDS_URI'] = loopback_config()
-    yield
-    if old is None:
-        del os.environ['CYCLONEDDS_URI']
-    else:
-        os.environ['CYCLONEDDS_URI'] = old
 
 
 class Camera:
