@@ -1,6 +1,6 @@
 """Benchmark: one detector call (PersonDetector, lean path, ONNX Runtime) against its raw network.
 
-The goal (issue #32): the call, pre-processing + network + decoding + NMS,
+The goal: the call, pre-processing + network + decoding + NMS,
 at most 1.15x the network alone. Contenders, side by side in this process,
 on the same 640x480 toy frame (two people), the same threads, one protocol
 (``benchmarks/protocol.py``: warm-up, then interleaved rounds, median with

@@ -50,7 +50,7 @@ def test_one_hasher_behind_every_name(tmp_path):
     assert sweep.file_sha256 is fileio.file_sha256
 
 
-# -- owned temporaries and output checks (issue #34, defects 3 and 8) -------------------
+# -- owned temporaries (a rerun sweeps a dead writer's) and output checks before the work --
 def _dead_pid():
     import subprocess
     import sys

@@ -1,4 +1,5 @@
-"""Issue #34, defects 1, 5 and 7b: a checkpoint of the wrong model, or no checkpoint at all.
+"""A checkpoint of the wrong model, a truncated one, a file that is not one, or none at all:
+each refused by name (strict loading gives the key counts and names), a tool in one line.
 
 The crossed-over cases use the zoo's trained checkpoints (checkpoints/): the
 SIKR pose config with the ST-GCN checkpoint, and the ST-GCN config with the
@@ -105,7 +106,8 @@ def test_tools_test_refuses_the_crossed_checkpoint_and_writes_no_metrics(tmp_pat
 
 def test_tools_test_on_a_truncated_unpublished_checkpoint_is_one_line_as_publish_model(
         tmp_path, capsys):
-    """Defect 5: the same one-line check publish_model.py makes, before any config is printed."""
+    """The same one-line check publish_model.py makes, before any config is printed (it was
+    the whole config, then a PytorchStreamReader traceback, exit 1)."""
     bad = tmp_path / 'epoch_3.pth'  # no published hash suffix: no hash check to catch it
     bad.write_bytes(open(POSE_CKPT, 'rb').read()[:100_000])
     rc = load_tool('test.py').main([POSE_CFG, str(bad), '--work-dir', str(tmp_path / 'wd')])
@@ -125,7 +127,7 @@ def test_tools_test_on_a_truncated_unpublished_checkpoint_is_one_line_as_publish
     (b'', 'empty'),                                # torch.load: EOFError ''
 ])
 def test_publish_model_says_what_a_non_checkpoint_file_is(tmp_path, capsys, content, says):
-    """Defect 7b: a text file was reported as '(101)'."""
+    """A text file is named for what it is (it was reported as '(101)', torch.load's KeyError)."""
     f = tmp_path / 'notes.pth'
     f.write_bytes(content)
     rc = load_tool('model_converters/publish_model.py').main([str(f), str(tmp_path / 'p')])

@@ -167,8 +167,8 @@ def darken(frames: Sequence[np.ndarray], gamma: float = 2.0, gain: float = 0.35,
            noise: float = 4.0, seed: int = 0) -> List[np.ndarray]:
     """Well-lit frames made dark the simple way: ``255 * gain * (x / 255) ** gamma + noise``.
 
-    The dark video of the online benchmarks and tests (issue 32's "gamma 2,
-    x0.35, noise"): a power curve and a gain pull the mean down (the toy
+    The dark video of the online benchmarks and tests ("gamma 2, x0.35,
+    noise"): a power curve and a gain pull the mean down (the toy
     world's frames to a mean luma of about 20 of 255), then Gaussian noise
     of ``noise`` levels (seeded) is added and the result rounded and clipped.
     The project's sensor model (``datasets.toy_videos.capture_dark``) is the

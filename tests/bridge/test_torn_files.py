@@ -1,6 +1,6 @@
-"""Issue #34, defect 4: a 0-byte or truncated results file fails by name, in the
-reader and through the bridge CLI, like any malformed file (docs/data_preparation.md:
-a torn write makes that video fail)."""
+"""A 0-byte or truncated results file fails by name, in the reader and through the
+conversion tool, like any malformed file (docs/data_preparation.md: a torn write makes
+that video fail); a 0-byte file was taken as a video with no detection, exit 0."""
 import json
 
 import pytest

@@ -1,7 +1,6 @@
-"""Issue #34, defects 2, 3 and 8: no output destroyed by a failed run (EventOutputs, the
-bag and costmap writers), locations checked before the work (extract_poses.py,
-coco_to_night.py), temporaries named by their owner. The same through video_actions.py:
-tests/tools/test_video_actions_outputs.py.
+"""No output destroyed by a failed run (EventOutputs, the bag and costmap writers),
+locations checked before the work (extract_poses.py, coco_to_night.py), temporaries named
+by their owner. The same through video_actions.py: tests/tools/test_video_actions_outputs.py.
 
 The pose model is the zoo's trained checkpoint (checkpoints/).
 ``/proc`` stands for a folder nothing can be written into: creating a file
@@ -43,7 +42,7 @@ def _dead_pid():
     return p.pid
 
 
-# -- defect 2: a failed or killed run leaves the previous files as they were --------------
+# -- a failed or killed run leaves the previous files as they were ----------------------
 def _event(i):
     return {'frame': i, 'time': i / 30.0, 'tracks': []}
 
@@ -153,7 +152,7 @@ def test_kill_9_mid_run_leaves_the_previous_events_file_and_a_rerun_sweeps(tmp_p
     assert _temps(tmp_path) == []
 
 
-# -- defect 3: output locations checked before any work, one line, exit 2 ------------------
+# -- output locations checked before any work, one line, exit 2 ---------------------------
 def _no_work(monkeypatch, tool, name):
     def boom(*a, **k):
         raise AssertionError('work started before the output location was checked')
@@ -186,7 +185,7 @@ def test_coco_to_night_refuses_an_unwritable_out_ann_before_converting(tmp_path,
     assert not out_img.exists()  # not one image converted
 
 
-# -- defect 8: temporaries named by their owner, stale ones swept by a rerun ---------------
+# -- temporaries named by their owner, stale ones swept by a rerun -----------------------
 def _plant(folder, suffix):
     """A stale temporary (dead pid) and a live one (pid 1, always running) in ``folder``."""
     host = socket.gethostname().replace('~', '_')

@@ -1,5 +1,5 @@
-"""Issue #34, defects 2 and 3 through video_actions.py: no output destroyed by a failed
-run, a stopped one keeps what it wrote, locations checked before any model.
+"""Through video_actions.py: no output destroyed by a failed run, a stopped one keeps
+what it wrote, locations checked before any model.
 
 The pose and action models are the zoo's trained checkpoints (checkpoints/).
 ``/proc`` stands for a folder nothing can be written into: creating a file
@@ -44,7 +44,7 @@ def _temps(folder):
     return sorted(n for n in os.listdir(folder) if n.startswith('.tmp-'))
 
 
-# -- defect 2: a failed run leaves the previous files as they were -------------------------
+# -- a failed run leaves the previous files as they were ---------------------------------
 def test_an_unreadable_source_leaves_the_previous_events_file(va, tmp_path, capsys):
     ev = tmp_path / 'ev.jsonl'
     ev.write_bytes(OLD)
@@ -156,7 +156,7 @@ def test_a_stop_signal_inside_a_write_waits_for_its_end(va):
         stop.handler(15, None)  # outside a write: at once
 
 
-# -- defect 3: output locations checked before any work, one line, exit 2 ------------------
+# -- output locations checked before any work, one line, exit 2 ---------------------------
 def _no_work(monkeypatch, tool, name):
     def boom(*a, **k):
         raise AssertionError('work started before the output location was checked')
