@@ -141,7 +141,9 @@ def ours(backend, threads, det_every=DET_EVERY):
         rec = ActionStream(PersonDetector(det, score_thr=0.3, backend=backend, threads=threads),
                            BatchTopdownPose(pose, backend=backend, flip_test=False,
                                             threads=threads),
-                           ActionModel(act), boxes_hook=lambda i, _: boxes[i],
+                           ActionModel(act, backend='torch' if backend == 'torch' else
+                                       'onnxruntime', threads=threads),
+                           boxes_hook=lambda i, _: boxes[i],
                            schedule=dict(det_every=det_every),
                            recognition=dict(window=WINDOW, stride=STRIDE))
         t0 = time.perf_counter()

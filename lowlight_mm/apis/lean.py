@@ -50,6 +50,29 @@ def find_step(pipeline, name: str) -> Optional[dict]:
     return None if i is None else pipeline[i]
 
 
+def _normalise_into(out: np.ndarray, images: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                    bgr_to_rgb: bool) -> np.ndarray:
+    """``(x - mean) / std`` of ``(..., H, W, 3)`` uint8 images into ``(..., 3, H, W)`` float32
+    ``out``, channels reversed first when ``bgr_to_rgb``: the data preprocessors' arithmetic,
+    one channel plane at a time (no transposed float copy of the whole batch).
+
+    Args:
+        out (np.ndarray): ``(..., 3, H, W)`` float32, written in place.
+        images (np.ndarray): ``(..., H, W, 3)`` uint8.
+        mean, std (np.ndarray): 3 values each (any shape).
+
+    Returns:
+        np.ndarray: ``out``.
+    """
+    mean, std = np.ravel(mean).astype(np.float32), np.ravel(std).astype(np.float32)
+    for c in range(3):
+        plane = out[..., c, :, :]
+        np.subtract(images[..., 2 - c if bgr_to_rgb else c], mean[c], out=plane,
+                    dtype=np.float32)
+        np.divide(plane, std[c], out=plane)
+    return out
+
+
 # ---------------------------------------------------------------------------
 # networks: what is exported and what a back-end runs
 # ---------------------------------------------------------------------------
@@ -242,9 +265,9 @@ class LeanTopdownPose:
         return out, centers, scales
 
     def _normalise(self, crops: np.ndarray) -> np.ndarray:
-        x = crops[..., ::-1] if self.bgr_to_rgb else crops
-        x = x.transpose(0, 3, 1, 2).astype(np.float32)
-        return (x - self.mean) / self.std
+        n, h, w, _ = crops.shape
+        return _normalise_into(np.empty((n, 3, h, w), np.float32), crops, self.mean,
+                               self.std, self.bgr_to_rgb)
 
     def __call__(self, images: Sequence[np.ndarray], boxes: Sequence[np.ndarray]):
         """Keypoints and scores of every box, in image pixels.
@@ -400,9 +423,8 @@ class LeanDetector:
         hh, ww = -(-hh // d) * d, -(-ww // d) * d
         batch = np.full((len(arrays), 3, hh, ww), self.pad_value, np.float32)
         for i, a in enumerate(arrays):
-            a = a[..., ::-1] if self.bgr_to_rgb else a
-            batch[i, :, :a.shape[0], :a.shape[1]] = \
-                (a.transpose(2, 0, 1).astype(np.float32) - self.mean[0]) / self.std[0]
+            _normalise_into(batch[i, :, :a.shape[0], :a.shape[1]], a, self.mean, self.std,
+                            self.bgr_to_rgb)
         for m in metas:
             m['batch_input_shape'] = m['pad_shape'] = (hh, ww)
         return batch, metas

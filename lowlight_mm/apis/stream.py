@@ -46,6 +46,7 @@ from ..bridge.tracking import OnlineTracker
 from ..datasets.arid import ARID5_NAMES, ARID5_NTU60
 from ..utils.options import options_of
 from .action_model import ActionModel
+from .backends import ONNX_BACKENDS
 from .follow import (FollowRule, Schedule, boxes_from_keypoints, follow_box,  # noqa: F401
                      merge_detections, nms, visible_fraction)
 from .inference import BatchTopdownPose, Frame, PersonDetector, iter_frames
@@ -130,8 +131,10 @@ class ActionStream:
         fps (float, optional): For times of folders and arrays (default 30).
         build (dict, optional): How models given as ``(config, checkpoint)``
             are built: ``device`` ('cpu'), ``backend`` ('torch' or
-            'onnxruntime', detector and pose) and ``flip_test`` (False: it
-            doubles the pose cost; docs/video_actions.md has its accuracy).
+            'onnxruntime' or 'onnxruntime-int8': detector and pose; the ONNX
+            ones run the recogniser's network on ONNX Runtime, in float),
+            ``flip_test`` (False: it doubles the pose cost; docs/video_actions.md
+            has its accuracy) and ``threads`` (ONNX Runtime intra-op threads).
     """
 
     def __init__(self, det=None, pose=None, action=None, thresholds=None, *,
@@ -142,25 +145,29 @@ class ActionStream:
                  tracker: Optional[dict] = None, boxes_hook: Optional[Callable] = None,
                  fps: Optional[float] = None, build: Optional[dict] = None):
         build = dict(build or {})
-        bad = sorted(set(build) - {'device', 'backend', 'flip_test'})
+        bad = sorted(set(build) - {'device', 'backend', 'flip_test', 'threads'})
         if bad:
-            raise ValueError(f'build: unknown key(s) {bad}; expected device, backend, flip_test')
+            raise ValueError(f'build: unknown key(s) {bad}; expected device, backend, '
+                             'flip_test, threads')
         device, backend = build.get('device', 'cpu'), build.get('backend', 'torch')
+        threads = build.get('threads')
         if pose is None:
             raise ValueError('ActionStream needs a pose model')
         if det is None and boxes_hook is None:
             raise ValueError('ActionStream needs a detector (or a boxes_hook giving boxes)')
         if isinstance(det, (tuple, list)):
-            det = PersonDetector(*det, device=device, backend=backend)
+            det = PersonDetector(*det, device=device, backend=backend, threads=threads)
         if isinstance(pose, (tuple, list)):
             pose = BatchTopdownPose(*pose, device=device, backend=backend,
-                                    flip_test=build.get('flip_test', False))
+                                    flip_test=build.get('flip_test', False), threads=threads)
         if isinstance(action, ActionModel):
             if thresholds is not None:
                 raise ValueError('thresholds is set on the ActionModel given, not here '
                                  '(ActionModel(model, thresholds=...))')
         elif action is not None:
-            action = ActionModel(action, thresholds, device=device)
+            # the ONNX back-ends run the recogniser's network on ONNX Runtime too (float)
+            action = ActionModel(action, thresholds, device=device, threads=threads,
+                                 backend='onnxruntime' if backend in ONNX_BACKENDS else 'torch')
         self.det, self.pose, self.action = det, pose, action
         self.schedule = Schedule.of(schedule)
         self.recognition = Recognition.of(recognition)

@@ -544,3 +544,47 @@ def test_class_names_travel_in_the_checkpoint(models, tmp_path):
                                                             models['act_ckpt'])),
                          boxes_hook=_hook(toy))
     assert plain.labels is None and plain.label(3) == 'class 3'
+
+
+def test_the_recogniser_on_onnxruntime_equals_its_test_step():
+    """backend='onnxruntime' (the online default with the ONNX back-ends) gives mmaction's
+    own ``test_step`` probabilities: the zoo's ST-GCN, windows of several lengths, with and
+    without a threshold."""
+    from mmaction.apis import init_recognizer
+    from mmengine.dataset import pseudo_collate
+    from helpers import ZOO_STGCN
+    model = init_recognizer(*ZOO_STGCN, device='cpu')
+    rng = np.random.default_rng(3)
+    h, w = 240, 320
+    windows = [((rng.random((1, t, 17, 2)) * [w, h]).astype(np.float32),
+                rng.random((1, t, 17)).astype(np.float32)) for t in (48, 30, 24, 9)]
+    for thr in (None, 0.4):
+        ort_model = ActionModel(model, thresholds=thr, backend='onnxruntime', threads=1)
+        assert ort_model.net is not None and ort_model.backend == 'onnxruntime'
+        got = ort_model(windows, (h, w))
+        # the reference: mmaction's data path and test_step on the same pipeline's items
+        items = [ort_model.pipeline(dict(
+            frame_dir='', label=-1, img_shape=(h, w), original_shape=(h, w), start_index=0,
+            modality='Pose', total_frames=k.shape[1], keypoint=k.copy(),
+            keypoint_score=s.copy())) for k, s in windows]
+        import torch
+        with torch.no_grad():
+            ref = np.stack([o.pred_score.numpy() for o in model.test_step(pseudo_collate(items))])
+        assert got.shape == (4, 5)
+        np.testing.assert_allclose(got, ref, atol=1e-5)
+        np.testing.assert_allclose(got.sum(1), 1, atol=1e-5)
+        assert np.abs(ref[0] - ref[1]).max() > 1e-3  # the windows score differently
+    with pytest.raises(ValueError, match='backend must be one of'):
+        ActionModel(model, backend='tensorrt')
+
+
+def test_the_onnx_stream_builds_its_recogniser_on_onnxruntime():
+    from helpers import ZOO_M_B, ZOO_STGCN
+    rec = ActionStream(None, ZOO_M_B, ZOO_STGCN, boxes_hook=lambda i, b: b,
+                       build=dict(backend='onnxruntime', threads=1))
+    assert rec.action.backend == 'onnxruntime' and rec.pose.backend == 'onnxruntime'
+    assert ActionStream(None, ZOO_M_B, ZOO_STGCN,
+                        boxes_hook=lambda i, b: b).action.backend == 'torch'
+    with pytest.raises(ValueError, match='unknown key'):
+        ActionStream(None, ZOO_M_B, ZOO_STGCN, boxes_hook=lambda i, b: b,
+                     build=dict(thread=1))
