@@ -165,17 +165,13 @@ def run_camera(a):
 # --- the node: social_node.py's stream, SocialNode and run_live, instrumented ------------
 
 def run_node(a):
-    import importlib.util
-
     from lowlight_mm.apis.ros2_node import SocialNode, run_live
+    from lowlight_mm.apis.social_node_job import build_node_stream
     from lowlight_mm.social.costmap import GridSpec
+    from lowlight_mm.social.node_params import NODE_NAME, node_settings
     from lowlight_mm.social.subscriber import ImageSubscriber
-    spec = importlib.util.spec_from_file_location('social_node',
-                                                  osp.join(ROOT, 'tools/ros2/social_node.py'))
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    args = tool.parse_args(['--params-file', a.params])
-    stream = tool.build_stream(args)
+    args = node_settings(a.params, NODE_NAME, {})   # social_node.py --params-file a.params
+    stream = build_node_stream(args)
     lat, proc, marks = [], [], {}
     node = SocialNode(stream, GridSpec.from_extent(*args.grid), camera_height=args.camera_height,
                       camera_pitch=args.camera_pitch, intrinsics=args.camera_intrinsics,

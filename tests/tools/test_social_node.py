@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from helpers import ROOT, ZOO_M_B, ZOO_STGCN, load_tool
+from helpers import ROOT, ZOO_M_B, ZOO_STGCN, load_tool, ros2_typestore
 from lowlight_mm.testing.videos import ToyActor, boxes_records, render_toy_frames
 
 POSE_CFG, POSE_CKPT = ZOO_M_B
@@ -30,15 +29,7 @@ BASE_NS = 1_700_000_000_123_456_789   # an epoch stamp that float seconds cannot
 FPS = 30
 N = 16
 
-# wg-perception/people, branch ros2 (comments dropped): rosbags has no people_msgs
-TS = get_typestore(Stores.ROS2_HUMBLE)
-TS.register(get_types_from_msg('string name\ngeometry_msgs/Point position\n'
-                               'geometry_msgs/Point velocity\nfloat64 reliability\n'
-                               'string[] tagnames\nstring[] tags\n', 'people_msgs/msg/Person'))
-TS.register(get_types_from_msg('std_msgs/Header header\npeople_msgs/Person[] people\n',
-                               'people_msgs/msg/People'))
-TS.register(get_types_from_msg('std_msgs/Header header\nint32 x\nint32 y\nuint32 width\n'
-                               'uint32 height\nint8[] data\n', 'map_msgs/msg/OccupancyGridUpdate'))
+TS = ros2_typestore()   # with people_msgs and map_msgs (tests/helpers.py)
 T = TS.types
 
 
@@ -343,8 +334,9 @@ def test_shipped_params_file_is_the_nodes(clip):
     parameters: every name known, every type right, the zoo files it names present."""
     tool = clip['tool']
     path = osp.join(ROOT, 'configs/social/social_node.yaml')
-    params = tool.read_params(path)
-    assert set(params) <= set(tool.PARAMS) and len(params) >= 30
+    from lowlight_mm.social.node_params import PARAMS, read_params
+    params = read_params(path)
+    assert set(params) <= set(PARAMS) and len(params) >= 30
     args = tool.parse_args(['--params-file', path, '--image-type', 'raw'])
     assert (args.image_type, args.people_topic, args.camera_height) == ('raw', '/people', 1.2)
     for name in ('pose_config', 'pose_checkpoint', 'action_config', 'action_checkpoint'):
