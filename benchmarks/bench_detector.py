@@ -60,6 +60,7 @@ CAPS = {'online caps': dict(score_thr=0.3, nms_pre=30, max_per_img=20),
 def det_config(name, size, test_cfg):
     from mmengine.config import Config
     from lowlight_mm.apis.inference import resolve_config
+    from lowlight_mm.utils.pipelines import find_transform, model_test_pipeline
     spec = DETECTORS[name]
     if spec.startswith('mmpose::'):
         import mmpose
@@ -69,11 +70,12 @@ def det_config(name, size, test_cfg):
     cfg = Config.fromfile(path)
     cfg.model.backbone.init_cfg = None
     cfg.model.test_cfg.update(test_cfg)
-    for t in cfg.test_dataloader.dataset.pipeline:
-        if t['type'] == 'Resize':
-            t['scale'] = (size, size)
-        if t['type'] == 'Pad':
-            t['size'] = (size, size)
+    pipeline = model_test_pipeline(cfg)
+    for step, key in (('Resize', 'scale'), ('Pad', 'size')):
+        i = find_transform(pipeline, step)
+        if i is None:
+            raise SystemExit(f'{path}: no {step} in the test pipeline to set the size in')
+        pipeline[i][key] = (size, size)
     return cfg
 
 

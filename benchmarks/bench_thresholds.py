@@ -160,9 +160,16 @@ def main(argv=None):
         return 1
     print(f'# {n:,} float32 scores; every contender: {warmup} warm-up call(s), then '
           f'{rounds} interleaved rounds; median (min-max); {load_average()}', flush=True)
-    ok = True
+    ok_otsu, r_otsu = otsu_section(x, rounds, warmup, threshold_otsu)
+    ok_gmm, r_gmm = gmm_section(x, rounds, warmup, GaussianMixture)
+    ok_wmm, r_wmm, m = wmm_section(x, args.wmm_n, rounds, warmup, Fit_Weibull_Mixture)
+    print(f'# thresholds: otsu {r_otsu.threshold:.4f}, gmm {r_gmm.threshold:.4f}, '
+          f'wmm {r_wmm.threshold:.4f} (on {m:,} scores); {load_average()}', flush=True)
+    return 0 if ok_otsu and ok_gmm and ok_wmm else 1
 
-    # --- Otsu ---------------------------------------------------------------
+
+def otsu_section(x, rounds, warmup, threshold_otsu):
+    """Otsu against skimage: time, the threshold on the same bins, the binning error."""
     # The same work: a threshold from 4096 bins. fit_otsu's default also runs the
     # bimodality check (a GMM on 256 merged bins), which skimage has no part of:
     # timed as a third contender, for the goal.
@@ -190,11 +197,15 @@ def main(argv=None):
                    f'variance {rel:.1e} lower (float64): {"ok" if same else "FAIL"}')
     print(f'otsu threshold vs skimage on the same bins: ours {r_otsu.threshold:.6f}, peer '
           f'{peer_t:.6f}, ratio {r_otsu.threshold / peer_t:.6f}  [{verdict}]', flush=True)
-    ok &= same
+    ok = same
     ok &= agree('otsu binning error (binned vs exact sorted)', r_otsu.threshold,
                 exact_otsu(x), 1e-3)
+    return ok, r_otsu
 
-    # --- GMM ----------------------------------------------------------------
+
+def gmm_section(x, rounds, warmup, GaussianMixture):
+    """The GMM against sklearn's: time, the converged means, the binning error."""
+    ok = True
     x64 = x.reshape(-1, 1).astype(np.float64)
     t = interleaved(dict(
         ours=lambda: fit_gmm(x),
@@ -213,12 +224,17 @@ def main(argv=None):
                     sk_means[i], 1e-4)
     ok &= agree('gmm binning error (threshold, binned vs raw EM)', r_gmm.threshold,
                 t['ours_raw'].result.threshold, 1e-3)
+    return ok, r_gmm
 
-    # --- WMM ----------------------------------------------------------------
+
+def wmm_section(x, wmm_n, rounds, warmup, Fit_Weibull_Mixture):
+    """The WMM: time on all scores, then against reliability and a direct ML fit on
+    a subsample of ``wmm_n``; returns (ok, our fit on it, its size)."""
+    ok, n = True, len(x)
     t_full = interleaved(dict(ours=lambda: fit_wmm(x)), rounds, warmup)['ours']
     print(f'wmm time on all {n:,} scores: ours {t_full.fmt()}  [goal <= 0.5 s on 3M '
           'scores; no peer: reliability is compared on a subsample below]', flush=True)
-    m = min(args.wmm_n, n)
+    m = min(wmm_n, n)
     sub = x if m >= n else x[np.random.default_rng(1).choice(n, m, replace=False)]
     sub64 = sub.astype(np.float64)
 
@@ -251,9 +267,7 @@ def main(argv=None):
                     labels=('reliability', 'direct ML'))
     ok &= agree('wmm binning error (threshold, binned vs raw EM)', r_wmm.threshold,
                 t['ours_raw'].result.threshold, 1e-3)
-    print(f'# thresholds: otsu {r_otsu.threshold:.4f}, gmm {r_gmm.threshold:.4f}, '
-          f'wmm {r_wmm.threshold:.4f} (on {m:,} scores); {load_average()}', flush=True)
-    return 0 if ok else 1
+    return ok, r_wmm, m
 
 
 if __name__ == '__main__':
