@@ -15,6 +15,7 @@ from ..utils.cli import InputError
 from ..utils.pipelines import model_test_pipeline
 from .backends import OnnxNet, TorchNet, export_onnx, quantize_onnx
 from .inference import init_upstream
+from .int8_graph import conv_se, kernel_aligned
 from .lean import (CALIB_IMAGES, DetectorNetwork, LeanDetector, LeanTopdownPose, PoseNetwork,
                    find_step, lean_pose_support)
 
@@ -54,7 +55,9 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
         int8 (bool): Write the INT8 graph (ONNX Runtime static QDQ
             quantisation, :func:`~.backends.quantize_onnx`) calibrated on
             ``calib_images`` toy-world images, day and night
-            (:mod:`.calibration`), for ``backend='onnxruntime-int8'``.
+            (:mod:`.calibration`), for ``backend='onnxruntime-int8'``. A pose
+            network is first rewritten, with the same float outputs, to fit
+            ONNX Runtime's INT8 convolution kernel (:mod:`.int8_graph`).
         calib_images (int): Calibration images for ``int8``.
 
     Returns:
@@ -83,7 +86,13 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
     else:
         inputs = calibration(calib_images)
         with tempfile.TemporaryDirectory(prefix='lowlight_mm_onnx_') as d:
-            fp32 = export_onnx(module, example, osp.join(d, 'net.onnx'), names, dynamic_hw=dyn)
+            if kind == 'pose':
+                fp32 = export_onnx(conv_se(module), example, osp.join(d, 'net_se.onnx'), names)
+                kernel_aligned(fp32, osp.join(d, 'net.onnx'))
+                fp32 = osp.join(d, 'net.onnx')
+            else:  # the detector (depthwise, concatenations) is left as exported
+                fp32 = export_onnx(module, example, osp.join(d, 'net.onnx'), names,
+                                   dynamic_hw=dyn)
             quantize_onnx(fp32, out, inputs)
     if not check:
         return float('nan')

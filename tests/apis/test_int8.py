@@ -119,3 +119,104 @@ def test_int8_quantised_at_start_up_leaves_no_file(toy, tmp_path, monkeypatch):
     assert calls == [lean.CALIB_IMAGES] and list(work.iterdir()) == []
     out = det(toy.frames[:1])
     assert out[0].ndim == 2 and out[0].shape[1] == 5
+
+
+# ---------------------------------------------------------------------------
+# the float graph rewritten for ONNX Runtime's INT8 convolution kernel
+# ---------------------------------------------------------------------------
+def _ort(path, x):
+    import onnxruntime as ort
+    s = ort.InferenceSession(path, providers=['CPUExecutionProvider'])
+    return s.run(None, {s.get_inputs()[0].name: x})
+
+
+def test_se_as_convolutions_equals_the_se_layer():
+    """conv_se's pooling + 1x1 convolutions against the model's own SELayer forward."""
+    import torch
+    from lowlight_mm.apis.int8_graph import conv_se
+    from lowlight_mm.models.backbones import SELayer
+    torch.manual_seed(0)
+    se = SELayer(24).eval()
+    block = torch.nn.Sequential(torch.nn.Conv2d(3, 24, 3), se).eval()
+    x = torch.randn(2, 3, 20, 16)
+    got = conv_se(block)
+    assert not any(isinstance(m, SELayer) for m in got.modules())
+    assert any(isinstance(m, SELayer) for m in block.modules())  # the original is kept
+    with torch.no_grad():
+        np.testing.assert_allclose(got(x).numpy(), block(x).numpy(), rtol=1e-5, atol=1e-6)
+
+
+def test_the_int8_aligned_zoo_graph_has_the_float_outputs(zoo_graphs, toy, tmp_path):
+    """M_b's float graph after kernel_aligned: every convolution fits MLAS's symmetric INT8
+    kernel (input channels % 4, output channels % 8 and >= 16), and the logits on toy crops
+    equal the exported graph's as ONNX Runtime runs it."""
+    import onnx
+    from onnx import numpy_helper
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    from lowlight_mm.apis.int8_graph import kernel_aligned
+    fp32, _ = zoo_graphs
+    before = onnx.load(fp32)
+    shapes = {i.name: i.dims for i in before.graph.initializer}
+    misfits = [n.name for n in before.graph.node if n.op_type == 'Conv'
+               and (shapes[n.input[1]][1] % 4 or shapes[n.input[1]][0] % 8
+                    or shapes[n.input[1]][0] < 16)]
+    assert len(misfits) == 6  # the stem, the first stage's four, the head
+    out = str(tmp_path / 'aligned.onnx')
+    info = kernel_aligned(fp32, out)
+    assert info['space_to_depth'] and info['padded'] == 6
+    after = onnx.load(out)
+    assert after.graph.node[0].op_type == 'SpaceToDepth'
+    ws = {i.name: numpy_helper.to_array(i) for i in after.graph.initializer}
+    for n in after.graph.node:
+        if n.op_type == 'Conv':
+            co, ci = ws[n.input[1]].shape[:2]
+            assert ci % 4 == 0 and co % 8 == 0 and co >= 16, n.name
+    pose = BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, flip_test=False)
+    x = pose._lean._normalise(pose._lean.crops(toy.frames[:2], _boxes(toy)[:2])[0])
+    ref, got = _ort(fp32, x)[0], _ort(out, x)[0]
+    assert got.shape == ref.shape == (4, 17, 32, 24)
+    np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-4 * np.abs(ref).max())
+
+
+def test_kernel_aligned_leaves_channels_it_cannot_carry(tmp_path):
+    """A 12-channel output read by a concatenation or a depthwise convolution keeps its
+    width (padding it would shift the concatenation's channels); a plain chain is padded;
+    a stride-1 stem is not rewritten; the outputs stay the float graph's."""
+    import onnx
+    import torch
+    from torch import nn
+    from lowlight_mm.apis.backends import export_onnx
+    from lowlight_mm.apis.int8_graph import kernel_aligned
+
+    class Net(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.stem = nn.Conv2d(3, 12, 3, 1, 1)
+            self.a = nn.Conv2d(12, 12, 3, 1, 1)      # -> concatenated
+            self.b = nn.Conv2d(12, 12, 3, 1, 1)      # -> depthwise
+            self.dw = nn.Conv2d(12, 12, 3, 1, 1, groups=12)
+            self.c = nn.Conv2d(12, 10, 1)            # plain chains to the outputs
+            self.d = nn.Conv2d(12 * 3, 8, 1)
+
+        def forward(self, x):
+            s = torch.relu(self.stem(x))
+            c = torch.relu(self.c(s))
+            return self.d(torch.cat([self.a(s), s, self.dw(self.b(s))], 1)), c
+
+    torch.manual_seed(0)
+    x = np.random.default_rng(1).standard_normal((2, 3, 16, 12)).astype(np.float32)
+    src = export_onnx(Net().eval(), x, str(tmp_path / 'net.onnx'), ['y', 'c'])
+    out = str(tmp_path / 'aligned.onnx')
+    info = kernel_aligned(src, out)
+    assert not info['space_to_depth']
+    g = onnx.load(out).graph
+    shapes = {i.name: list(i.dims) for i in g.initializer}
+    outs = {n.input[1].split('.')[0]: shapes[n.input[1]][0] for n in g.node
+            if n.op_type == 'Conv'}  # by weight name ('stem.weight', ...)
+    # the stem feeds the concatenation itself: kept; a, b likewise (concat, depthwise)
+    assert outs['stem'] == 12 and outs['a'] == 12 and outs['b'] == 12
+    # plain chains to the outputs are padded (10 -> 16, 8 -> 16) and sliced back there
+    assert outs['c'] == 16 and outs['d'] == 16 and info['padded'] == 2
+    for r, o in zip(_ort(src, x), _ort(out, x)):
+        assert r.shape == o.shape
+        np.testing.assert_allclose(o, r, rtol=1e-5, atol=1e-5)
