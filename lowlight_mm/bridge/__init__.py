@@ -1,7 +1,7 @@
 """lowlight_mm.bridge: AlphaPose / MMPose keypoints to MMAction2 skeleton annotations.
 
 ``formats`` (keypoint layouts, mappings to COCO-17), ``detections`` (the
-:class:`Detections` structure), ``errors`` (:class:`BridgeInputError` and the
+:class:`Detections` structure), ``parsing`` (:class:`BridgeInputError` and the
 checked parsing both readers share), ``alphapose_reader`` and
 ``mmpose_reader`` (the files each tool writes), ``readers`` (one entry,
 :func:`read_poses`), ``tracking`` (track assembly) and ``skeleton`` (the

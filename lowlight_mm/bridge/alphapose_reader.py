@@ -19,7 +19,7 @@ from .detections import Detections, keypoint_boxes, sanitize, xyxy_to_xywh
 from .parsing import (BridgeInputError, checked_array, frames_of, keypoint_layout, load_json,
                       record_field, track_ids_of)
 
-__all__ = ['read_alphapose']
+__all__ = ['read_alphapose', 'alphapose_from_data']
 
 
 def _alphapose_records(path, recs: list, frame_map, frame_base, layout) -> Detections:
@@ -124,10 +124,11 @@ def read_alphapose(path: str, frame_map: Optional[Mapping] = None,
             record and the field; an unsupported keypoint count, listing the
             supported layouts.
     """
-    return _alphapose_data(path, load_json(path), frame_map, frame_base, layout)
+    return alphapose_from_data(path, load_json(path), frame_map, frame_base, layout)
 
 
-def _alphapose_data(path, data, frame_map, frame_base, layout) -> Detections:
+def alphapose_from_data(path, data, frame_map, frame_base, layout) -> Detections:
+    """:func:`read_alphapose` on ``data``, the file at ``path`` already parsed."""
     if data is None:
         return Detections.empty(layout or 'coco17', str(path))
     if isinstance(data, dict):

@@ -16,7 +16,7 @@ import numpy as np
 from .detections import Detections, keypoint_boxes, sanitize, xyxy_to_xywh
 from .parsing import BridgeInputError, frame_index, keypoint_layout, load_json
 
-__all__ = ['read_mmpose']
+__all__ = ['read_mmpose', 'mmpose_from_json_data', 'looks_like_mmpose']
 
 
 def _from_instances(path, frames: np.ndarray, kp, sc, bb, bs, tid,
@@ -101,7 +101,8 @@ def _get_pred_instances(group, key, rec):
     return group.get(key)
 
 
-def _mmpose_json(path, data, frame_map, frame_base, layout) -> Detections:
+def mmpose_from_json_data(path, data, frame_map, frame_base, layout) -> Detections:
+    """:func:`read_mmpose` on ``data``, the JSON file at ``path`` already parsed."""
     if data is None or data == []:
         return Detections.empty(layout or 'coco17', str(path))
     if not isinstance(data, list):
@@ -209,10 +210,11 @@ def read_mmpose(source: Union[str, list], frame_map: Optional[Mapping] = None,
         except (OSError, pickle.UnpicklingError, EOFError) as e:
             raise BridgeInputError(path, f'cannot read: {e}') from None
         return _mmpose_pickle(path, data, frame_map, frame_base, layout)
-    return _mmpose_json(path, load_json(path), frame_map, frame_base, layout)
+    return mmpose_from_json_data(path, load_json(path), frame_map, frame_base, layout)
 
 
-def _looks_like_mmpose(data) -> bool:
+def looks_like_mmpose(data) -> bool:
+    """Whether parsed JSON ``data`` is what MMPose writes (else it is AlphaPose's)."""
     if not isinstance(data, list) or not data:
         return False
     d = data[0]

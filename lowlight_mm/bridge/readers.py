@@ -5,10 +5,10 @@ The readers themselves live in :mod:`.alphapose_reader` and
 """
 import os.path as osp
 
-from .alphapose_reader import _alphapose_data, read_alphapose
+from .alphapose_reader import alphapose_from_data, read_alphapose
 from .detections import Detections
 from .parsing import load_json
-from .mmpose_reader import _looks_like_mmpose, _mmpose_json, read_mmpose
+from .mmpose_reader import looks_like_mmpose, mmpose_from_json_data, read_mmpose
 
 __all__ = ['read_poses', 'read_alphapose', 'read_mmpose']
 
@@ -35,8 +35,8 @@ def read_poses(path: str, fmt: str = 'auto', **kwargs) -> Detections:
     if osp.isdir(p) or p.endswith(('.pkl', '.pickle')):
         return read_mmpose(p, **kwargs)
     data = load_json(p)
-    if _looks_like_mmpose(data):
-        return _mmpose_json(p, data, kwargs.get('frame_map'), kwargs.get('frame_base', 0),
-                            kwargs.get('layout'))
-    return _alphapose_data(p, data, kwargs.get('frame_map'), kwargs.get('frame_base', 0),
-                           kwargs.get('layout'))
+    if looks_like_mmpose(data):
+        return mmpose_from_json_data(p, data, kwargs.get('frame_map'),
+                                     kwargs.get('frame_base', 0), kwargs.get('layout'))
+    return alphapose_from_data(p, data, kwargs.get('frame_map'), kwargs.get('frame_base', 0),
+                               kwargs.get('layout'))
