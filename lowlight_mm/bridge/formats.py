@@ -4,23 +4,20 @@ MMAction2's ST-GCN configs use ``graph_cfg=dict(layout='coco')``, that is the
 17 COCO body joints in COCO order. Every layout below holds those 17 joints,
 either as its first 17 entries (Halpe-26, Halpe-136, COCO-WholeBody-133) or
 permuted (OpenPose-18, which AlphaPose's ``--format cmu``/``open`` writes and
-which adds a synthetic neck). Pure numpy; no torch.
+which adds a synthetic neck). The COCO-17 joint names are
+:data:`~lowlight_mm.utils.coco_skeleton.COCO_KEYPOINTS`. Pure numpy; no torch.
 """
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
 import numpy as np
 
-__all__ = ['COCO17_NAMES', 'HALPE26_EXTRA_NAMES', 'OPENPOSE18_NAMES',
+from ..utils.coco_skeleton import COCO_KEYPOINTS
+
+__all__ = ['HALPE26_EXTRA_NAMES', 'OPENPOSE18_NAMES',
            'COCO17_SIGMAS', 'KeypointLayout', 'LAYOUTS', 'get_layout',
            'layout_for_count', 'supported_layouts_text', 'to_coco17',
            'coco17_to_openpose18']
-
-COCO17_NAMES: Tuple[str, ...] = (
-    'nose', 'left_eye', 'right_eye', 'left_ear', 'right_ear',
-    'left_shoulder', 'right_shoulder', 'left_elbow', 'right_elbow',
-    'left_wrist', 'right_wrist', 'left_hip', 'right_hip',
-    'left_knee', 'right_knee', 'left_ankle', 'right_ankle')
 
 # Halpe-26 = COCO-17, then these (AlphaPose docs/output.md, "Halpe 26").
 HALPE26_EXTRA_NAMES: Tuple[str, ...] = (
@@ -36,7 +33,7 @@ OPENPOSE18_NAMES: Tuple[str, ...] = (
     'right_ankle', 'left_hip', 'left_knee', 'left_ankle', 'right_eye',
     'left_eye', 'right_ear', 'left_ear')
 
-# Per-joint OKS sigmas of the COCO keypoint benchmark (pycocotools).
+# Per-joint OKS sigmas of the COCO keypoint benchmark (pycocotools), in float32.
 COCO17_SIGMAS = np.array([
     .26, .25, .25, .35, .35, .79, .79, .72, .72, .62, .62, 1.07, 1.07, .87,
     .87, .89, .89], dtype=np.float32) / 10.0
@@ -63,7 +60,7 @@ def _first17(name, k, description):
     return KeypointLayout(name, k, tuple(range(17)), description)
 
 
-_OP18_TO_COCO = tuple(OPENPOSE18_NAMES.index(n) for n in COCO17_NAMES)
+_OP18_TO_COCO = tuple(OPENPOSE18_NAMES.index(n) for n in COCO_KEYPOINTS)
 
 LAYOUTS: Dict[str, KeypointLayout] = {
     'coco17': _first17('coco17', 17, 'COCO-17 body keypoints'),
@@ -156,5 +153,5 @@ def coco17_to_openpose18(array: np.ndarray) -> np.ndarray:
         raise ValueError(f'expected (..., 17, C) COCO-17 keypoints, got {array.shape}')
     neck = (array[..., 5:6, :] + array[..., 6:7, :]) / 2
     ext = np.concatenate([array, neck], axis=-2)
-    index = [COCO17_NAMES.index(n) if n != 'neck' else 17 for n in OPENPOSE18_NAMES]
+    index = [COCO_KEYPOINTS.index(n) if n != 'neck' else 17 for n in OPENPOSE18_NAMES]
     return ext[..., index, :]

@@ -25,7 +25,8 @@ def image_matches(gt_json, results_json, sigmas=None):
         gt_json (str): COCO ground-truth annotation file.
         results_json (str): COCO keypoint results (``*.keypoints.json`` as
             ``CocoMetric`` writes them).
-        sigmas (np.ndarray, optional): (17,) OKS sigmas; COCO's by default.
+        sigmas (np.ndarray, optional): (17,) OKS sigmas; COCO's by default
+            (COCOeval's own).
 
     Returns:
         dict: image id -> ``(scores (D,), matched (T, D) bool, ignored (T, D)
@@ -42,10 +43,8 @@ def image_matches(gt_json, results_json, sigmas=None):
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO(gt_json)
         dt = gt.loadRes(results_json)
-        if sigmas is None:
-            sigmas = np.array([.26, .25, .25, .35, .35, .79, .79, .72, .72, .62, .62,
-                               1.07, 1.07, .87, .87, .89, .89]) / 10.0
-        ev = COCOeval(gt, dt, 'keypoints', np.asarray(sigmas), use_area=True)
+        ev = COCOeval(gt, dt, 'keypoints', None if sigmas is None else np.asarray(sigmas),
+                      use_area=True)
         ev.params.useSegm = None
         ev.evaluate()
         ev.accumulate()

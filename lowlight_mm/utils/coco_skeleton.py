@@ -2,7 +2,8 @@
 
 Stdlib only, so that every floor may import it (the toy world writes the
 1-based form into its COCO JSON; the online outputs draw, and the ROS 2
-markers stand up, the 0-based one).
+markers stand up, the 0-based one; the bridge maps the other layouts' joints
+onto the names).
 """
 
 __all__ = ['COCO_KEYPOINTS', 'COCO_SKELETON', 'COCO_BONES']

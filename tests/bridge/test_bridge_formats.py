@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from lowlight_mm.bridge.formats import (COCO17_NAMES, HALPE26_EXTRA_NAMES, LAYOUTS,
+from lowlight_mm.bridge.formats import (COCO17_SIGMAS, HALPE26_EXTRA_NAMES, LAYOUTS,
                                         OPENPOSE18_NAMES, coco17_to_openpose18, get_layout,
                                         layout_for_count, to_coco17)
+from lowlight_mm.utils.coco_skeleton import COCO_KEYPOINTS
 
 
 @pytest.mark.parametrize('k,name', [(17, 'coco17'), (18, 'openpose18'), (26, 'halpe26'),
@@ -68,7 +69,14 @@ def test_openpose18_back_to_coco17_drops_the_neck():
     assert LAYOUTS['openpose18'].coco17_index[6] == 2
     assert LAYOUTS['openpose18'].coco17_index[3] == 17
     assert [OPENPOSE18_NAMES[i] for i in LAYOUTS['openpose18'].coco17_index] \
-        == list(COCO17_NAMES)
+        == list(COCO_KEYPOINTS)
+
+
+def test_the_oks_sigmas_are_cocoevals_in_float32():
+    from xtcocotools.cocoeval import COCOeval
+    ref = COCOeval(iouType='keypoints').sigmas  # the COCO benchmark's, float64
+    assert COCO17_SIGMAS.dtype == np.float32 and COCO17_SIGMAS.shape == (17,)
+    np.testing.assert_allclose(COCO17_SIGMAS, ref, rtol=2 ** -22)  # float32 rounding
 
 
 def test_to_coco17_wrong_size():
