@@ -7,8 +7,8 @@ import pytest
 from lowlight_mm.social.dds import loopback_config
 
 # Every DDS participant a test starts, in this process or in a child it spawns, stays
-# on 127.0.0.1 (no multicast, peers at 127.0.0.1 only); set here once for the whole run:
-# the DDS test modules have no setting of their own, and a child they start inherits it.
+# on 127.0.0.1 (no multicast, peers at 127.0.0.1 only); set here once for the whole run,
+# not in the DDS test modules (a child process they start gets the same text).
 os.environ['CYCLONEDDS_URI'] = loopback_config()
 
 # skip_policy: a skip other than the GPU one fails the run (see tests/skip_policy.py);
