@@ -247,6 +247,27 @@ def resolve_ranges(preset='default', **overrides):
     return r
 
 
+def _frozen(v):
+    """A hashable stand-in of a range value (lists as tuples)."""
+    return tuple(_frozen(t) for t in v) if isinstance(v, (list, tuple)) else v
+
+
+@functools.lru_cache(maxsize=64)
+def _resolved_frozen(preset, items):
+    return resolve_ranges(preset, **dict(items))
+
+
+def _resolved(preset, ranges):
+    """:func:`resolve_ranges` of ``(preset, **ranges)``, memoised for
+    hashable values: every sample of a pipeline resolves the same ranges
+    (read-only; callers do not modify it)."""
+    try:
+        return _resolved_frozen(preset, tuple(sorted(
+            (k, _frozen(v)) for k, v in ranges.items())))
+    except TypeError:  # an unhashable value (an array): resolve afresh
+        return resolve_ranges(preset, **ranges)
+
+
 def _key_int(key):
     if isinstance(key, (bool, np.bool_)):
         return int(key)
@@ -276,8 +297,21 @@ def derive_rng(seed, *keys):
     Returns:
         np.random.Generator
     """
-    return np.random.default_rng(
-        np.random.SeedSequence([_key_int(seed)] + [_key_int(k) for k in keys]))
+    words = []
+    for k in (seed, ) + keys:
+        v = _key_int(k)
+        if v < 1 << 32:
+            words.append(v)
+            continue
+        while v:
+            words.append(v & 0xFFFFFFFF)
+            v >>= 32
+    # The entropy as the uint32 words SeedSequence itself makes of a list of
+    # non-negative ints (each int's words, least significant first; 0 is one
+    # word): the same generator, without SeedSequence's conversion of each
+    # int in Python (a third of the call).
+    return np.random.Generator(np.random.PCG64(
+        np.random.SeedSequence(np.array(words, np.uint32))))
 
 
 def rgb2cam_matrix(weights):
@@ -308,7 +342,7 @@ def sample_params(rng, preset='default', **ranges):
         rgb2cam`` (3x3 nested list), ``k, shot, read, bits``; and
         ``tint, chroma_nr, black`` where the ranges set them.
     """
-    r = resolve_ranges(preset, **ranges)
+    r = _resolved(preset, ranges)
     gamma = rng.uniform(*r['gamma_range'])
     weights = rng.uniform(1e-8, 1e8, size=4)  # Brooks et al.'s random_ccm
     rgb2cam = rgb2cam_matrix(weights)
@@ -790,10 +824,16 @@ def _cached(key, make):
 
 def _input_lut(gamma):
     """uint8 -> linear float32 (256,): inverse tone map, then ``x ** gamma``."""
-    def make():
-        v = np.arange(256, dtype=np.float64) / 255.0
-        return (np.maximum(inverse_tonemap(v), 1e-8) ** gamma).astype(np.float32)
-    return _cached(('in', gamma), make)
+    return _cached(('in', gamma), lambda: (_tonemapped_levels() ** gamma).astype(np.float32))
+
+
+@functools.lru_cache(maxsize=1)
+def _tonemapped_levels():
+    """``max(inverse_tonemap(v / 255), 1e-8)`` of the 256 levels, float64,
+    made once (read-only)."""
+    v = np.maximum(inverse_tonemap(np.arange(256, dtype=np.float64) / 255.0), 1e-8)
+    v.setflags(write=False)
+    return v
 
 
 _OUT_BITS = 16
@@ -833,6 +873,13 @@ def _output_lut(gamma):
         cv2.exp(t, t)
         return cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)  # rounds, saturates
     return _cached(('out', gamma), make)
+
+
+def _lookup16(lut, idx, out=None):
+    """``lut[idx]`` of a 2**16-entry LUT and uint16 indices. Every uint16
+    is an index of the LUT, so numpy's 'wrap' mode (a fifth faster than
+    'clip', which 'raise' also pays with a copy of ``out``) never wraps."""
+    return np.take(lut, idx, mode='wrap', out=out)
 
 
 def _index_map(black):
@@ -947,14 +994,14 @@ def _chain_constants(params, channel_order):
     order (the matrices are permuted, not the pixels)."""
     rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
     gains = _gains(params)
-    inv = 1.0 / gains
     k = float(params['k'])
     tint = np.asarray(params.get('tint', (1.0, 1.0, 1.0)), dtype=np.float64)
     luma = LUMA709
     if channel_order == 'bgr':
-        p = np.eye(3)[::-1]
-        rgb2cam, gains, inv = p @ rgb2cam @ p, gains[::-1], inv[::-1]
-        tint, luma = tint[::-1], luma[::-1]
+        # both axes reversed: the values of p @ rgb2cam @ p, p the reversal
+        rgb2cam = np.ascontiguousarray(rgb2cam[::-1, ::-1])
+        gains, tint, luma = gains[::-1], tint[::-1], luma[::-1]
+    inv = 1.0 / gains
     nr = int(params.get('chroma_nr', 0))
     levels = float(2 ** int(params['bits']) - 1)
     # The camera image's gray is w . lin with w the column means of rgb2cam
@@ -984,9 +1031,10 @@ def _chain_constants(params, channel_order):
     # with the black point (the fused uint8 path, levels <= 2**16 - 1): one
     # affine 3x4 matrix.
     scale, offset = _index_map(c['black'])
-    m2_u16 = np.concatenate([process * (scale / levels), np.full((3, 1), offset)], 1)
-    c.update(m2=process.astype(np.float32), cam2rgb=cam2rgb,
-             m2_u16=m2_u16.astype(np.float32))
+    m2_u16 = np.empty((3, 4), np.float32)
+    m2_u16[:, :3] = process * (scale / levels)
+    m2_u16[:, 3] = offset
+    c.update(m2=process.astype(np.float32), cam2rgb=cam2rgb, m2_u16=m2_u16)
     return c
 
 
@@ -1043,7 +1091,7 @@ def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
             f = cv2.transform(block, m, dst=_scratch('x', block.shape, np.float32))
             idx = cv2.addWeighted(f, 1.0, f, 0.0, 0.0, dtype=cv2.CV_16U,  # rounds, saturates
                                   dst=_scratch('q', block.shape, np.uint16))
-            np.take(lut, idx, mode='clip', out=out[r:r + rows])
+            _lookup16(lut, idx, out[r:r + rows])
         return out
     return _output_curve(cv2.transform(t, from_ycc), dtype, gamma_out, black)
 
@@ -1066,23 +1114,31 @@ def _unprocess(img, c):
         None.
     """
     gamma = c['gamma']
+    w = img.shape[1]
     if img.dtype == np.uint8:
         lut = _input_lut(gamma)
         lin = cv2.LUT(img, lut, dst=_scratch('lin', img.shape, np.float32))
-        maybe = img.max() >= np.searchsorted(lut, c['bound'])
+        # the rows holding a level that can pass the inflection point
+        level = int(np.searchsorted(lut, c['bound']))
+        flat = _flat(img)
+        bright = 0 if level > 255 else cv2.minMaxLoc(flat)[1] >= level
+        if bright:
+            rows = np.flatnonzero(cv2.reduce(flat, 1, cv2.REDUCE_MAX) >= level)
+            r0, r1 = int(rows[0]), int(rows[-1]) + 1
     else:
         lin = np.maximum(inverse_tonemap(img), 1e-8).astype(np.float32)
         cv2.pow(lin, gamma, dst=lin)
-        maybe = True
+        bright, r0, r1 = True, 0, img.shape[0]
     x = cv2.transform(lin, c['m1'], dst=_scratch('x', img.shape, np.float32))
-    if not maybe:
+    if not bright:
         return x, None
-    gray = cv2.transform(lin, c['gray_w'])
+    gray = cv2.transform(lin[r0:r1], c['gray_w'])
     idx = np.flatnonzero(gray > _INFLECTION)
     if not len(idx):
         return x, None
     # The gain moves towards 1 in the highlights.
     m = _highlight_mask(gray.reshape(-1)[idx].astype(np.float64))[:, None]
+    idx += r0 * w
     cam = lin.reshape(-1, 3)[idx].astype(np.float64) @ c['rgb2cam'].T
     eff = np.maximum(m + (1.0 - m) * c['inv'], c['inv'])
     x.reshape(-1, 3)[idx] = (c['k'] * cam * eff).astype(np.float32)
@@ -1134,7 +1190,8 @@ def _process_to_index(x, c, hi):
     levels = c['levels']
     q = cv2.addWeighted(x, levels, x, 0.0, 0.0, dtype=cv2.CV_16U,
                         dst=_scratch('q', x.shape, np.uint16))
-    cv2.min(_flat(q), levels, dst=_flat(q))
+    if levels < _U16_MAX:  # 16 bits: the saturation is the clip
+        cv2.min(_flat(q), levels, dst=_flat(q))
     idx = cv2.transform(q, c['m2_u16'], dst=_scratch('idx', x.shape, np.uint16))
     if hi is not None:
         rows, hi_inv = hi
@@ -1151,7 +1208,7 @@ def _output_curve(x, dtype, gamma, black):
     if dtype == np.uint8:
         scale, offset = _index_map(black)
         idx = cv2.addWeighted(x, scale, x, 0.0, offset, dtype=cv2.CV_16U)
-        return np.take(_output_lut(gamma), idx, mode='clip')
+        return _lookup16(_output_lut(gamma), idx)
     if black:
         np.multiply(np.subtract(x, black, out=x), 1.0 / (1.0 - black), out=x)
     np.clip(x, 0.0, 1.0, out=x)
@@ -1174,7 +1231,7 @@ def _apply_block(img, c, rng, out=None):
     if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
         idx = _process_to_index(x, c, hi)
         # idx < 2**16: no bounds pass needed
-        return np.take(_output_lut(c['gamma']), idx, mode='clip', out=out)
+        return _lookup16(_output_lut(c['gamma']), idx, out)
     return _output_curve(_process(_quantise(x, c['levels'], 0.0), c, hi), img.dtype,
                          c['gamma'], c['black'])
 

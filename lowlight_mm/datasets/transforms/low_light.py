@@ -145,8 +145,10 @@ class RandomLowLight(BaseTransform):
         img_key, inst = sample_key(results)
         forced = results.get('lowlight')
         if forced is None:
-            fire = isp.derive_rng(self.seed, img_key, inst, 'prob').random() \
-                < self.prob
+            # a draw in [0, 1) is always below 1 and never below 0: no
+            # generator needed at either end
+            fire = self.prob >= 1.0 or (self.prob > 0.0 and isp.derive_rng(
+                self.seed, img_key, inst, 'prob').random() < self.prob)
         else:
             fire = bool(forced)
         if not fire:
