@@ -87,27 +87,65 @@ def test_resolve_config_finds_package_configs():
 
 
 # ---------------------------------------------------------------------------
-# pose: batched across frames == mmpose's inference_topdown per frame
+# pose: batched across frames == mmpose's inference_topdown per frame, on the
+# zoo's trained M_b, whose joints sit on the rendered figure's (a random model's
+# all sit at the box centre, so comparing them would check the centre only)
 # ---------------------------------------------------------------------------
-def test_batched_pose_equals_inference_topdown(pose, toy):
-    from mmpose.apis import inference_topdown
+@pytest.fixture(scope='module')
+def zoo_pose_model():
+    from mmpose.apis import init_model
+    from helpers import ZOO_M_B
+    return init_model(*ZOO_M_B, device='cpu')
+
+
+def _toy_boxes(toy):
     xywh = toy.boxes.transpose(1, 0, 2)                    # (T, P, 4)
     xyxy = np.concatenate([xywh[..., :2], xywh[..., :2] + xywh[..., 2:]], -1)
     boxes = [np.concatenate([b, np.full((len(b), 1), 0.9, np.float32)], 1) for b in xyxy]
     boxes[3] = boxes[3][:1]                                 # frames with 1 and 0 persons
     boxes[4] = boxes[4][:0]
+    return boxes
+
+
+@pytest.mark.parametrize('flip', [False, True], ids=['flip-off', 'flip-on'])
+@pytest.mark.parametrize('lean', [True, False], ids=['lean', 'mmpose-pipeline'])
+def test_batched_pose_equals_inference_topdown(zoo_pose_model, toy, lean, flip):
+    """BatchTopdownPose, on its lean numpy path and on mmpose's pipeline, against
+    mmpose's ``inference_topdown`` per frame, with the flip test off and on.
+
+    Tolerance: the lean path warps with the same ``cv2.warpAffine`` matrix and runs
+    the same torch network, so what differs is float32 rounding in the numpy
+    normalisation and decoding: measured <= 5e-5 px (mmpose's own pipeline,
+    batched differently: <= 1.4e-5 px) and <= 1.2e-7 in score. 1e-3 px is 20x that,
+    and about 1/800 of this model's own error against the rendered joints (~0.8 px
+    median): a wrong affine (a pixel of shift), a flip without the left/right swap
+    or without mmpose's shift_coords, or persons handed back to the wrong box all
+    move joints by a pixel or more.
+    """
+    from mmpose.apis import inference_topdown
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    pose = BatchTopdownPose(zoo_pose_model, batch_size=3, lean=lean, flip_test=flip)
+    assert pose.path == (f"{'lean numpy' if lean else 'mmpose pipeline'}, torch, "
+                         f"flip {'on' if flip else 'off'}")
+    boxes = _toy_boxes(toy)
     # batch_size 3 with 2 persons a frame: batches straddle frames
     preds = pose(toy.frames, boxes)
     assert [len(p) for p in preds] == [2, 2, 2, 1, 0, 2]
-    for img, b, p in zip(toy.frames, boxes, preds):
+    for t, (img, b, p) in enumerate(zip(toy.frames, boxes, preds)):
         if not len(b):
             assert p.keypoints.shape == (0, 17, 2)
             continue
         ref = inference_topdown(pose.model, img, b[:, :4], bbox_format='xyxy')
         kp = np.concatenate([r.pred_instances.keypoints for r in ref])
         sc = np.concatenate([r.pred_instances.keypoint_scores for r in ref])
-        np.testing.assert_allclose(p.keypoints, kp, rtol=1e-4, atol=1e-3)
-        np.testing.assert_allclose(p.keypoint_scores, sc, rtol=1e-4, atol=1e-5)
+        # the reference itself is a trained model's: joints on the rendered figure's
+        # and spread over the person, not at the box centre
+        height = (b[:, 3] - b[:, 1])[:, None]
+        truth = toy.keypoints[:len(b), t]
+        assert np.median(np.linalg.norm(kp - truth, axis=-1) / height) < 0.03
+        assert (kp.std(1).mean(-1) > 0.15 * height[:, 0]).all()
+        np.testing.assert_allclose(p.keypoints, kp, rtol=0, atol=1e-3)
+        np.testing.assert_allclose(p.keypoint_scores, sc, rtol=0, atol=1e-5)
         np.testing.assert_array_equal(p.bboxes, b[:, :4])
         np.testing.assert_array_equal(p.bbox_scores, b[:, 4])
 
