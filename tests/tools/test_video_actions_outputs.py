@@ -14,7 +14,9 @@ import sys
 import pytest
 
 from helpers import ROOT, ZOO_M_B, ZOO_STGCN, load_tool
+from lowlight_mm.apis.video_job import SourceFrames, StopSignals, run_video_actions
 from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
+from lowlight_mm.utils.cli import cli_main
 
 POSE_CFG, POSE_CKPT = ZOO_M_B
 ACT_CFG, ACT_CKPT = ZOO_STGCN
@@ -60,7 +62,7 @@ def test_a_run_failing_midway_leaves_every_previous_output(va, tmp_path, monkeyp
     video.write_bytes(b'previous video')
     cm.mkdir()
     (cm / 'costmap_000000.yaml').write_text('previous map\n')
-    real = tool._Frames.__iter__
+    real = SourceFrames.__iter__
 
     def failing(self):
         for i, fr in enumerate(real(self)):
@@ -68,7 +70,7 @@ def test_a_run_failing_midway_leaves_every_previous_output(va, tmp_path, monkeyp
                 raise RuntimeError('disk on fire')
             yield fr
 
-    monkeypatch.setattr(tool._Frames, '__iter__', failing)
+    monkeypatch.setattr(SourceFrames, '__iter__', failing)
     with pytest.raises(RuntimeError, match='disk on fire'):
         tool.main(_args(va, '--out-jsonl', str(ev), '--out-video', str(video), '--costmap',
                         str(cm), '--costmap-every', '2', '--ros2-bag', str(tmp_path / 'b.mcap'),
@@ -95,8 +97,9 @@ import os, signal, sys
 sys.path.insert(0, {tests!r})
 from helpers import load_tool
 import lowlight_mm.apis.outputs as outputs
+from lowlight_mm.apis.video_job import SourceFrames
 tool = load_tool('demo/video_actions.py')
-real_iter, real_draw, drawn = tool._Frames.__iter__, outputs.draw_event, []
+real_iter, real_draw, drawn = SourceFrames.__iter__, outputs.draw_event, []
 def term():
     os.kill(os.getpid(), signal.SIGTERM)  # a service manager stops the run
 def reading(self):
@@ -110,7 +113,7 @@ def drawing(image, event):
         term()  # while an event is written: its line is out, its video frame not yet
     return real_draw(image, event)
 if {where!r} == 'reading':
-    tool._Frames.__iter__ = reading
+    SourceFrames.__iter__ = reading
 else:
     outputs.draw_event = drawing
 sys.exit(tool.main({args!r}))
@@ -143,8 +146,8 @@ def test_sigterm_still_moves_what_was_written_into_place(va, tmp_path, where):
     assert (tmp_path / 'b.mcap').stat().st_size > 0 and _temps(tmp_path) == []
 
 
-def test_a_stop_signal_inside_a_write_waits_for_its_end(va):
-    stop, done = va['tool']._Stop(), []
+def test_a_stop_signal_inside_a_write_waits_for_its_end():
+    stop, done = StopSignals(), []
     with pytest.raises(KeyboardInterrupt):
         with stop.hold():
             stop.handler(15, None)  # SIGTERM mid-write: kept, not raised
@@ -157,10 +160,13 @@ def test_a_stop_signal_inside_a_write_waits_for_its_end(va):
 
 
 # -- output locations checked before any work, one line, exit 2 ---------------------------
-def _no_work(monkeypatch, tool, name):
+def _building_nothing(tool):
+    """The tool's main (its argparse, then run_video_actions, one line on a bad input) with a
+    ``build`` that fails the test if it is called: no model may be built before the checks."""
     def boom(*a, **k):
         raise AssertionError('work started before the output location was checked')
-    monkeypatch.setattr(tool, name, boom)
+    return cli_main(lambda argv: run_video_actions(tool.parse_args(argv), build=boom),
+                    prog='video_actions')
 
 
 def test_video_actions_makes_a_missing_output_folder(va, tmp_path, capsys):
@@ -172,23 +178,21 @@ def test_video_actions_makes_a_missing_output_folder(va, tmp_path, capsys):
 @pytest.mark.parametrize('option', ['--out-jsonl', '--out-video', '--costmap', '--ros2-bag'])
 @pytest.mark.parametrize('where', ['proc', 'under_a_file'])
 def test_video_actions_refuses_an_unwritable_output_before_any_model(va, tmp_path, capsys,
-                                                                      monkeypatch, option, where):
+                                                                      option, where):
     (tmp_path / 'afile').write_text('x')
     base = '/proc' if where == 'proc' else str(tmp_path / 'afile')
     name = {'--out-jsonl': 'e.jsonl', '--out-video': 'v.avi', '--costmap': 'cm',
             '--ros2-bag': 'b.mcap'}[option]
-    tool = va['tool']
-    _no_work(monkeypatch, tool, '_build_stream')
-    assert tool.main(_args(va, option, osp.join(base, name), *CAM)) == 2
+    assert _building_nothing(va['tool'])(_args(va, option, osp.join(base, name), *CAM)) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith('video_actions: error: ') and option in err[0]
     assert base in err[0]
 
 
-def test_video_actions_refuses_an_existing_bag_folder_before_any_model(va, tmp_path, capsys,
-                                                                        monkeypatch):
+def test_video_actions_refuses_an_existing_bag_folder_before_any_model(va, tmp_path, capsys):
     (tmp_path / 'bag').mkdir()
-    tool = va['tool']
-    _no_work(monkeypatch, tool, '_build_stream')
-    assert tool.main(_args(va, '--ros2-bag', str(tmp_path / 'bag'), *CAM)) == 2
+    main = _building_nothing(va['tool'])
+    assert main(_args(va, '--ros2-bag', str(tmp_path / 'bag'), *CAM)) == 2
     assert 'must not exist yet' in capsys.readouterr().err
+    with pytest.raises(AssertionError, match='work started'):  # a new bag: past the checks
+        main(_args(va, '--ros2-bag', str(tmp_path / 'new.mcap'), *CAM))
