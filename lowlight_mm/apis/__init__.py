@@ -3,9 +3,10 @@
 * :mod:`.inference`: frames from videos, folders, cameras or arrays; any mmdet
   person detector and any top-down MMPose model, persons batched.
 * :mod:`.boxes`: precomputed person boxes (the ``--boxes`` JSON).
-* :mod:`.extract`: videos to pose files, resumably (``extract_poses.py``), with
-  :mod:`.extract_inputs` (which videos, their labels), :mod:`.fingerprint`
-  and :mod:`.alphapose_writer` (the per-video results records).
+* :mod:`.extract`: videos to pose files, resumably (``extract_poses.py``, whose
+  run is :mod:`.extract_job`), with :mod:`.extract_inputs` (which videos, their
+  labels), :mod:`.fingerprint` and :mod:`.alphapose_writer` (the per-video
+  results records).
 * :mod:`.stream`: online recognition (:class:`ActionStream`), frames to actions.
 * :mod:`.lean` and :mod:`.backends`: the numpy pre/post-processing path and
   its torch / ONNX Runtime back-ends.

@@ -407,3 +407,51 @@ def test_extraction_outputs_of_a_pkl_a_folder_and_a_shard():
         False, 'results', None, 'manifest.shard-0-of-2.json')
     with pytest.raises(ExtractInputError, match='--work-dir is for --out'):
         extraction_outputs('results', 'w')
+
+
+def _extract_args(tmp_path, **over):
+    """extract_poses.py's namespace: boxes, a pose config and checkpoint that exist."""
+    import argparse
+    for name in ('boxes.json', 'pose.py', 'pose.pth'):
+        (tmp_path / name).write_text('{}')
+    args = dict(boxes=str(tmp_path / 'boxes.json'), det_config=None, det_checkpoint=None,
+                det_batch_size=1, pose_batch_size=64, chunk=32, num_person=2, max_persons=None,
+                pose_config=str(tmp_path / 'pose.py'), pose_checkpoint=str(tmp_path / 'pose.pth'),
+                labels=None, out=str(tmp_path / 'ann.pkl'), work_dir=None)
+    args.update(over)
+    return argparse.Namespace(**args)
+
+
+@pytest.mark.parametrize('over, says', [
+    (dict(det_config='mmdet::rtmdet/x.py'), 'give --boxes, or --det-config and --det-checkpoint'),
+    (dict(boxes=None, det_config='mmdet::rtmdet/x.py'), '--det-config needs --det-checkpoint'),
+    (dict(chunk=0), '--chunk must be >= 1, got 0'),
+    (dict(max_persons=0), '--max-persons must be >= 1, got 0'),
+    (dict(labels='no_labels.txt'), '--labels no_labels.txt: no such file'),
+    (dict(boxes=None, det_config='det.py', det_checkpoint='pose.pth'),
+     '--det-config det.py: no such file'),
+])
+def test_extract_poses_check_args_refuses_by_option(tmp_path, over, says):
+    from lowlight_mm.apis.extract_job import check_args
+    from lowlight_mm.utils.cli import CLIError
+    args = _extract_args(tmp_path, **over)
+    if args.det_checkpoint:
+        args.det_checkpoint = str(tmp_path / args.det_checkpoint)
+    with pytest.raises(CLIError) as e:
+        check_args(args)
+    assert str(e.value) == says
+
+
+def test_extract_poses_check_args_checks_the_pkl_and_its_work_dir(tmp_path):
+    from lowlight_mm.apis.extract_job import check_args
+    from lowlight_mm.utils.cli import CLIError
+    check_args(_extract_args(tmp_path))  # all good: nothing raised, nothing made
+    assert not (tmp_path / 'ann_poses').exists() and not (tmp_path / 'ann.pkl').exists()
+    (tmp_path / 'a_file').write_text('')
+    for out, work_dir, names in ((str(tmp_path / 'a_file' / 'x.pkl'), None, '--out'),
+                                 (str(tmp_path / 'ann.pkl'), str(tmp_path / 'a_file' / 'w'),
+                                  '--work-dir'),
+                                 (str(tmp_path / 'a_file' / 'results'), None, '--out')):
+        with pytest.raises(CLIError) as e:
+            check_args(_extract_args(tmp_path, out=out, work_dir=work_dir))
+        assert str(e.value).startswith(names), (out, work_dir, str(e.value))
