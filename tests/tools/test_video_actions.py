@@ -1,14 +1,18 @@
-"""tools/demo/video_actions.py: JSONL events, annotated video, costmaps, a clean Ctrl-C."""
+"""tools/demo/video_actions.py: JSONL events, annotated video, costmaps, a clean Ctrl-C.
+
+The pose and action models are the zoo's trained ones (checkpoints/: the toy FastPose M_b and
+the toy ST-GCN), so the keypoints sit on the rendered figures and are checked against them."""
 import json
 import os.path as osp
 
 import cv2
 import pytest
 
-from helpers import load_tool
+from helpers import ZOO_M_B, ZOO_STGCN, load_tool
 from lowlight_mm.testing.videos import ToyActor, boxes_records, write_toy_video
-from toy_models import (TOY_ACTION_CONFIG, TOY_POSE_CONFIG, save_random_action_checkpoint,
-                        save_random_pose_checkpoint)
+
+POSE_CFG, POSE_CKPT = ZOO_M_B
+ACT_CFG, ACT_CKPT = ZOO_STGCN
 
 
 @pytest.fixture(scope='module')
@@ -19,15 +23,13 @@ def setup(tmp_path_factory):
                           12, seed=8)
     (d / 'boxes.json').write_text(json.dumps(boxes_records('clip', toy.boxes)))
     return dict(dir=d, video=str(d / 'clip.avi'), boxes=str(d / 'boxes.json'), toy=toy,
-                pose=save_random_pose_checkpoint(d / 'pose.pth'),
-                act=save_random_action_checkpoint(d / 'act.pth'), tool=load_tool(
-                    'demo/video_actions.py'))
+                tool=load_tool('demo/video_actions.py'))
 
 
 def _args(s, *extra):
-    return [s['video'], '--boxes', s['boxes'], '--pose-config', TOY_POSE_CONFIG,
-            '--pose-checkpoint', s['pose'], '--action-config', TOY_ACTION_CONFIG,
-            '--action-checkpoint', s['act'], '--labels', 'toy', '--window', '8',
+    return [s['video'], '--boxes', s['boxes'], '--pose-config', POSE_CFG,
+            '--pose-checkpoint', POSE_CKPT, '--action-config', ACT_CFG,
+            '--action-checkpoint', ACT_CKPT, '--labels', 'toy', '--window', '8',
             '--stride', '4', '--print-every', '0', *extra]
 
 
@@ -119,8 +121,7 @@ def test_jsonl_video_and_costmap(setup, tmp_path, capsys):
         b = xywh[:, index]
         return np.concatenate([b[:, :2], b[:, :2] + b[:, 2:], np.ones((len(b), 1))], 1)
 
-    ref = list(ActionStream(None, (TOY_POSE_CONFIG, setup['pose']),
-                            (TOY_ACTION_CONFIG, setup['act']), labels=ACTIONS,
+    ref = list(ActionStream(None, (POSE_CFG, POSE_CKPT), (ACT_CFG, ACT_CKPT), labels=ACTIONS,
                             schedule=dict(det_every=1, merge_iou=None), boxes_hook=truth,
                             recognition=dict(window=8, stride=4),
                             build=dict(backend='onnxruntime'))(setup['video']))
@@ -136,6 +137,20 @@ def test_jsonl_video_and_costmap(setup, tmp_path, capsys):
             if a['action'] is not None:
                 assert a['action_prob'] == pytest.approx(b['action_prob'], abs=1e-4)
     assert sum(len(e['tracks']) for e in events) == 24   # both actors on every frame
+
+    # the joints are on the rendered figures: each track's 17 joints against the rendered
+    # joints of the figure whose box it holds, mean distance over the box height; a pose
+    # at the box centre (an untrained model's) is a third of the box height off or more
+    err, centre_err = [], []
+    for e in events:
+        for t in e['tracks']:
+            x1, y1, x2, y2 = t['bbox']
+            who = int(np.argmin(np.abs(xywh[:, e['frame'], :2] - [x1, y1]).sum(1)))
+            true_kp, h = setup['toy'].keypoints[who, e['frame']], y2 - y1
+            err.append(np.linalg.norm(np.asarray(t['keypoints']) - true_kp, axis=1).mean() / h)
+            centre_err.append(np.linalg.norm(true_kp - [(x1 + x2) / 2, (y1 + y2) / 2],
+                                             axis=1).mean() / h)
+    assert max(err) < 0.05 and min(centre_err) > 0.25   # measured: 0.016 max, 0.31 min
 
     # the video: 12 frames at the source's size; frame 8 is the event drawn on source frame 8
     src, cap = cv2.VideoCapture(setup['video']), cv2.VideoCapture(str(video))
@@ -173,7 +188,10 @@ def test_jsonl_video_and_costmap(setup, tmp_path, capsys):
         # the lethal core (254, occupancy 100): exactly the cells whose centre is within
         # each person's lethal radius of the action and its probability
         core = np.any(d <= prof[:, 4, None, None], 0)
-        assert core.sum() > 0 and np.array_equal(occ == 100, core), frame
+        assert np.array_equal(occ == 100, core), frame
+        # none only where every action there has none ('drink' at p >= 0.6: frames 5, 10)
+        assert core.sum() > 0 or prof[:, 4].max() == 0, frame
+        assert frame != 0 or core.sum() > 0   # frame 0: both 'unknown', 0.3 m
         # the graded margin: at least the Gaussian of the action's amplitude and its
         # smallest variance (walking only stretches the front), taken one cell diagonal
         # farther, as ROS's sampling may put the bump up to a cell off the cell centres
@@ -219,7 +237,7 @@ def test_jsonl_is_whole_after_ctrl_c(setup, tmp_path, capsys, monkeypatch):
 def test_bad_input_is_one_line(setup, tmp_path, capsys):
     tool = setup['tool']
     assert tool.main([str(tmp_path / 'none.mp4'), '--boxes', setup['boxes'], '--pose-config',
-                      TOY_POSE_CONFIG, '--pose-checkpoint', setup['pose']]) == 2
+                      POSE_CFG, '--pose-checkpoint', POSE_CKPT]) == 2
     err = capsys.readouterr().err
     assert 'none.mp4: no such video' in err and len(err.strip().splitlines()) == 1
     assert tool.main(_args(setup, '--video-id', 'other')) == 2
@@ -242,8 +260,8 @@ def test_output_video_keeps_the_source_rate_and_says_what_runs(setup, tmp_path, 
     cap.release()
     assert 'output video 12.5 fps (container)' in out
     assert 'pose lean numpy, onnxruntime, flip off; threads 2' in out
-    # the toy config has no filter: the threshold given is added, and the line says so
-    assert 'keypoint filter: threshold 0.4 (given), added after PreNormalize2D' in out
+    # the zoo ST-GCN's config filters at 0.0: the threshold given replaces it, the line says so
+    assert "keypoint filter: threshold 0.4 (given), replacing the config's 0.0" in out
 
 
 def test_unwritable_video_and_costmap_without_camera_are_errors(setup, tmp_path, capsys):
@@ -326,7 +344,7 @@ def test_int8_pose_beside_a_float_detector(setup, tmp_path, capsys):
     from toy_models import RTMDET_TINY, save_random_rtmdet_checkpoint
     det = save_random_rtmdet_checkpoint(tmp_path / 'det.pth')
     args = [setup['video'], '--det-config', RTMDET_TINY, '--det-checkpoint', det,
-            '--pose-config', TOY_POSE_CONFIG, '--pose-checkpoint', setup['pose'],
+            '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
             '--max-frames', '2', '--print-every', '0',
             '--backend', 'onnxruntime-int8', '--det-backend', 'onnxruntime']
     assert setup['tool'].main(args) == 0
