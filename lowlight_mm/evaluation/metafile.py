@@ -22,6 +22,7 @@ checkpoint's sha256 and training meta): no number is typed by hand.
 from the metafiles.
 """
 import copy
+import json
 import math
 import os.path as osp
 import warnings
@@ -33,7 +34,7 @@ from ..utils.json_files import read_json
 from .model_facts import checkpoint_facts, config_metadata
 
 __all__ = ['TASKS', 'read_metrics', 'results_from_metrics', 'update_model_entry',
-           'load_metafile', 'dump_metafile', 'load_index', 'repo_root_of']
+           'parse_paper_results', 'load_metafile', 'dump_metafile', 'load_index', 'repo_root_of']
 
 #: OpenMMLab's task names, by the config's default_scope.
 TASKS = {'mmpose': 'Body 2D Keypoint', 'mmaction': 'Skeleton-based Action Recognition'}
@@ -207,6 +208,24 @@ def _override_metadata(md, old, training_data, training_resources, extra_metadat
     elif (old or {}).get('Metadata', {}).get('Training Resources'):
         md['Training Resources'] = old['Metadata']['Training Resources']
     md.update(extra_metadata or {})
+
+
+def parse_paper_results(text, option='--paper-results'):
+    """``Paper Results`` given as JSON text: a list of ``{Task, Dataset, Metrics,
+    Source}`` objects (``Source`` optional).
+
+    Raises:
+        InputError: ``<option>: not JSON (...)``, or not such a list.
+    """
+    try:
+        paper = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f'{option}: not JSON ({e})') from None
+    if not isinstance(paper, list) or not all(
+            isinstance(r, dict) and {'Task', 'Dataset', 'Metrics'} <= set(r) for r in paper):
+        raise InputError(f'{option}: expected a JSON list of '
+                         '{"Task", "Dataset", "Metrics", "Source"} objects')
+    return paper
 
 
 def update_model_entry(metafile, name, config, metrics_json=None, checkpoint=None, *,

@@ -3,15 +3,18 @@
 Both are generated (``tools/misc/update_metafile.py --render``), never edited:
 :func:`render_readme_block` gives the block between :data:`MARK_START` and
 :data:`MARK_END`, which :func:`replace_block` puts into README's text;
-:func:`render_model_zoo` the whole page. Measured Results and the paper's
-figures (``Paper Results``) stand in separate columns.
+:func:`render_model_zoo` the whole page; :func:`render_zoo_files` writes (or
+checks) both files. Measured Results and the paper's figures (``Paper
+Results``) stand in separate columns.
 """
 import os.path as osp
 
+from ..fileio import atomic_write_text
+from ..utils.cli import InputError
 from .metafile import load_index
 
-__all__ = ['render_readme_block', 'render_model_zoo', 'replace_block', 'MARK_START',
-           'MARK_END']
+__all__ = ['render_readme_block', 'render_model_zoo', 'replace_block', 'render_zoo_files',
+           'MARK_START', 'MARK_END']
 
 MARK_START = '<!-- model-zoo:start -->'
 MARK_END = '<!-- model-zoo:end -->'
@@ -149,3 +152,40 @@ def replace_block(text, block):
     if i < 0 or j < i:
         raise ValueError(f'no {MARK_START} ... {MARK_END} block')
     return text[:i] + block + text[j + len(MARK_END):]
+
+
+def render_zoo_files(index_path, readme, zoo_doc, write=True):
+    """Render ``docs/model_zoo.md`` and README's block from ``index_path``, and write
+    the files whose text differs (``write=False``: only say which).
+
+    A README without the markers is left alone (a note says so).
+
+    Returns:
+        tuple: ``(stale, block, notes)``: the paths whose text differed from the
+        rendering (written unless ``write`` is False), README's block, and notes.
+
+    Raises:
+        InputError: ``index_path`` does not exist.
+    """
+    if not osp.isfile(index_path):
+        raise InputError(f'{index_path}: no such model index')
+    block = render_readme_block(index_path)
+    wanted, notes = {zoo_doc: render_model_zoo(index_path) + '\n'}, []
+    if osp.isfile(readme):
+        with open(readme) as f:
+            text = f.read()
+        try:
+            wanted[readme] = replace_block(text, block)
+        except ValueError:
+            notes.append(f'{readme}: no model-zoo markers; block not written there')
+    stale = []
+    for path, text in wanted.items():
+        if osp.isfile(path):
+            with open(path) as f:
+                if f.read() == text:
+                    continue
+        stale.append(path)
+    if write:
+        for path in stale:
+            atomic_write_text(path, wanted[path])
+    return stale, block, notes

@@ -292,3 +292,42 @@ def test_test_pipeline_and_training_data_through_dataset_wrappers():
         dict(type='B', ann_file='b.pkl', mode='val'), dict()])
     assert facts._dataset_names(train) == "A d/a.json + B b.pkl (mode='val')"
     assert facts._dataset_names(dict(type='ConcatDataset', datasets=[dict()])) is None
+
+
+def test_paper_results_text_is_checked():
+    rows = [{'Task': 'T', 'Dataset': 'ARID-5', 'Metrics': {'Top 1': 42.63}, 'Source': 's'}]
+    assert mf.parse_paper_results(json.dumps(rows)) == rows
+    with pytest.raises(InputError, match=r'^--paper-results: not JSON \('):
+        mf.parse_paper_results('{"a"')
+    for bad in ('[1]', '{"Task": "T"}', '[{"Task": "T", "Dataset": "D"}]'):
+        with pytest.raises(InputError) as e:
+            mf.parse_paper_results(bad)
+        assert str(e.value) == ('--paper-results: expected a JSON list of '
+                                '{"Task", "Dataset", "Metrics", "Source"} objects')
+
+
+def test_render_zoo_files_writes_what_differs_and_checks_without_writing(tmp_path):
+    root = tmp_path / 'r'
+    (root / 'configs/pose').mkdir(parents=True)
+    data = dict(COLLECTIONS, Models=[{'Name': 'm', 'Config': 'configs/pose/m.py',
+                                      'In Collection': 'SimpleBaseline2D',
+                                      'Metadata': {'Training Data': 'toy'}}])
+    (root / 'configs/pose/metafile.yml').write_text(yaml.safe_dump(data))
+    index = str(root / 'model-index.yml')
+    (root / 'model-index.yml').write_text('Import:\n- configs/pose/metafile.yml\n')
+    readme, doc = root / 'README.md', root / 'model_zoo.md'
+    readme.write_text(f'top\n{zoo.MARK_START}\nold\n{zoo.MARK_END}\nend\n')
+    want_block = zoo.render_readme_block(index)
+    stale, block, notes = zoo.render_zoo_files(index, str(readme), str(doc), write=False)
+    assert (stale, block, notes) == ([str(doc), str(readme)], want_block, [])
+    assert not doc.exists() and '\nold\n' in readme.read_text()  # nothing written
+    assert zoo.render_zoo_files(index, str(readme), str(doc))[0] == [str(doc), str(readme)]
+    assert doc.read_text() == zoo.render_model_zoo(index) + '\n'
+    assert readme.read_text() == f'top\n{want_block}\nend\n'
+    assert zoo.render_zoo_files(index, str(readme), str(doc), write=False)[0] == []
+    readme.write_text('no markers\n')
+    stale, _, notes = zoo.render_zoo_files(index, str(readme), str(doc))
+    assert stale == [] and readme.read_text() == 'no markers\n'
+    assert notes == [f'{readme}: no model-zoo markers; block not written there']
+    with pytest.raises(InputError, match='no such model index'):
+        zoo.render_zoo_files(str(root / 'none.yml'), str(readme), str(doc))

@@ -17,11 +17,10 @@ from model-index.yml (``--render`` alone, or after an update):
 ``--check`` renders without writing and exits 1 if a file disagrees.
 """
 import argparse
-import json
 import os.path as osp
 import sys
 
-from lowlight_mm.utils.cli import CLIError, cli_main
+from lowlight_mm.utils.cli import cli_main
 
 ROOT = osp.dirname(osp.dirname(osp.dirname(osp.abspath(__file__))))
 
@@ -74,48 +73,13 @@ def parse_args(argv=None):
     return args
 
 
-def render(args):
-    """Render (or with --check compare); returns the list of stale files."""
-    from lowlight_mm.evaluation.model_zoo import (render_model_zoo, render_readme_block,
-                                                  replace_block)
-    from lowlight_mm.fileio import atomic_write_text
-    if not osp.isfile(args.index):
-        raise CLIError(f'{args.index}: no such model index')
-    block = render_readme_block(args.index)
-    wanted = {args.zoo_doc: render_model_zoo(args.index) + '\n'}
-    if osp.isfile(args.readme):
-        text = open(args.readme).read()
-        try:
-            wanted[args.readme] = replace_block(text, block)
-        except ValueError:
-            print(f'{args.readme}: no model-zoo markers; block not written there')
-    stale = [p for p, t in wanted.items() if not osp.isfile(p) or open(p).read() != t]
-    if not args.check:
-        for p in stale:
-            atomic_write_text(p, wanted[p])
-            print(f'wrote {p}')
-    if args.print_block:
-        print(block)
-    return stale
-
-
 @cli_main
 def main(argv=None):
     args = parse_args(argv)
     if args.metafile:
         import lowlight_mm  # noqa: F401  (registration, checkpoint allowlist)
-        from lowlight_mm.evaluation.metafile import update_model_entry
-        paper = None
-        if args.paper_results:
-            try:
-                paper = json.loads(args.paper_results)
-            except json.JSONDecodeError as e:
-                raise CLIError(f'--paper-results: not JSON ({e})') from None
-            if not isinstance(paper, list) or not all(
-                    isinstance(r, dict) and {'Task', 'Dataset', 'Metrics'} <= set(r)
-                    for r in paper):
-                raise CLIError('--paper-results: expected a JSON list of '
-                               '{"Task", "Dataset", "Metrics", "Source"} objects')
+        from lowlight_mm.evaluation.metafile import parse_paper_results, update_model_entry
+        paper = parse_paper_results(args.paper_results) if args.paper_results else None
         name = args.name or osp.splitext(osp.basename(args.config))[0]
         entry, notes = update_model_entry(
             args.metafile, name, args.config, args.metrics, args.checkpoint,
@@ -126,7 +90,16 @@ def main(argv=None):
         for n in notes:
             print(f'note: {n}')
     if args.render:
-        stale = render(args)
+        from lowlight_mm.evaluation.model_zoo import render_zoo_files
+        stale, block, notes = render_zoo_files(args.index, args.readme, args.zoo_doc,
+                                               write=not args.check)
+        for n in notes:
+            print(n)
+        if not args.check:
+            for p in stale:
+                print(f'wrote {p}')
+        if args.print_block:
+            print(block)
         if args.check and stale:
             print('stale (run tools/misc/update_metafile.py --render): ' + ', '.join(stale),
                   file=sys.stderr)
