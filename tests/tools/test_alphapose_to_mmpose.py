@@ -17,6 +17,7 @@ from mmengine.registry import DefaultScope, init_default_scope
 from mmpose.registry import MODELS
 
 import lowlight_mm  # noqa: F401
+from lowlight_mm.models.utils.alphapose_keys import convert_fastpose_checkpoint
 
 from helpers import ROOT, load_tool
 
@@ -238,7 +239,7 @@ def test_converts_fastpose_r18_and_reproduces_its_logits(tmp_path):
     sd = alphapose_fastpose_r18(seed=5)
     src, dst = tmp_path / 'fastpose_r18.pth', tmp_path / 'fastpose_r18_mmpose.pth'
     torch.save(sd, src)
-    arch = tool.convert(str(src), str(dst))
+    arch = convert_fastpose_checkpoint(str(src), str(dst))
     assert arch == dict(depth=18, num_keypoints=17, conv_dim=32, duc_channels=(256, 128))
     ckpt = torch.load(dst, map_location='cpu', weights_only=True)
     init_default_scope('mmpose')
@@ -261,7 +262,7 @@ def test_detects_halpe_and_wide_neck(tmp_path):
     sd = alphapose_fastpose_r50(num_joints=26, conv_dim=256, seed=3)
     src, dst = tmp_path / 'halpe.pth', tmp_path / 'halpe_mmpose.pth'
     torch.save(sd, src)
-    arch = tool.convert(str(src), str(dst))
+    arch = convert_fastpose_checkpoint(str(src), str(dst))
     assert arch == dict(depth=50, num_keypoints=26, conv_dim=256,
                         duc_channels=(1024, 1024))
     ckpt = torch.load(dst, map_location='cpu', weights_only=True)

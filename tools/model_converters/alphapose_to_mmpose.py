@@ -12,14 +12,10 @@ import argparse
 import os.path as osp
 import sys
 
-import torch
-
 import lowlight_mm  # noqa: F401  (compat: weights-only allowlist, registry)
-from lowlight_mm.checkpoint import verify_checkpoint_file
-from lowlight_mm.fileio import atomic_path, check_output_location
+from lowlight_mm.fileio import check_output_location
 from lowlight_mm.models.utils.alphapose_keys import (KEYPOINT_DATASETS,
-                                          AlphaPoseConversionError,
-                                          convert_fastpose_state_dict)
+                                                     convert_fastpose_checkpoint)
 from lowlight_mm.utils.cli import CLIError, cli_main
 
 
@@ -33,56 +29,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def _dataset_meta(num_keypoints: int) -> dict:
-    from mmpose.datasets.datasets.utils import parse_pose_metainfo
-    name = KEYPOINT_DATASETS[num_keypoints]
-    return parse_pose_metainfo(
-        dict(from_file=f'configs/_base_/datasets/{name}.py'))
-
-
-def _load_state_dict(path: str) -> dict:
-    # AlphaPose saves a bare state dict of tensors: weights-only is enough.
-    verify_checkpoint_file(path)  # a '-<sha8>.pth' name is checked before unpickling
-    try:
-        ckpt = torch.load(path, map_location='cpu', weights_only=True)
-    except Exception as e:  # a bad file fails with many exception types
-        first = (str(e).strip().splitlines() or [''])[0]
-        raise AlphaPoseConversionError(
-            f'cannot read as a torch checkpoint: {type(e).__name__}: '
-            f'{first}') from None
-    if isinstance(ckpt, dict) and isinstance(ckpt.get('state_dict'), dict):
-        ckpt = ckpt['state_dict']
-    if not isinstance(ckpt, dict):
-        raise AlphaPoseConversionError(
-            f'expected a dict of tensors, got a {type(ckpt).__name__}')
-    return ckpt
-
-
-def convert(src: str, dst: str, num_keypoints: int = None) -> dict:
-    """Convert ``src`` to ``dst``; returns the detected architecture.
-
-    Raises:
-        AlphaPoseConversionError: naming ``src`` and every problem found.
-    """
-    try:
-        state_dict = _load_state_dict(src)
-        converted, arch = convert_fastpose_state_dict(state_dict,
-                                                      num_keypoints)
-    except AlphaPoseConversionError as e:
-        raise AlphaPoseConversionError(f'{src}: {e}') from None
-    ckpt = dict(
-        state_dict=converted,
-        meta=dict(
-            dataset_meta=_dataset_meta(arch['num_keypoints']),
-            converted_from=dict(
-                source='AlphaPose FastPose', file=osp.basename(src),
-                **{k: (list(v) if isinstance(v, tuple) else v)
-                   for k, v in arch.items()})))
-    with atomic_path(dst) as tmp:
-        torch.save(ckpt, tmp)
-    return arch
-
-
 @cli_main
 def main(argv=None) -> int:
     """Entry point; 0 ok, 2 (one stderr line) for a bad checkpoint or path."""
@@ -91,7 +37,7 @@ def main(argv=None) -> int:
         raise CLIError(f'{args.src}: no such file')
     check_output_location(args.dst, 'dst', error=CLIError)  # before the checkpoint is read
     try:
-        arch = convert(args.src, args.dst, args.num_keypoints)
+        arch = convert_fastpose_checkpoint(args.src, args.dst, args.num_keypoints)
     except OSError as e:
         raise CLIError(f'{args.dst}: cannot write: {e}') from None
     print(f'converted FastPose-R{arch["depth"]} '

@@ -4,7 +4,10 @@ AlphaPose's ``FastPose`` names its parts ``preact`` (the SE-ResNet),
 ``suffle1`` (a parameter-free PixelShuffle), ``duc1``/``duc2`` and
 ``conv_out``. They map one to one onto ``backbone`` (:class:`FastPoseResNet`),
 ``neck`` (:class:`DUCNeck`) and ``head.final_layer`` (:class:`SIKRHead`).
+:func:`convert_fastpose_checkpoint` is the whole conversion of a file
+(``tools/model_converters/alphapose_to_mmpose.py``).
 """
+import os.path as osp
 import re
 from collections import OrderedDict
 from typing import Dict, List, Mapping, Tuple
@@ -12,13 +15,15 @@ from typing import Dict, List, Mapping, Tuple
 import torch
 from torch import Tensor
 
+from ...checkpoint import verify_checkpoint_file
+from ...fileio import atomic_path
 from ...utils.cli import InputError
 
 __all__ = [
     'KEYPOINT_DATASETS', 'AlphaPoseConversionError', 'detect_fastpose_arch',
     'alphapose_to_mmpose_key', 'mmpose_to_alphapose_key', 'fastpose_modules',
     'expected_mmpose_shapes',
-    'convert_fastpose_state_dict'
+    'convert_fastpose_state_dict', 'load_alphapose_state_dict', 'convert_fastpose_checkpoint'
 ]
 
 # Number of keypoints -> mmpose dataset config (under configs/_base_/datasets).
@@ -233,3 +238,65 @@ def convert_fastpose_state_dict(
             f'{len(problems)} problem(s) converting a FastPose-R'
             f'{arch["depth"]} (K={k}) checkpoint:\n  ' + '\n  '.join(problems))
     return OrderedDict((key, out[key]) for key in expected), arch
+
+
+def load_alphapose_state_dict(path: str) -> dict:
+    """The state dict of an AlphaPose checkpoint file (bare, or under ``state_dict``).
+
+    Raises:
+        AlphaPoseConversionError: the file is not a torch checkpoint, or not a dict.
+    """
+    # AlphaPose saves a bare state dict of tensors: weights-only is enough.
+    verify_checkpoint_file(path)  # a '-<sha8>.pth' name is checked before unpickling
+    try:
+        ckpt = torch.load(path, map_location='cpu', weights_only=True)
+    except Exception as e:  # a bad file fails with many exception types
+        first = (str(e).strip().splitlines() or [''])[0]
+        raise AlphaPoseConversionError(
+            f'cannot read as a torch checkpoint: {type(e).__name__}: '
+            f'{first}') from None
+    if isinstance(ckpt, dict) and isinstance(ckpt.get('state_dict'), dict):
+        ckpt = ckpt['state_dict']
+    if not isinstance(ckpt, dict):
+        raise AlphaPoseConversionError(
+            f'expected a dict of tensors, got a {type(ckpt).__name__}')
+    return ckpt
+
+
+def _dataset_meta(num_keypoints: int) -> dict:
+    from mmpose.datasets.datasets.utils import parse_pose_metainfo
+    name = KEYPOINT_DATASETS[num_keypoints]
+    return parse_pose_metainfo(
+        dict(from_file=f'configs/_base_/datasets/{name}.py'))
+
+
+def convert_fastpose_checkpoint(src: str, dst: str, num_keypoints: int = None) -> dict:
+    """Convert the AlphaPose FastPose checkpoint ``src`` to an mmpose one at ``dst``.
+
+    ``dst`` is mmengine-style (``state_dict`` + ``meta.dataset_meta`` +
+    ``meta.converted_from``), written atomically, and only when every key
+    and shape maps.
+
+    Returns:
+        dict: the detected architecture (:func:`detect_fastpose_arch`).
+
+    Raises:
+        AlphaPoseConversionError: naming ``src`` and every problem found.
+    """
+    try:
+        state_dict = load_alphapose_state_dict(src)
+        converted, arch = convert_fastpose_state_dict(state_dict,
+                                                      num_keypoints)
+    except AlphaPoseConversionError as e:
+        raise AlphaPoseConversionError(f'{src}: {e}') from None
+    ckpt = dict(
+        state_dict=converted,
+        meta=dict(
+            dataset_meta=_dataset_meta(arch['num_keypoints']),
+            converted_from=dict(
+                source='AlphaPose FastPose', file=osp.basename(src),
+                **{k: (list(v) if isinstance(v, tuple) else v)
+                   for k, v in arch.items()})))
+    with atomic_path(dst) as tmp:
+        torch.save(ckpt, tmp)
+    return arch
