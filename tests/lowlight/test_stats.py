@@ -109,6 +109,23 @@ def test_image_stats_is_json_ready():
     json.dumps(d, allow_nan=False)
 
 
+def test_the_stats_figure_is_a_two_panel_png():
+    from lowlight_mm.lowlight.stats_figure import stats_figure_png
+    rng = np.random.default_rng(3)
+    f = np.clip(_noisy_scene(rng, lambda x: 0.02 + 0 * x) * 255, 0, 255).astype(np.uint8)
+    png = stats_figure_png(st.image_stats([f]), 'scene')
+    assert png[:8] == b'\x89PNG\r\n\x1a\n'
+    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape[:2] == (round(3.8 * 110), 10 * 110)  # figsize x dpi
+    # the histogram's bars are dark gray (0.35), the noise curve red (C3)
+    # (text is anti-aliased, so a few gray pixels stand in either half)
+    half = img.shape[1] // 2
+    gray = np.all(np.abs(img.astype(int) - round(0.35 * 255)) <= 2, -1)
+    assert gray[:, :half].sum() > 50 * max(gray[:, half:].sum(), 1)
+    red = (img[..., 2] > 180) & (img[..., 1] < 80) & (img[..., 0] < 80)
+    assert red[:, half:].sum() > 50 and red[:, :half].sum() == 0
+
+
 def test_load_frames_reads_folders_videos_and_lists(tmp_path):
     d = tmp_path / 'imgs'
     d.mkdir()

@@ -1,6 +1,7 @@
 """Statistics of footage: per-channel mean/std, luminance histogram, noise curve.
 
-A thin CLI over :mod:`lowlight_mm.lowlight.stats` (its module doc names the
+A thin CLI over :mod:`lowlight_mm.lowlight.stats` and its figure,
+:mod:`lowlight_mm.lowlight.stats_figure` (the stats module doc names the
 noise estimator: Immerkaer 1996 on Tai and Yang's flat pixels, per intensity
 bin). Reads a folder of images, a video, or a ``.txt`` list of videos (e.g.
 ARID clips); writes the stats JSON that ``coco_to_night.py --calibrate-to``
@@ -43,59 +44,14 @@ def build_parser():
     return p
 
 
-def plot(stats, title):
-    """The figure: luminance histogram (left), noise std vs intensity (right).
-
-    Args:
-        stats (dict): from :func:`lowlight_mm.lowlight.stats.image_stats`.
-        title (str): the figure's title.
-
-    Returns:
-        bytes: PNG.
-    """
-    import io
-
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
-    h = np.asarray(stats['histogram'])
-    x = (np.arange(len(h)) + 0.5) / len(h)
-    a.bar(x, h, width=1.0 / len(h), color='0.35')
-    m = ', '.join(f'{v:.3f}' for v in stats['mean'])
-    s = ', '.join(f'{v:.3f}' for v in stats['std'])
-    a.set(xlabel='luma (Rec. 601), full scale 1', ylabel='fraction of pixels',
-          xlim=(0, 1), title=f'mean RGB {m}\nstd RGB {s}')
-    a.title.set_fontsize(9)
-    nc = stats['noise_curve']
-    pts = [(i, v) for i, v in zip(nc['intensity'], nc['sigma'])
-           if i is not None and v is not None]
-    if pts:
-        xi, yi = zip(*pts)
-        b.plot(xi, yi, 'o-', color='C3', ms=4)
-        b.set_ylim(0, max(yi) * 1.15)
-    b.set(xlabel='intensity (5x5 local mean), full scale 1',
-          ylabel='noise std, full scale 1', xlim=(0, 1),
-          title='noise level (Immerkaer 1996, flat pixels)')
-    b.title.set_fontsize(9)
-    b.grid(alpha=0.3)
-    fig.suptitle(f'{title} ({stats["frames"]} frames)', fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format='png')
-    plt.close(fig)
-    return buf.getvalue()
-
-
 @cli_main
 def main(argv=None):
     """Run the tool; returns the exit status (0 ok, 2 bad input)."""
     import os.path as osp
 
-    from lowlight_mm.lowlight import stats as st
     from lowlight_mm.fileio import atomic_write_bytes, atomic_write_text
+    from lowlight_mm.lowlight import stats as st
+    from lowlight_mm.lowlight.stats_figure import stats_figure_png
     args = build_parser().parse_args(argv)
     if args.max_frames < 1 or args.noise_bins < 2:
         raise CLIError('--max-frames must be >= 1 and --noise-bins >= 2')
@@ -105,7 +61,7 @@ def main(argv=None):
                  sources=list(args.sources))
     png = args.png or osp.splitext(args.out)[0] + '.png'
     title = args.title or ', '.join(osp.basename(osp.normpath(s)) for s in args.sources)
-    image = plot(stats, title)
+    image = stats_figure_png(stats, title)
     atomic_write_text(args.out, json.dumps(stats, indent=1))
     atomic_write_bytes(png, image)
     print(f'image_stats: {len(frames)} frame(s): mean RGB '
