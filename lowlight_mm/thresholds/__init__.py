@@ -13,8 +13,8 @@ use). The entry is :func:`fit_threshold`::
     result = fit_threshold(scores.scores, 'otsu')   # ThresholdResult
     result.threshold, result.bimodal
 """
-from .api import (METHODS, THRESHOLDS_FORMAT, fit_threshold, load_threshold,
-                  load_thresholds, save_thresholds)
+from .api import (METHODS, THRESHOLDS_FORMAT, fit_methods, fit_threshold, load_threshold,
+                  load_thresholds, results_table, save_thresholds)
 from .common import (DEFAULT_BINS, DegenerateDistributionError, EmptyScoresError,
                      Histogram, NonFiniteScoresError, ThresholdError, ThresholdResult,
                      histogram, prepare_scores)
@@ -25,8 +25,8 @@ from .mixtures import bimodality, component_pdfs, fit_gmm, fit_wmm
 from .otsu import fit_otsu, otsu_split
 
 __all__ = [
-    'METHODS', 'THRESHOLDS_FORMAT', 'fit_threshold', 'load_threshold', 'load_thresholds',
-    'save_thresholds', 'DEFAULT_BINS', 'DegenerateDistributionError', 'EmptyScoresError',
+    'METHODS', 'THRESHOLDS_FORMAT', 'fit_threshold', 'fit_methods', 'results_table',
+    'load_threshold', 'load_thresholds', 'save_thresholds', 'DEFAULT_BINS', 'DegenerateDistributionError', 'EmptyScoresError',
     'Histogram', 'NonFiniteScoresError', 'ThresholdError', 'ThresholdResult', 'histogram',
     'prepare_scores', 'KeypointScores', 'ScoreInputError', 'ScoreSource',
     'load_keypoint_scores', 'bimodality', 'component_pdfs', 'fit_gmm', 'fit_wmm',

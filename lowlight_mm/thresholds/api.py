@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Dict, Iterable, Optional
+import time
+from typing import Dict, Iterable, Optional, Sequence
 
 from ..fileio import atomic_write_text
 from ..utils.json_files import read_json
@@ -19,8 +20,8 @@ from .common import ThresholdError, ThresholdResult
 from .mixtures import fit_gmm, fit_wmm
 from .otsu import fit_otsu
 
-__all__ = ['METHODS', 'fit_threshold', 'save_thresholds', 'load_thresholds',
-           'load_threshold', 'THRESHOLDS_FORMAT']
+__all__ = ['METHODS', 'fit_threshold', 'fit_methods', 'results_table', 'save_thresholds',
+           'load_thresholds', 'load_threshold', 'THRESHOLDS_FORMAT']
 
 #: method name -> fitter; each takes (scores, **options) -> ThresholdResult.
 METHODS = dict(otsu=fit_otsu, gmm=fit_gmm, wmm=fit_wmm)
@@ -46,6 +47,41 @@ def fit_threshold(scores, method='otsu', **options) -> ThresholdResult:
         raise ThresholdError(f'unknown threshold method {method!r}; expected one of '
                              f'{sorted(METHODS)}') from None
     return fitter(scores, **options)
+
+
+def fit_methods(scores, methods: Sequence[str], **options) -> Dict[str, ThresholdResult]:
+    """method -> :func:`fit_threshold` of ``scores``, each fit's time in its
+    ``diagnostics['seconds']``."""
+    results = {}
+    for m in methods:
+        t0 = time.perf_counter()
+        results[m] = fit_threshold(scores, m, **options)
+        results[m].diagnostics['seconds'] = round(time.perf_counter() - t0, 4)
+    return results
+
+
+def _params_text(r):
+    p = r.params
+    if r.method == 'wmm':
+        parts = ('w', 'weights'), ('alpha', 'scales'), ('beta', 'shapes')
+    else:
+        parts = ('w', 'weights'), ('mu', 'means'), ('sd', 'stds')
+    return '  '.join(f'{k}=({p[key][0]:.4f}, {p[key][1]:.4f})' for k, key in parts)
+
+
+def results_table(results: Dict[str, ThresholdResult]) -> str:
+    """The table ``fit_threshold.py`` prints: a header, then one row per method
+    (and a ``note:`` line under a fit with a message)."""
+    rows = [f"{'method':<6} {'threshold':>9} {'bimodal':>7} {'converged':>9} "
+            f"{'log-lik':>14}  parameters (low, high)"]
+    for m, r in results.items():
+        t = f'{r.threshold:.4f}' if r.found else 'none'
+        ll = '-' if r.log_likelihood is None else f'{r.log_likelihood:.6g}'
+        rows.append(f'{m:<6} {t:>9} {str(r.bimodal):>7} {str(r.converged):>9} '
+                    f'{ll:>14}  {_params_text(r)}')
+        if r.message:
+            rows.append(f'       note: {r.message}')
+    return '\n'.join(rows)
 
 
 def save_thresholds(path, results: Dict[str, ThresholdResult], inputs: Iterable[str] = (),

@@ -94,6 +94,12 @@ class KeypointScores:
     def __array__(self, dtype=None, copy=None):
         return self.scores if dtype is None else self.scores.astype(dtype)
 
+    def summary_line(self) -> str:
+        """'N keypoint scores from M videos (k input(s)); j invalid omitted'."""
+        videos = f' from {self.n_videos} videos' if self.n_videos is not None else ''
+        omitted = f'; {self.n_invalid} invalid omitted' if self.n_invalid else ''
+        return f'{self.n} keypoint scores{videos} ({len(self.sources)} input(s)){omitted}'
+
     def require_scores(self, hint: str = '') -> 'KeypointScores':
         """``self``, or :class:`EmptyScoresError` when no score was read.
 

@@ -11,9 +11,8 @@ with ``threshold=dict(file='thresholds.json', method='otsu')``.
 """
 import argparse
 import sys
-import time
 
-from lowlight_mm.thresholds import (METHODS, fit_threshold, load_keypoint_scores,
+from lowlight_mm.thresholds import (METHODS, fit_methods, load_keypoint_scores, results_table,
                                     save_thresholds)
 from lowlight_mm.utils.cli import CLIError, cli_main
 
@@ -37,36 +36,6 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
-def _params_text(r):
-    p = r.params
-    if r.method == 'wmm':
-        parts = ('w', 'weights'), ('alpha', 'scales'), ('beta', 'shapes')
-    else:
-        parts = ('w', 'weights'), ('mu', 'means'), ('sd', 'stds')
-    return '  '.join(f'{k}=({p[key][0]:.4f}, {p[key][1]:.4f})' for k, key in parts)
-
-
-def format_table(results):
-    """The printed table: one row per method."""
-    rows = [f"{'method':<6} {'threshold':>9} {'bimodal':>7} {'converged':>9} "
-            f"{'log-lik':>14}  parameters (low, high)"]
-    for m, r in results.items():
-        t = f'{r.threshold:.4f}' if r.found else 'none'
-        ll = '-' if r.log_likelihood is None else f'{r.log_likelihood:.6g}'
-        rows.append(f'{m:<6} {t:>9} {str(r.bimodal):>7} {str(r.converged):>9} '
-                    f'{ll:>14}  {_params_text(r)}')
-        if r.message:
-            rows.append(f'       note: {r.message}')
-    return '\n'.join(rows)
-
-
-def summary_line(data, n_inputs):
-    """'N keypoint scores from M videos (k input(s)); j invalid omitted'."""
-    videos = f' from {data.n_videos} videos' if data.n_videos is not None else ''
-    omitted = f'; {data.n_invalid} invalid omitted' if data.n_invalid else ''
-    return f'{data.n} keypoint scores{videos} ({n_inputs} input(s)){omitted}'
-
-
 @cli_main
 def main(argv=None):
     """Entry point: 0 ok, 2 (one stderr line) on bad input, NaN scores included."""
@@ -76,13 +45,9 @@ def main(argv=None):
                                 nan_policy=args.nan_policy)
     data.require_scores('' if args.keep_padding else
                         'scores of 0 (padded persons) are skipped; --keep-padding keeps them')
-    results = {}
-    for m in args.methods:
-        t0 = time.perf_counter()
-        results[m] = fit_threshold(data.scores, m, bins=args.bins)
-        results[m].diagnostics['seconds'] = round(time.perf_counter() - t0, 4)
-    print(summary_line(data, len(args.inputs)))
-    print(format_table(results))
+    results = fit_methods(data.scores, args.methods, bins=args.bins)
+    print(data.summary_line())
+    print(results_table(results))
     if args.out:
         try:
             save_thresholds(args.out, results, args.inputs, data.n_videos)
