@@ -44,10 +44,11 @@ def check_settings(args) -> None:
 
 
 def build_node_stream(args):
-    """The ActionStream of the settings (as video_actions.py builds it; with boxes, the video
-    id defaults to the boxes file's stem, and a detector's boxes merge at IoU 0.5)."""
-    video_id = args.video_id or osp.splitext(osp.basename(args.boxes))[0]
-    return build_stream(args, video_id=video_id, merge_iou=0.5, flag=param_name)[0]
+    """The ActionStream of the settings, built as video_actions.py builds it: with boxes, the
+    video id is ``video_id``, else the input bag's stem (a live topic needs ``video_id``);
+    with a detector, ``merge_iou`` or the schedule's default
+    (:func:`~.stream_setup.video_id_of`, :func:`~.stream_setup.schedule_of`)."""
+    return build_stream(args, source=args.input_bag or None, flag=param_name)[0]
 
 
 def input_topics(args):

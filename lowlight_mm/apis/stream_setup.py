@@ -5,9 +5,17 @@
 ``det_config``, ``det_checkpoint``, ``det_score_thr``, ``boxes``, ``pose_config``,
 ``pose_checkpoint``, ``action_config``, ``action_checkpoint``, ``thresholds``,
 ``labels``, ``det_every``, ``backend``, ``threads``, ``flip_test``, ``window``,
-``stride``, ``smoothing``, ``device`` (and, optional, ``det_backend``,
-``det_onnx``, ``pose_onnx``). ``opts`` below is any object with those
-attributes: either tool's argparse namespace.
+``stride``, ``smoothing``, ``device``, ``video_id`` (and, optional,
+``merge_iou``, ``det_backend``, ``det_onnx``, ``pose_onnx``). ``opts`` below
+is any object with those attributes: either tool's argparse namespace.
+
+Both tools follow one rule for each of these (docs/social.md, "Same settings
+as video_actions.py"):
+
+* **merge IoU**: with a detector, a followed box gives way to a detection at
+  ``merge_iou`` or more; unset (None), :class:`~.follow.Schedule`'s default.
+* **video id**: the boxes of ``boxes`` served are those of ``video_id`` when
+  given, else of the source's name (:func:`video_id_of`).
 
 Every error is one :class:`~lowlight_mm.utils.cli.CLIError` line naming the
 option as the user wrote it: ``flag`` turns a name into its spelling,
@@ -22,7 +30,7 @@ from ..datasets.toy_actions import ACTIONS
 from ..utils.cli import CLIError
 
 __all__ = ['cli_flag', 'param_name', 'check_model_options', 'resolve_backend', 'class_names',
-           'keypoint_threshold', 'boxes_hook', 'build_stream']
+           'keypoint_threshold', 'video_id_of', 'boxes_hook', 'schedule_of', 'build_stream']
 
 MODEL_FILES = ('pose_checkpoint', 'det_checkpoint', 'action_checkpoint', 'boxes')
 
@@ -47,6 +55,9 @@ def check_model_options(opts, flag: Callable[[str], str] = cli_flag) -> None:
         v = getattr(opts, name)
         if v and not osp.exists(v):
             raise CLIError(f'{flag(name)} {v}: no such file')
+    iou = getattr(opts, 'merge_iou', None)
+    if iou is not None and not 0 <= iou <= 1:
+        raise CLIError(f'{flag("merge_iou")} must be an IoU in [0, 1], got {iou}')
 
 
 def resolve_backend(name: str) -> str:
@@ -101,6 +112,41 @@ def keypoint_threshold(spec: Optional[str], flag: Callable[[str], str] = cli_fla
         raise CLIError(f'{flag("thresholds")} {spec}: neither a number nor a file') from None
 
 
+def video_id_of(opts, source: Optional[str],
+                flag: Callable[[str], str] = cli_flag) -> Optional[str]:
+    """The video whose boxes ``opts.boxes`` serves (None without boxes).
+
+    ``opts.video_id`` when given, else the source's name: the stem of its file
+    or folder (``video_actions.py``'s SOURCE, a camera index as written; the
+    node's ``input_bag``, ``night_run/`` or ``night_run.mcap`` naming
+    ``night_run``). The boxes file's own name plays no part: one file may hold
+    the boxes of many videos (docs/extract_poses.md).
+
+    Raises:
+        CLIError: boxes, no ``video_id`` and no source name (a live topic).
+    """
+    if not opts.boxes:
+        return None
+    if opts.video_id:
+        return opts.video_id
+    if source is None or str(source) == '':
+        raise CLIError(f'{flag("boxes")} on a live source needs {flag("video_id")}: the video '
+                       'id is otherwise the source\'s file name, and a live topic has none')
+    return osp.splitext(osp.basename(str(source).rstrip('/')))[0]
+
+
+def schedule_of(opts) -> dict:
+    """The ActionStream ``schedule`` of the options: with boxes, every frame a detection frame
+    and nothing merged; with a detector, ``det_every`` and ``merge_iou`` when it is set (None
+    or absent: :class:`~.follow.Schedule`'s default)."""
+    if opts.boxes:
+        return dict(det_every=1, merge_iou=None)
+    schedule = dict(det_every=opts.det_every)
+    if getattr(opts, 'merge_iou', None) is not None:
+        schedule['merge_iou'] = opts.merge_iou
+    return schedule
+
+
 def boxes_hook(path: str, video_id: str, score_thr: float,
                flag: Callable[[str], str] = cli_flag) -> Callable:
     """The ActionStream ``boxes_hook`` that serves a ``--boxes`` table's boxes of one video."""
@@ -115,16 +161,15 @@ def boxes_hook(path: str, video_id: str, score_thr: float,
     return hook
 
 
-def build_stream(opts, *, video_id: Optional[str] = None, merge_iou: Optional[float] = None,
-                 fps: Optional[float] = None, flag: Callable[[str], str] = cli_flag):
+def build_stream(opts, *, source: Optional[str] = None, fps: Optional[float] = None,
+                 flag: Callable[[str], str] = cli_flag):
     """(ActionStream, detector or None, pose, action model or None) of the options.
 
     Args:
-        opts: the model options (module doc).
-        video_id (str): the video whose boxes ``opts.boxes`` serves (with boxes).
-        merge_iou (float, optional): the detector schedule's ``merge_iou``
-            (None: :class:`~.follow.Schedule`'s default); with boxes, every
-            frame is a detection frame and nothing merges.
+        opts: the model options (module doc); the schedule is :func:`schedule_of`'s.
+        source (str, optional): the source's name, whose stem is the video id of
+            ``opts.boxes`` unless ``opts.video_id`` is given (:func:`video_id_of`);
+            None for a live topic.
         fps (float, optional): the stream's frame rate for sources without one.
         flag: how errors spell an option (module doc).
     """
@@ -140,7 +185,8 @@ def build_stream(opts, *, video_id: Optional[str] = None, merge_iou: Optional[fl
     det_backend = backend if det_backend is None else resolve_backend(det_backend)
     det = hook = None
     if opts.boxes:
-        hook = boxes_hook(opts.boxes, video_id, opts.det_score_thr, flag)
+        hook = boxes_hook(opts.boxes, video_id_of(opts, source, flag), opts.det_score_thr,
+                          flag)
     else:
         det = PersonDetector(opts.det_config, opts.det_checkpoint, device=opts.device,
                              score_thr=opts.det_score_thr, backend=det_backend,
@@ -151,14 +197,8 @@ def build_stream(opts, *, video_id: Optional[str] = None, merge_iou: Optional[fl
     action = ActionModel((opts.action_config, opts.action_checkpoint), thr,
                          device=opts.device) if opts.action_config else None
     labels, subset = class_names(opts.labels, action.num_outputs if action else 0, flag)
-    if opts.boxes:
-        schedule = dict(det_every=1, merge_iou=None)
-    else:
-        schedule = dict(det_every=opts.det_every)
-        if merge_iou is not None:
-            schedule['merge_iou'] = merge_iou
     stream = ActionStream(det, pose, action, labels=labels, class_subset=subset,
-                          schedule=schedule, boxes_hook=hook, fps=fps,
+                          schedule=schedule_of(opts), boxes_hook=hook, fps=fps,
                           recognition=dict(window=opts.window, stride=opts.stride,
                                            smoothing=opts.smoothing),
                           build=dict(device=opts.device))

@@ -227,12 +227,12 @@ def run_video_actions(args, build=build_stream) -> int:
 
     ``build``: what makes ``(stream, detector, pose, action model)`` of the
     options (:func:`~.stream_setup.build_stream`'s signature), called once
-    every input and output location has been checked.
+    every input and output location has been checked. With ``--boxes`` the
+    video id is ``--video-id``, else SOURCE's stem (:func:`~.stream_setup.video_id_of`).
     """
     source = check_args(args)
     check_outputs(args)
-    video_id = args.video_id or osp.splitext(osp.basename(str(source).rstrip('/')))[0]
-    stream, det, pose, action = build(args, video_id=video_id, fps=args.fps)
+    stream, det, pose, action = build(args, source=args.source, fps=args.fps)
     rate, rate_from = source_rate(source, args.fps)
     print(f'video_actions: detector {det.path if det is not None else "--boxes"}; pose '
           f'{pose.path}; threads {args.threads}; det_every '

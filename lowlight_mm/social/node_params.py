@@ -44,7 +44,8 @@ PARAMS = {
     'det_checkpoint': (str, '', 'mmdet checkpoint'),
     'det_score_thr': (float, 0.5, 'detector score threshold'),
     'boxes': (str, '', 'precomputed boxes JSON instead of a detector (frames by order)'),
-    'video_id': (str, '', 'the video id in boxes'),
+    'video_id': (str, '', "the video id in boxes (default: input_bag's stem, as "
+                          "video_actions.py takes SOURCE's)"),
     'pose_config': (str, '', 'MMPose top-down config (required)'),
     'pose_checkpoint': (str, '', 'its checkpoint (required)'),
     'action_config': (str, '', 'MMAction2 skeleton recogniser config'),
@@ -52,6 +53,8 @@ PARAMS = {
     'thresholds': (str, '', 'keypoint score threshold: a number or a fit_threshold.py JSON'),
     'labels': (str, '', "class names: a file, 'toy' or 'arid5'"),
     'det_every': (int, 5, 'detect every k-th frame'),
+    'merge_iou': (float, None, "a followed box gives way to a detection at this IoU or more "
+                               "(default: the detector schedule's, 0.3, as video_actions.py)"),
     'window': (int, 48, 'frames per action window'),
     'stride': (int, 8, 'classify every s-th frame'),
     'smoothing': (float, 0.5, 'score smoothing'),

@@ -83,3 +83,26 @@ def test_resolve_backend():
     assert resolve_backend('auto') == ('onnxruntime' if have_ort else 'torch')
     assert resolve_backend('torch') == 'torch'
     assert resolve_backend('onnxruntime-int8') == 'onnxruntime-int8'
+
+
+def test_video_id_and_schedule_rules():
+    """The two rules both online tools build by: the video id of boxes (given, else the
+    source's stem; a live source needs it) and the schedule (boxes: every frame, no merge;
+    a detector: det_every, merge_iou only when set)."""
+    from lowlight_mm.apis.stream_setup import schedule_of, video_id_of
+
+    def o(**kw):
+        return SimpleNamespace(**{**dict(boxes='b.json', video_id='', det_every=5), **kw})
+    assert video_id_of(o(), 'runs/clip_003.mp4') == 'clip_003'
+    assert video_id_of(o(), 'frames/clip/') == 'clip' == video_id_of(o(), 'bags/clip.mcap')
+    assert video_id_of(o(), '0') == '0'   # a camera index, as written
+    assert video_id_of(o(video_id='x'), 'clip.mp4') == 'x' == video_id_of(o(video_id='x'), None)
+    assert video_id_of(o(boxes=None), 'clip.mp4') is None
+    with pytest.raises(CLIError, match='^--boxes on a live source needs --video-id'):
+        video_id_of(o(), None)
+    assert schedule_of(o()) == dict(det_every=1, merge_iou=None)
+    assert schedule_of(o(boxes=None)) == dict(det_every=5)
+    assert schedule_of(o(boxes=None, merge_iou=0.5, det_every=3)) == dict(det_every=3,
+                                                                          merge_iou=0.5)
+    with pytest.raises(CLIError, match=r'^merge_iou must be an IoU in \[0, 1\], got 1.5$'):
+        check_model_options(_opts(boxes=__file__, merge_iou=1.5), param_name)

@@ -475,3 +475,82 @@ def test_real_photo_clip_events_equal_video_actions(real_clip, tmp_path, capsys)
     assert vel(ours) == pytest.approx(vel(theirs), rel=1e-6, abs=1e-4) and vel(ours)
     # the camera moves, so the box does: the velocities are not all zero
     assert max(abs(v) for v in vel(ours)) > 1.0
+
+
+class _Built(Exception):
+    """Raised by the stand-in ActionStream once it has the stream's settings."""
+
+
+def test_both_tools_take_one_merge_iou_and_one_video_id(tmp_path, monkeypatch, capsys):
+    """video_actions.py and the node build their stream by the same two rules. With a
+    detector, the merge IoU is the detector schedule's default (Schedule's own field) unless
+    merge_iou / --merge-iou sets it (the node once merged at 0.5). With boxes, the boxes
+    served are the source's name's (video_actions' SOURCE clip.avi, the node's input bag
+    clip.mcap), not the boxes file's name (other.json, which the node once took). Stand-in
+    models and stream: only the settings each tool gives the stream are read."""
+    import lowlight_mm.apis.inference as inference
+    import lowlight_mm.apis.stream as stream_module
+    from lowlight_mm.apis.follow import Schedule
+    from lowlight_mm.apis.social_node_job import build_node_stream
+    from lowlight_mm.social.node_params import node_settings
+    from lowlight_mm.utils.cli import CLIError
+
+    class StandIn:
+        def __init__(self, *a, **k):
+            pass
+
+    seen = []
+
+    def stream(det, pose, action, **kw):
+        seen.append(kw)
+        raise _Built
+
+    monkeypatch.setattr(inference, 'PersonDetector', StandIn)
+    monkeypatch.setattr(inference, 'BatchTopdownPose', StandIn)
+    monkeypatch.setattr(stream_module, 'ActionStream', stream)
+    for name in ('clip.avi', 'clip.mcap', 'det.pth', 'pose.pth'):
+        (tmp_path / name).write_bytes(b'x')
+    # one boxes file, two videos: 'clip' (the source's) and 'other' (the file's own name)
+    boxes = tmp_path / 'other.json'
+    boxes.write_text(json.dumps([dict(video='clip', frame=0, bbox=[10, 20, 30, 40]),
+                                 dict(video='other', frame=0, bbox=[100, 50, 20, 60])]))
+    va = load_tool('demo/video_actions.py')
+
+    def va_stream(*opts):
+        with pytest.raises(_Built):
+            va.main([str(tmp_path / 'clip.avi'), '--pose-config', POSE_CFG, '--pose-checkpoint',
+                     str(tmp_path / 'pose.pth'), '--threads', '1', *opts])
+        return seen.pop()
+
+    def node_stream(**settings):
+        args = node_settings(None, 'social_node', dict(
+            pose_config=POSE_CFG, pose_checkpoint=str(tmp_path / 'pose.pth'), threads=1,
+            input_bag=str(tmp_path / 'clip.mcap'), **settings))
+        with pytest.raises(_Built):
+            build_node_stream(args)
+        return seen.pop()
+
+    det = dict(det_config='det.py', det_checkpoint=str(tmp_path / 'det.pth'))
+    det_flags = ['--det-config', 'det.py', '--det-checkpoint', str(tmp_path / 'det.pth')]
+    default = Schedule().merge_iou
+    for kw in (va_stream(*det_flags), node_stream(**det)):
+        assert Schedule.of(kw['schedule']).merge_iou == default == 0.3
+        assert Schedule.of(kw['schedule']).det_every == 5
+    for kw in (va_stream(*det_flags, '--merge-iou', '0.45'), node_stream(**det, merge_iou=0.45)):
+        assert Schedule.of(kw['schedule']).merge_iou == 0.45
+
+    clip_box = np.array([[10, 20, 40, 60, 1]], np.float32)   # xywh -> x1 y1 x2 y2, score 1
+    for kw in (va_stream('--boxes', str(boxes)), node_stream(boxes=str(boxes))):
+        assert kw['boxes_hook'](0, None) == pytest.approx(clip_box)
+        assert Schedule.of(kw['schedule']).merge_iou is None
+    # video_id given: that video, for both
+    for kw in (va_stream('--boxes', str(boxes), '--video-id', 'other'),
+               node_stream(boxes=str(boxes), video_id='other')):
+        assert kw['boxes_hook'](0, None) == pytest.approx(np.array([[100, 50, 120, 110, 1]]))
+    # a live node has no source name: boxes need video_id, said before any model
+    live = node_settings(None, 'social_node', dict(
+        pose_config=POSE_CFG, pose_checkpoint=str(tmp_path / 'pose.pth'), boxes=str(boxes)))
+    with pytest.raises(CLIError, match='^boxes on a live source needs video_id'):
+        build_node_stream(live)
+    assert seen == []
+    capsys.readouterr()

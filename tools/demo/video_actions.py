@@ -34,11 +34,7 @@ import sys
 sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..', '..')))
 
 from lowlight_mm.apis.backends import BACKENDS  # noqa: E402
-from lowlight_mm.apis.stream_setup import build_stream as _build_stream  # noqa: E402
 from lowlight_mm.apis.video_job import run_video_actions  # noqa: E402
-# the names tests/tools/test_video_actions_outputs.py patches and calls here
-from lowlight_mm.apis.video_job import SourceFrames as _Frames  # noqa: E402,F401
-from lowlight_mm.apis.video_job import StopSignals as _Stop  # noqa: E402,F401
 from lowlight_mm.utils.cli import cli_main  # noqa: E402
 
 
@@ -51,7 +47,8 @@ def parse_args(argv=None):
     p.add_argument('--det-score-thr', type=float, default=0.5)
     p.add_argument('--boxes', help='precomputed boxes JSON instead of a detector, used on '
                    'every frame (docs/extract_poses.md; the video id is --video-id)')
-    p.add_argument('--video-id', help='id of SOURCE in --boxes (default: its file stem)')
+    p.add_argument('--video-id', help='id of SOURCE in --boxes (default: its file or folder '
+                   'stem; social_node.py takes its input bag\'s the same way)')
     p.add_argument('--pose-config', required=True)
     p.add_argument('--pose-checkpoint', required=True)
     p.add_argument('--action-config', help='MMAction2 skeleton recogniser config')
@@ -64,6 +61,9 @@ def parse_args(argv=None):
     p.add_argument('--det-every', type=int, default=5,
                    help='detect every k-th frame (and after a track is lost); boxes follow '
                         'the tracks in between (default 5, as mmdeploy\'s PoseTracker)')
+    p.add_argument('--merge-iou', type=float,
+                   help='a followed box gives way to a detection at this IoU or more '
+                        '(default: the detector schedule\'s, 0.3; social_node.py\'s too)')
     p.add_argument('--backend', choices=('auto', ) + BACKENDS, default='auto',
                    help='network back-end of the detector and pose model (auto: onnxruntime '
                         'when installed; onnxruntime-int8: statically quantised graphs, '
@@ -113,8 +113,7 @@ def parse_args(argv=None):
 
 @cli_main
 def main(argv=None):
-    # _build_stream read at the call: a test that replaces it sees whether a model is built
-    return run_video_actions(parse_args(argv), build=_build_stream)
+    return run_video_actions(parse_args(argv))
 
 
 if __name__ == '__main__':
