@@ -7,7 +7,8 @@
   run is :mod:`.extract_job`), with :mod:`.extract_inputs` (which videos, their
   labels), :mod:`.fingerprint` and :mod:`.alphapose_writer` (the per-video
   results records).
-* :mod:`.stream`: online recognition (:class:`ActionStream`), frames to actions.
+* :mod:`.stream`: online recognition (:class:`ActionStream`), frames to actions,
+  with the recogniser :class:`~.action_model.ActionModel`.
 * :mod:`.lean` and :mod:`.backends`: the numpy pre/post-processing path and
   its torch / ONNX Runtime back-ends.
 
@@ -24,7 +25,7 @@ _EXPORTS = {
     'VideoInput': 'extract_inputs', 'PoseExtractor': 'extract', 'run_extraction': 'extract',
     'find_inputs': 'extract_inputs', 'read_video_list': 'extract_inputs',
     'read_labels': 'extract_inputs',
-    'ActionStream': 'stream', 'StreamSession': 'stream', 'ActionModel': 'stream',
+    'ActionStream': 'stream', 'StreamSession': 'stream', 'ActionModel': 'action_model',
     'LeanDetector': 'lean', 'LeanTopdownPose': 'lean', 'export_onnx': 'backends',
 }
 
