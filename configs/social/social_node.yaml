@@ -35,6 +35,7 @@ social_node:
     action_checkpoint: checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth
     labels: toy
     det_every: 5
+    merge_iou: 0.3                        # a followed box gives way to a detection at this IoU or more
     window: 48
     stride: 8
     flip_test: false                      # true: twice the pose time
