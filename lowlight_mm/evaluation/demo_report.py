@@ -1,19 +1,21 @@
 """The demo's report: ``report.json`` (the demo's schema, :func:`collect`) and ``REPORT.md``.
 
-Behind ``tools/demo/run_demo.py``'s report stage. Pure stdlib: it reads what the demo's tools wrote (metrics JSON of
-tools/test.py, the sweep's ``table1.json``, ``compare.json``, the pose
-bootstrap) and says plainly which of the paper's five claims the miniature
-reproduces.
+Behind ``tools/demo/run_demo.py``'s report stage. The stdlib, and the toy
+world's action names (:data:`~lowlight_mm.datasets.toy_actions.ACTIONS`): it
+reads what the demo's tools wrote (metrics JSON of tools/test.py, the sweep's
+``table1.json``, ``compare.json``, the pose bootstrap) and says plainly which
+of the paper's five claims the miniature reproduces.
 """
 import os.path as osp
 import re
 
+from ..datasets.toy_actions import ACTIONS
 from ..fileio import atomic_dump_json, atomic_write_text
 from ..utils.json_files import read_json
 
 __all__ = ['collect', 'claims', 'goals', 'write_report', 'summary_lines', 'fmt_num', 'fmt_p']
 
-CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
+CLASSES = list(ACTIONS)  # the demo's action classes, in label order
 METHODS = ('none', 'otsu', 'gmm', 'wmm')
 MODELS = ('M_b', 'M_a')
 # The paper's own figures (Table 1 and Section 4.4).

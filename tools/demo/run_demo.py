@@ -103,11 +103,8 @@ ZOO_METAFILE_HEAD = '''Collections:
     URL: docs/demo.md
 Models: []
 '''
-CLASSES = ['drink', 'jump', 'pickup', 'sit down', 'stand up']
 DATA = 'data/toy_coco'
 VIDEOS = 'data/toy_videos'
-# The paper's own figures (Table 1, Section 4.4), shown beside ours.
-PAPER = dict(M_b_top1=0.4263, M_a_top1=0.4405, otsu_threshold=0.507)
 
 # Sizes of the miniature; --quick shrinks them for a smoke test.
 SIZES = dict(num_val=200, lit_train=100, lit_val=40, dark_val=50, dark_test=80, frames=24,
