@@ -251,13 +251,10 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
         log (callable | None): called with each summary line.
         sleep_per_image (float): slows each image down (interruption tests).
         calibrate_to (str | dict, optional): ``isp`` only: a stats JSON
-            (``tools/analysis/image_stats.py``), footage (a folder, video or
-            video list) or an :data:`.isp.ARID_STATS` name; the ISP ranges
-            are first fitted so that the twins' statistics match it
-            (:func:`.calibrate.calibrate`, on the first ``calibrate_frames``
-            selected images). The fit is recorded in the annotation file's
-            ``info['night_synthesis']['calibration']`` and in
-            ``calibration.json`` next to the manifest.
+            (``tools/analysis/image_stats.py``), footage or an
+            :data:`.isp.ARID_STATS` name, which the ISP ranges are first
+            fitted to (:func:`_calibrate`; recorded in the annotation's
+            ``info['night_synthesis']['calibration']`` and calibration.json).
         calibrate_frames (int): source images of the fit.
         calibrate_seeds (int): fit the twins of seeds ``seed`` to
             ``seed + calibrate_seeds - 1``, pooled (the twins written are
@@ -277,26 +274,45 @@ def convert_coco_to_night(ann, img_dir, out_ann, out_img_dir, backend='isp',
     shard, data = _check_call(ann, img_dir, out_ann, out_img_dir, workers, limit,
                               jpeg_quality, shard)
     images = select_images(data, person_only, limit)
-    cfg, calibration = dict(backend_cfg or {}), None
-    if calibrate_to is not None:
-        cfg, calibration = _calibrate(backend, cfg, calibrate_to, images, img_dir,
-                                      seed, calibrate_frames, log, calibrate_seeds)
-    built, sig = _backend_and_signature(backend, cfg, merge, calibration, ann=ann,
-                                        img_dir=img_dir, seed=seed,
-                                        jpeg_quality=jpeg_quality,
-                                        person_only=person_only, limit=limit)
-
+    built, sig = _calibrated_backend(
+        backend, backend_cfg, merge, images, log, ann=ann, img_dir=img_dir, seed=seed,
+        jpeg_quality=jpeg_quality, person_only=person_only, limit=limit,
+        calibrate=(calibrate_to, calibrate_frames, calibrate_seeds))
     os.makedirs(state_dir(out_img_dir), exist_ok=True)
     ctx = dict(data=data, images=images, sig=sig, out_ann=out_ann,
                out_img_dir=out_img_dir, person_only=person_only, log=log,
                ann=ann)
+    wcfg = dict(img_dir=img_dir, out_img_dir=out_img_dir, backend=built,
+                jpeg_quality=jpeg_quality, sleep=sleep_per_image)
+    return _convert_or_merge(ctx, merge, shard, resume, wcfg, workers, progress)
+
+
+def _calibrated_backend(backend, backend_cfg, merge, images, log, *, ann, img_dir,
+                        seed, jpeg_quality, person_only, limit, calibrate):
+    """The backend, its ISP ranges first fitted where ``calibrate``'s target
+    (``(calibrate_to, calibrate_frames, calibrate_seeds)``) is set, and the
+    run's signature (:func:`_backend_and_signature`)."""
+    target, frames, seeds = calibrate
+    cfg, calibration = dict(backend_cfg or {}), None
+    if target is not None:
+        cfg, calibration = _calibrate(backend, cfg, target, images, img_dir,
+                                      seed, frames, log, seeds)
+    return _backend_and_signature(backend, cfg, merge, calibration, ann=ann,
+                                  img_dir=img_dir, seed=seed,
+                                  jpeg_quality=jpeg_quality,
+                                  person_only=person_only, limit=limit)
+
+
+def _convert_or_merge(ctx, merge, shard, resume, wcfg, workers, progress):
+    """The run's work once checked and built: a merge of finished shards, or
+    one shard's conversion (:func:`_run_shard`), followed by the final files
+    where it is the only shard."""
     if merge:
         return _finalise(ctx, merge=True, result=ConversionResult(
             shard, 0, 0, [], 0, 0.0, False))
-
-    wcfg = dict(img_dir=img_dir, out_img_dir=out_img_dir, backend=built,
-                jpeg_quality=jpeg_quality, sleep=sleep_per_image)
-    result = _run_shard(images, shard, sig, resume, wcfg, workers, progress, log)
+    log = ctx['log']
+    result = _run_shard(ctx['images'], shard, ctx['sig'], resume, wcfg, workers,
+                        progress, log)
     if shard[1] > 1:
         log('run again with --merge (merge=True) once every shard is done')
         return result
@@ -453,6 +469,11 @@ def _warn_if_missed(res, target):
 
 def _calibrate(backend, cfg, target, images, img_dir, seed, n_frames, log, n_seeds=1):
     """Fit the ISP ranges to ``target`` on the first ``n_frames`` images.
+
+    ``target``: a stats JSON (``tools/analysis/image_stats.py``), footage (a
+    folder, video or video list) or an :data:`.isp.ARID_STATS` name; the fit
+    is :func:`.calibrate.calibrate` on the first ``n_frames`` selected
+    images, whose twins' statistics it matches to the target's.
 
     Returns:
         tuple[dict, dict]: the backend config with the fitted ranges, and

@@ -410,7 +410,13 @@ def _histograms(img, channel_order):
     bins of ``_AE_EDGES``), RGB order, read on every ``step``-th row and
     column (at most about ``_AE_PIXELS`` pixels)."""
     step = max(1, math.ceil(math.sqrt(img.shape[0] * img.shape[1] / _AE_PIXELS)))
-    sub = np.ascontiguousarray(img[::step, ::step])
+    if img.strides[1:] == (3 * img.itemsize, img.itemsize):
+        # strided through whole pixels: half the time of the (h, w, 3) copy
+        sub = np.ascontiguousarray(img.view(f'V{3 * img.itemsize}').reshape(
+            img.shape[:2])[::step, ::step]).view(img.dtype).reshape(
+                -1, (img.shape[1] + step - 1) // step, 3)
+    else:
+        sub = np.ascontiguousarray(img[::step, ::step])
     if sub.dtype != np.uint8:
         sub = cv2.convertScaleAbs(sub, alpha=255.0)  # rounds, saturates
     h = np.stack([cv2.calcHist([sub], [c], None, [256], [0, 256]).reshape(-1)
@@ -712,6 +718,15 @@ LUMA709 = np.array([0.2126, 0.7152, 0.0722])
 # ---------------------------------------------------------------------------
 def apply_reference(img, params, rng, channel_order='rgb'):
     """The degradation chain, step by step in plain numpy (slow, exact).
+
+    The chain's one home is the fast path (:func:`apply` and its step
+    functions). This is an independent second writing of it, kept only as
+    the peer that checks it: tests/lowlight/test_isp.py and
+    tests/lowlight/test_target_presets.py compare :func:`apply` with it
+    (within one 8-bit level without noise), and
+    ``benchmarks/bench_lowlight.py`` times against it. It shares with the
+    fast path only the point-wise pieces (:func:`inverse_tonemap`,
+    :func:`_safe_inverse_gains`) and :func:`expose`; change both together.
 
     Args:
         img (np.ndarray): (H, W, 3) uint8 in [0, 255] or float32 in [0, 1].
