@@ -8,7 +8,11 @@ Three parts, each pairing its contenders in one process:
   FastPose-R50 at 256x192 (random weights: no trained R50 exists here) on a
   batch of two person crops, RTMDet-tiny at 320 (random weights, mmdet's
   init) on one frame. The INT8 graphs are calibrated on toy-world images
-  (``lowlight_mm.apis.calibration``, world seed 1, half of them dark).
+  (``lowlight_mm.apis.calibration``, world seed 1, half of them dark); a
+  pose network's is quantised from its graph rewritten for ONNX Runtime's
+  INT8 convolution kernel (``lowlight_mm.apis.int8_graph``), and that
+  rewritten graph also runs in float beside the exported one, so the float
+  peer is the faster of the two.
 * ``ap``: the zoo's pose models on the toy val split (``make_toy_coco.py
   --num-val 200 --seed 0``) and its night twin (``coco_to_night.py --seed
   0``), scored as ``tools/test.py`` scores them: the day/night test config
@@ -91,13 +95,28 @@ def graphs(kind, config, ckpt, tmp, tag, calib):
     return fp32, int8, d
 
 
+def aligned_fp32(config, ckpt, path):
+    """The float graph the INT8 pose graph is quantised from (export_network's rewrites)."""
+    from lowlight_mm.apis.export import build_model
+    from lowlight_mm.apis.int8_graph import export_int8_ready
+    from lowlight_mm.apis.lean import PoseNetwork, find_step
+    from lowlight_mm.utils.pipelines import model_test_pipeline
+    with quiet():
+        model = build_model('pose', config, ckpt)
+    w, h = (int(v) for v in find_step(model_test_pipeline(model.cfg),
+                                      'TopdownAffine')['input_size'])
+    x = np.zeros((2, 3, h, w), np.float32)
+    return export_int8_ready(PoseNetwork(model), x, path, ['logits'])
+
+
 def part_speed(args, tmp):
     from lowlight_mm.apis.backends import OnnxNet
     from lowlight_mm.apis.calibration import toy_calibration_images
     from lowlight_mm.apis.lean import LeanDetector
     print('\n## speed: network alone, fp32 vs INT8 ONNX Runtime\n')
-    print('| network | input | fp32 | INT8 | INT8 speed-up | max abs diff on the input |')
-    print('|---|---|---|---|---|---|')
+    print('| network | input | fp32 | fp32, INT8\'s rewritten graph | INT8 | INT8 speed-up '
+          '(over the faster fp32) | max abs diff on the input |')
+    print('|---|---|---|---|---|---|---|')
     det_model = detector()
     det_ckpt = osp.join(tmp, 'det.pth')
     import torch
@@ -119,12 +138,18 @@ def part_speed(args, tmp):
         else:
             x = LeanDetector(det_model)._prepare([img])[0]
             what = f'1 frame {x.shape[3]}x{x.shape[2]}'
-        a, b = OnnxNet(fp32, args.threads), OnnxNet(int8, args.threads)
-        t = interleaved({'fp32': lambda: a(x), 'int8': lambda: b(x)}, args.rounds, warmup=3)
+        nets = {'fp32': OnnxNet(fp32, args.threads), 'int8': OnnxNet(int8, args.threads)}
+        if kind == 'pose':
+            nets['fp32 rewritten'] = OnnxNet(aligned_fp32(cfg, ckpt, osp.join(
+                tmp, name.split()[0] + '_aligned.onnx')), args.threads)
+        t = interleaved({k: (lambda n: lambda: n(x))(n) for k, n in nets.items()}, args.rounds,
+                        warmup=3)
         diff = max(float(np.abs(u - v).max()) for u, v in zip(t['fp32'].result, t['int8'].result))
-        print(f'| {name} | {what} | {t["fp32"].fmt(1e3, "ms", ".3g")} | '
+        best = min(t[k].median for k in t if k.startswith('fp32'))
+        rew = t['fp32 rewritten'].fmt(1e3, 'ms', '.3g') if 'fp32 rewritten' in t else '-'
+        print(f'| {name} | {what} | {t["fp32"].fmt(1e3, "ms", ".3g")} | {rew} | '
               f'{t["int8"].fmt(1e3, "ms", ".3g")} | '
-              f'**{t["fp32"].median / t["int8"].median:.2f}x** | {diff:.3g} |', flush=True)
+              f'**{best / t["int8"].median:.2f}x** | {diff:.3g} |', flush=True)
 
 
 def _toy():
@@ -305,7 +330,8 @@ def main(argv=None):
     print(f'# threads {args.threads} (torch {torch.get_num_threads()}, onnxruntime '
           f'{onnxruntime.__version__} intra-op {args.threads}, no spinning), INT8: static QDQ, '
           f'weights s8 per channel 7-bit, activations u8 MinMax, {args.calib} toy calibration '
-          f'images (seed 1, every second dark); {load_average()}', flush=True)
+          f'images (seed 1, every second dark), pose graphs rewritten for the INT8 kernel '
+          f'(apis.int8_graph); {load_average()}', flush=True)
     with tempfile.TemporaryDirectory(prefix='bench_int8_') as tmp:
         for part in args.parts:
             dict(speed=part_speed, ap=part_ap, r50=part_r50)[part](args, tmp)

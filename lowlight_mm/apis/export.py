@@ -15,7 +15,7 @@ from ..utils.cli import InputError
 from ..utils.pipelines import model_test_pipeline
 from .backends import OnnxNet, TorchNet, export_onnx, quantize_onnx
 from .inference import init_upstream
-from .int8_graph import conv_se, kernel_aligned
+from .int8_graph import export_int8_ready
 from .lean import (CALIB_IMAGES, DetectorNetwork, LeanDetector, LeanTopdownPose, PoseNetwork,
                    find_step, lean_pose_support)
 
@@ -87,9 +87,7 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
         inputs = calibration(calib_images)
         with tempfile.TemporaryDirectory(prefix='lowlight_mm_onnx_') as d:
             if kind == 'pose':
-                fp32 = export_onnx(conv_se(module), example, osp.join(d, 'net_se.onnx'), names)
-                kernel_aligned(fp32, osp.join(d, 'net.onnx'))
-                fp32 = osp.join(d, 'net.onnx')
+                fp32 = export_int8_ready(module, example, osp.join(d, 'net.onnx'), names)
             else:  # the detector (depthwise, concatenations) is left as exported
                 fp32 = export_onnx(module, example, osp.join(d, 'net.onnx'), names,
                                    dynamic_hw=dyn)

@@ -35,7 +35,7 @@ from typing import Dict, Tuple
 
 import numpy as np
 
-__all__ = ['conv_se', 'kernel_aligned', 'aligned_channels']
+__all__ = ['conv_se', 'kernel_aligned', 'aligned_channels', 'export_int8_ready']
 
 # MLAS's symmetric INT8 convolution on AVX2/AVX-512 (convsym.cpp's dispatch tables)
 IN_MULTIPLE, OUT_MULTIPLE, OUT_MIN = 4, 8, 16
@@ -80,6 +80,21 @@ def conv_se(module):
     out = copy.deepcopy(module)
     swap(out)
     return out.eval()
+
+
+def export_int8_ready(module, example: np.ndarray, path: str, output_names) -> str:
+    """Export a pose network (``PoseNetwork``) as the float graph to quantise: ``module``
+    with :func:`conv_se`, exported (:func:`~.backends.export_onnx`), then
+    :func:`kernel_aligned`; written to ``path``, which is returned."""
+    import os
+
+    from .backends import export_onnx
+    tmp = export_onnx(conv_se(module), example, path + '.se.onnx', output_names)
+    try:
+        kernel_aligned(tmp, path)
+    finally:
+        os.remove(tmp)
+    return path
 
 
 def _attrs(node) -> dict:
@@ -225,6 +240,8 @@ def kernel_aligned(src: str, dst: str, atol: float = 1e-3) -> dict:
         ``padded`` (the number of convolutions whose output channels were
         padded) and ``max_diff`` (the relative difference measured).
     """
+    import os
+
     import onnx
     import onnxruntime as ort
     model = onnx.load(src)
@@ -245,6 +262,7 @@ def kernel_aligned(src: str, dst: str, atol: float = 1e-3) -> dict:
     diff = max(float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-12))
                for a, b in zip(ref, got))
     if not diff <= atol or any(a.shape != b.shape for a, b in zip(ref, got)):
+        os.remove(dst)
         raise RuntimeError(f'{src}: the INT8-aligned graph differs from the float one '
                            f'({diff:.3g} of the largest output)')
     return dict(space_to_depth=s2d, padded=len(convs & set(width)), max_diff=diff)
