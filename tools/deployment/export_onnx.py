@@ -9,7 +9,9 @@ Runtime and torch on the same input and prints their largest difference.
 ``--int8`` writes the INT8 graph for ``--backend onnxruntime-int8``: ONNX
 Runtime's static quantisation (QDQ; weights INT8 per channel, activations
 UINT8), calibrated on toy-world images, day and night
-(``lowlight_mm.apis.calibration``); the difference is then measured on
+(``lowlight_mm.apis.calibration``); a pose network is first rewritten,
+with the same float outputs, so every convolution fits ONNX Runtime's INT8
+kernel (``lowlight_mm.apis.int8_graph``). The difference is then measured on
 those images. Example::
 
     python tools/deployment/export_onnx.py pose \\
