@@ -98,6 +98,7 @@ XYZ2CAMS = np.array([
     [[0.6596, -0.2079, -0.0562], [-0.4782, 1.3016, 0.1933],
      [-0.097, 0.1581, 0.5181]],
 ], dtype=np.float64)
+_XYZ2CAMS_FLAT = XYZ2CAMS.reshape(4, 9)
 # sRGB (D65) -> XYZ.
 RGB2XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
                     [0.2126729, 0.7151522, 0.0721750],
@@ -324,7 +325,8 @@ def rgb2cam_matrix(weights):
         np.ndarray: (3, 3) float64, rows summing to 1 (so white stays white).
     """
     w = np.asarray(weights, dtype=np.float64)
-    xyz2cam = np.tensordot(w / w.sum(), XYZ2CAMS, axes=1)
+    # np.tensordot(w / w.sum(), XYZ2CAMS, axes=1), as the product it makes
+    xyz2cam = np.dot((w / w.sum()).reshape(1, 4), _XYZ2CAMS_FLAT).reshape(3, 3)
     rgb2cam = xyz2cam @ RGB2XYZ
     return rgb2cam / rgb2cam.sum(axis=-1, keepdims=True)
 
@@ -347,7 +349,7 @@ def sample_params(rng, preset='default', **ranges):
     weights = rng.uniform(1e-8, 1e8, size=4)  # Brooks et al.'s random_ccm
     rgb2cam = rgb2cam_matrix(weights)
     m, s = r['rgb_gain_mean_std']
-    inv_rgb_gain = float(np.clip(rng.normal(m, s), m - 3 * s, m + 3 * s))
+    inv_rgb_gain = min(max(float(rng.normal(m, s)), m - 3 * s), m + 3 * s)
     red = rng.uniform(*r['red_range'])
     blue = rng.uniform(*r['blue_range'])
     lo, hi = r['darkness_range']
@@ -872,7 +874,7 @@ def _log_index():
     return _LOG_INDEX[0]
 
 
-def _output_lut(gamma):
+def _output_lut(gamma, top=_U16_MAX):
     """16-bit index of linear [0, 1] -> uint8 sRGB, ``round(255 x^(1/g))``.
 
     16 bits, because the darkest tones matter most here: above index 8 one
@@ -882,12 +884,26 @@ def _output_lut(gamma):
     faster than ``x ** (1 / g)``). A black point is not in the LUT: it is an
     affine map of the index (:func:`_index_map`), so that the LUT stays the
     same for every black point.
+
+    Only the rows of 256 entries up to index ``top`` are built (an image
+    at darkness ``k`` reads about the first ``k`` of the LUT); a later call
+    with the same gamma and a higher ``top`` builds the rest. Whole rows keep
+    every entry on cv2.exp's vector path, so an entry does not depend on
+    how many were built with it.
+
+    Returns:
+        np.ndarray: (2**16,) uint8, valid at the indices up to ``top``.
     """
-    def make():
-        t = np.multiply(_log_index(), np.float32(1.0 / gamma))
+    entry = _cached(('out', gamma), lambda: [np.empty(1 << _OUT_BITS, np.uint8), 0])
+    lut, done = entry
+    need = (int(top) >> 8) + 1
+    if need > done:
+        t = np.multiply(_log_index()[done:need], np.float32(1.0 / gamma))
         cv2.exp(t, t)
-        return cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)  # rounds, saturates
-    return _cached(('out', gamma), make)
+        cv2.convertScaleAbs(t, alpha=255.0,  # rounds, saturates
+                            dst=lut.reshape(_log_index().shape)[done:need])
+        entry[1] = need
+    return lut
 
 
 def _lookup16(lut, idx, out=None):
@@ -1245,8 +1261,8 @@ def _apply_block(img, c, rng, out=None):
         return _process(_quantise(x, c['levels'], -1.0), c, hi, dst=out)
     if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
         idx = _process_to_index(x, c, hi)
-        # idx < 2**16: no bounds pass needed
-        return _lookup16(_output_lut(c['gamma']), idx, out)
+        top = cv2.minMaxLoc(_flat(idx))[1]
+        return _lookup16(_output_lut(c['gamma'], top), idx, out)
     return _output_curve(_process(_quantise(x, c['levels'], 0.0), c, hi), img.dtype,
                          c['gamma'], c['black'])
 

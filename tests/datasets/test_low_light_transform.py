@@ -136,3 +136,50 @@ def test_target_preset_records_the_exposed_parameters(samples):
     assert np.array_equal(res['img'], again)
     m = res['img'].reshape(-1, 3).mean(0) / 255  # BGR
     assert 0.03 < m.mean() < 0.15, m
+
+
+def test_instances_of_one_image_do_not_depend_on_the_lut_cache():
+    """Two instances of one image share the gamma (and the cached LUT, built
+    for the first one's darkest need): the second's output is the one it
+    gets with an empty cache."""
+    img = np.random.default_rng(9).integers(0, 256, (128, 96, 3), dtype=np.uint8)
+    t = RandomLowLight(seed=0)
+    isp._LUT_CACHE.clear()
+    first = [t.transform(dict(img=img, img_id=7, id=i))['img'] for i in range(3)]
+    for i in (2, 1, 0):
+        isp._LUT_CACHE.clear()
+        np.testing.assert_array_equal(
+            t.transform(dict(img=img, img_id=7, id=i))['img'], first[i])
+
+
+def _photo_crops():
+    """12 256x192 BGR crops of scikit-image's photos, resized as
+    TopdownAffine would feed RandomLowLight."""
+    import cv2
+    from skimage import data as skdata
+    out = []
+    for name in ('astronaut', 'coffee', 'rocket', 'chelsea'):
+        img = getattr(skdata, name)()[..., ::-1]
+        h, w = img.shape[:2]
+        for y, x, s in ((0, 0, 1.0), (h // 4, w // 5, 0.6), (h // 2, w // 3, 0.4)):
+            ch, cw = int(h * s), int(h * s * 0.75)
+            win = img[y:y + ch, x:x + cw]
+            out.append(np.ascontiguousarray(
+                cv2.resize(win, (192, 256), interpolation=cv2.INTER_AREA)))
+    return out
+
+
+def test_default_crops_unchanged_byte_for_byte():
+    """RandomLowLight at 'default' on 256x192 photo crops, two seeds, two
+    instances an image: sha256 of the outputs as the transform and isp.py
+    made them at e7ea42b (before the per-sample speed work)."""
+    import hashlib
+    h = hashlib.sha256()
+    crops = _photo_crops()
+    for seed in (0, 1):
+        t = RandomLowLight(seed=seed)
+        for i, c in enumerate(crops):
+            for inst in (0, 1):
+                h.update(t.transform(dict(img=c, img_id=i, id=inst))['img'].tobytes())
+    assert h.hexdigest() == \
+        '337c918c3936bfec4483f679590769328fc0e490e8331d6079c40a81b66fe39a'

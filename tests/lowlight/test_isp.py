@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -233,6 +234,19 @@ def test_output_lut_is_the_rounded_gamma_curve(gamma):
     assert lut.shape == (65536,) and lut.dtype == np.uint8
     assert lut[0] == 0 and lut[-1] == 255
     assert d.max() <= 1 and (d == 0).mean() > 0.999
+
+
+@pytest.mark.parametrize('gamma', [2.0, 2.61, 3.5])
+def test_output_lut_built_in_parts_equals_one_build(gamma):
+    """The LUT is built up to the index an image needs, and extended by a
+    later call: each part equals the whole table built in one pass."""
+    t = np.multiply(isp._log_index(), np.float32(1.0 / gamma))
+    cv2.exp(t, t)
+    whole = cv2.convertScaleAbs(t, alpha=255.0).reshape(-1)
+    isp._LUT_CACHE.clear()
+    for top in (0, 255, 300, 4095, 20000, 65535):
+        lut = isp._output_lut(gamma, top)
+        np.testing.assert_array_equal(lut[:top + 1], whole[:top + 1], err_msg=str(top))
 
 
 def _gray_ramp(levels=(200, 230, 250, 255), size=48):
