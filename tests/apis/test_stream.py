@@ -6,12 +6,11 @@ import pickle
 import numpy as np
 import pytest
 
-from helpers import ROOT, load_tool
+from helpers import ROOT, ZOO_M_B, load_tool
 from lowlight_mm.apis.stream import ActionModel, ActionStream, boxes_from_keypoints
 from lowlight_mm.testing.videos import (ToyActor, boxes_records, render_toy_frames,
                                             write_video)
-from toy_models import (TOY_ACTION_CONFIG, TOY_POSE_CONFIG, save_random_action_checkpoint,
-                        save_random_pose_checkpoint)
+from toy_models import TOY_ACTION_CONFIG, save_random_action_checkpoint
 
 KEYS = {'id', 'bbox', 'keypoints', 'scores', 'action', 'action_prob', 'velocity', 'action_age'}
 
@@ -20,10 +19,12 @@ KEYS = {'id', 'bbox', 'keypoints', 'scores', 'action', 'action_prob', 'velocity'
 def models(tmp_path_factory):
     from lowlight_mm.apis.inference import BatchTopdownPose
     d = tmp_path_factory.mktemp('stream_models')
-    pose_ckpt = save_random_pose_checkpoint(d / 'pose.pth')
+    # the zoo's trained day model (a random one puts all 17 joints at one point, so
+    # nothing of a pose's geometry could be checked)
+    pose_cfg, pose_ckpt = ZOO_M_B
     act_ckpt = save_random_action_checkpoint(d / 'act.pth')
-    return dict(pose=BatchTopdownPose(TOY_POSE_CONFIG, pose_ckpt), pose_ckpt=pose_ckpt,
-                act_ckpt=act_ckpt, dir=d)
+    return dict(pose=BatchTopdownPose(pose_cfg, pose_ckpt), pose_cfg=pose_cfg,
+                pose_ckpt=pose_ckpt, act_ckpt=act_ckpt, dir=d)
 
 
 def _xyxy(xywh):
@@ -410,6 +411,21 @@ def test_missing_and_corrupt_frames_are_skipped(models):
     assert {t['id'] for e in events for t in e['tracks']} == {0}  # bridged the gaps
     # times stay the frames' own (index / fps), not the count of frames seen
     assert events[2]['time'] == pytest.approx(3 / 30)
+    # each frame's pose is the one mmpose's inference_topdown gives on that frame and
+    # rendered box (the frame after a gap is the right frame), and it is the rendered
+    # person's: the trained model's joints lie near the drawn ones
+    from mmpose.apis import inference_topdown
+    for ev in events:
+        f = ev['frame']
+        box = _xyxy(toy.boxes[:, f])
+        ref = inference_topdown(models['pose'].model, toy.frames[f], box, bbox_format='xyxy')
+        kp = np.asarray(ev['tracks'][0]['keypoints'])
+        assert np.abs(kp - ref[0].pred_instances.keypoints[0]).max() < 1e-2
+        np.testing.assert_allclose(ev['tracks'][0]['scores'],
+                                   ref[0].pred_instances.keypoint_scores[0], atol=1e-5)
+        height = box[0, 3] - box[0, 1]
+        assert np.median(np.linalg.norm(kp - toy.keypoints[0, f], axis=1)) < 0.1 * height
+        assert kp.std(0).min() > 0.1 * (box[0, 2:] - box[0, :2]).min()  # spread out
 
 
 def test_labels_equal_the_offline_path(models, tmp_path, capsys):
@@ -422,7 +438,7 @@ def test_labels_equal_the_offline_path(models, tmp_path, capsys):
     # offline: the tools
     ann = tmp_path / 'ann.pkl'
     ext = load_tool('dataset_converters/extract_poses.py')
-    assert ext.main([video, '--boxes', str(boxes), '--pose-config', TOY_POSE_CONFIG,
+    assert ext.main([video, '--boxes', str(boxes), '--pose-config', models['pose_cfg'],
                      '--pose-checkpoint', models['pose_ckpt'], '--out', str(ann),
                      '--label', '1', '--no-progress']) == 0
     cfg = tmp_path / 'stgcn_toy_filtered.py'
@@ -529,12 +545,22 @@ def test_class_names_travel_in_the_checkpoint(models, tmp_path):
     am = ActionModel((TOY_ACTION_CONFIG, ckpt))
     assert am.classes == names
     toy = render_toy_frames([ToyActor('jump', (0.45, 0.55))], 8, seed=7)
-    # the default schedule (a regression: the random pose's person moves 23 px before
-    # frame 5's detection, IoU 0.49 with its followed box, and must keep its one track)
+    # the default schedule: the person keeps its one track, and its followed boxes
+    # (frames 1-4, 6-7) stay on the rendered one
     rec = ActionStream(None, models['pose'], am, boxes_hook=_hook(toy),
                        recognition=dict(window=8, stride=8, min_frames=8, smoothing=1.0))
     assert rec.labels == names and rec.labels_from == 'the checkpoint'
-    last = list(rec(toy.frames))[-1]['tracks'][0]
+    events = list(rec(toy.frames))
+    assert [e['detected'] for e in events] == [True, False, False, False, False, True,
+                                                False, False]
+    assert {t['id'] for e in events for t in e['tracks']} == {0}
+    for e in events:
+        iou = _iou(e['tracks'][0]['bbox'], _xyxy(toy.boxes[0, e['frame']]))
+        # frames 6-7 follow confident joints; on frames 1-4 the 8-frame clip's jump raises
+        # the arms at once (the drawn box 67 px wide on frame 0, 119 px on frame 1), more
+        # than a followed box may grow in a frame (max_scale_step), yet it stays on them
+        assert iou > (0.9 if e['frame'] >= 5 else 0.35), (e['frame'], iou)
+    last = events[-1]['tracks'][0]
     # the name is the checkpoint's name of the highest of the recogniser's own scores
     assert last['action'] == names[int(np.argmax(rec.probabilities(last['id'])))]
     # labels given win; without names the classes are numbered
