@@ -448,7 +448,7 @@ def _black_threshold(lin, hist, gamma, cv, mean):
     """
     cdf = np.cumsum(hist)
     top = int(np.searchsorted(cdf, _AE_CRUSH))
-    grid = np.concatenate([[0.0], lin[np.linspace(0, top, _AE_GRID - 1).astype(int)]])
+    grid = np.concatenate([[0.0], lin[_grid_bins(top)]])
     d = lin.astype(np.float32)[None] - grid.astype(np.float32)[:, None]
     np.maximum(d, 0.0, out=d)
     d = _powf(d, 1.0 / gamma)
@@ -483,6 +483,15 @@ def _black_threshold(lin, hist, gamma, cv, mean):
                 @ hist)
     au = (mean / m1u) ** gamma
     return u, float(min(au / (1.0 + u * au), 1.0))
+
+
+@functools.lru_cache(maxsize=_AE_BINS + 1)
+def _grid_bins(top):
+    """The bins of the black point's candidates below bin ``top``
+    (``linspace(0, top, _AE_GRID - 1)`` truncated; memoised, read-only)."""
+    b = np.linspace(0, top, _AE_GRID - 1).astype(int)
+    b.setflags(write=False)
+    return b
 
 
 def _powf(x, e):
@@ -1039,7 +1048,7 @@ def _chain_constants(params, channel_order):
     # (weights summing to 1, positive for these matrices), so it can pass the
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
-    gray_w = rgb2cam.mean(axis=0)
+    gray_w = (rgb2cam[0] + rgb2cam[1] + rgb2cam[2]) / 3.0  # rgb2cam.mean(axis=0)
     # highlight pixels undo their own protected gains (see
     # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
     cam2rgb = tint[:, None] * np.linalg.inv(rgb2cam)
