@@ -64,7 +64,7 @@ def dds_topic_name(topic: str) -> str:
     return 'rt' + topic
 
 
-def _dds():
+def dds_modules():
     try:
         import cyclonedds.core  # noqa: F401
     except ImportError:
@@ -76,7 +76,7 @@ def _dds():
 
 def ros_qos(typename: str):
     """The Cyclone DDS QoS rmw_cyclonedds gives a ROS publisher of this type (module doc)."""
-    core = _dds()[0]
+    core = dds_modules()[0]
     P = core.Policy
     latched = typename in LATCHED_TYPES
     return core.Qos(P.Reliability.Reliable(max_blocking_time=100_000_000),
@@ -94,7 +94,7 @@ def with_padding(data: bytes) -> bytes:
     return data[:3] + bytes([data[3] | pad]) + data[4:] + b'\x00' * pad
 
 
-class _Domain:
+class SharedParticipant:
     """A participant in ``domain_id``, in a loopback-only domain when asked.
 
     Cyclone DDS takes one explicit configuration per domain id in a process
@@ -108,15 +108,15 @@ class _Domain:
     _lock = threading.Lock()
 
     def __init__(self, domain_id, loopback):
-        core, domain, _, _, _, _ = _dds()
+        core, domain, _, _, _, _ = dds_modules()
         if not 0 <= int(domain_id) <= 232:
             raise InputError(f'DDS domain id must be 0..232 (ROS_DOMAIN_ID), got {domain_id}')
         self.id, self.domain = int(domain_id), None
         if loopback:
-            with _Domain._lock:
-                entry = _Domain._shared.get(self.id)
+            with SharedParticipant._lock:
+                entry = SharedParticipant._shared.get(self.id)
                 if entry is None:
-                    entry = _Domain._shared[self.id] = [
+                    entry = SharedParticipant._shared[self.id] = [
                         domain.Domain(self.id, loopback_config()), 0]
                 entry[1] += 1
                 self.domain = entry[0]
@@ -130,12 +130,12 @@ class _Domain:
     def _release(self):
         if self.domain is None:
             return
-        with _Domain._lock:
-            entry = _Domain._shared.get(self.id)
+        with SharedParticipant._lock:
+            entry = SharedParticipant._shared.get(self.id)
             if entry is not None and entry[0] is self.domain:
                 entry[1] -= 1
                 if entry[1] <= 0:
-                    del _Domain._shared[self.id]
+                    del SharedParticipant._shared[self.id]
                     self.domain.__del__()
         self.domain = None
 
@@ -159,10 +159,10 @@ class DdsPublisher:
     """
 
     def __init__(self, topics: Dict[str, str], domain_id: int = 0, loopback: bool = False):
-        _, _, pub, _, topic_mod, _ = _dds()
+        _, _, pub, _, topic_mod, _ = dds_modules()
         from cyclonedds._clayer import ddspy_write  # the raw write behind DataWriter.write
         self._raw_write = ddspy_write
-        self._dom = _Domain(domain_id, loopback)
+        self._dom = SharedParticipant(domain_id, loopback)
         self.writers = {}
         try:
             for typename, name in topics.items():
@@ -202,7 +202,7 @@ class DdsPublisher:
         """Wait (bounded) for reliable subscribers to acknowledge, then leave the domain."""
         if self._dom.participant is None:
             return
-        util = _dds()[5]
+        util = dds_modules()[5]
         for w in self.writers.values():
             w.wait_for_acks(util.duration(seconds=ack_timeout_s))
         self.writers = {}
@@ -219,10 +219,10 @@ class DdsReceiver:
     """
 
     def __init__(self, topics: Dict[str, str], domain_id: int = 0, loopback: bool = False):
-        core, _, _, sub, topic_mod, _ = _dds()
+        core, _, _, sub, topic_mod, _ = dds_modules()
         from cyclonedds._clayer import ddspy_take  # raw samples: the bytes on the wire
         self._take, self._core = ddspy_take, core
-        self._dom = _Domain(domain_id, loopback)
+        self._dom = SharedParticipant(domain_id, loopback)
         self.readers = {}
         self._ws = core.WaitSet(self._dom.participant)
         mask = core.SampleState.Any | core.ViewState.Any | core.InstanceState.Any

@@ -23,7 +23,7 @@ import time
 from typing import Dict, List, Optional
 
 from ..utils.cli import InputError
-from .dds import _dds, _Domain, dds_topic_name
+from .dds import dds_modules, SharedParticipant, dds_topic_name
 from .ros2_msgs import (CAMERA_INFO_TYPE, COMPRESSED_TYPE, IMAGE_TYPE, dds_type_name, idl_type,
                         ros_type_name)
 
@@ -34,7 +34,7 @@ SENSOR_QOS_TEXT = 'best effort, volatile, keep last 1 (sensor data)'
 
 def sensor_qos():
     """rclcpp's ``SensorDataQoS`` as a Cyclone DDS QoS (XCDR1, as rmw_cyclonedds asks)."""
-    core = _dds()[0]
+    core = dds_modules()[0]
     P = core.Policy
     return core.Qos(P.Reliability.BestEffort, P.Durability.Volatile, P.History.KeepLast(1),
                     P.DataRepresentation(use_cdrv0_representation=True))
@@ -67,14 +67,14 @@ class ImageSubscriber:
         if typename not in (IMAGE_TYPE, COMPRESSED_TYPE):
             raise InputError(f'image topic type must be {IMAGE_TYPE} or {COMPRESSED_TYPE}, got '
                              f'{typename}')
-        core, _, _, sub, topic_mod, _ = _dds()
+        core, _, _, sub, topic_mod, _ = dds_modules()
         from cyclonedds._clayer import ddspy_take  # raw samples: the bytes on the wire
         self._take, self._core = ddspy_take, core
         self.topic, self.typename, self.info_topic = topic, typename, camera_info_topic
         self.topics: Dict[str, str] = {topic: typename}
         if camera_info_topic:
             self.topics[camera_info_topic] = CAMERA_INFO_TYPE
-        self._dom = _Domain(domain_id, loopback)
+        self._dom = SharedParticipant(domain_id, loopback)
         self._readers = {}
         self._mask = core.SampleState.Any | core.ViewState.Any | core.InstanceState.Any
         try:

@@ -179,7 +179,7 @@ def test_sink_and_subscriber_share_one_loopback_domain():
     (a second Domain(id, config) would fail), and closing the sink keeps the camera's frames
     coming to the subscriber."""
     from lowlight_mm.social.costmap import GridSpec
-    from lowlight_mm.social.dds import _Domain
+    from lowlight_mm.social.dds import SharedParticipant
     from lowlight_mm.social.ros2 import Ros2Sink
     topic = f'/cam2_{os.getpid()}/image_raw'
     sink = Ros2Sink(GridSpec.from_extent(0.0, -1.0, 2.0, 2.0, 0.5), publish=True,
@@ -187,9 +187,9 @@ def test_sink_and_subscriber_share_one_loopback_domain():
     sub = cam = None
     try:
         sub = ImageSubscriber(topic, 'sensor_msgs/msg/Image', domain_id=DOMAIN, loopback=True)
-        assert _Domain._shared[DOMAIN][1] == 2
+        assert SharedParticipant._shared[DOMAIN][1] == 2
         sink.close()
-        assert _Domain._shared[DOMAIN][1] == 1
+        assert SharedParticipant._shared[DOMAIN][1] == 1
         cam = Camera(topic)
         assert cam.wait_matched(10)
         got = None
@@ -205,7 +205,7 @@ def test_sink_and_subscriber_share_one_loopback_domain():
         if sub is not None:
             sub.close()
         sink.close()
-    assert DOMAIN not in _Domain._shared
+    assert DOMAIN not in SharedParticipant._shared
 
 
 def test_camera_info_gives_the_intrinsics_live():

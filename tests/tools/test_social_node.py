@@ -425,8 +425,8 @@ def real_clip(tmp_path_factory):
 
 
 def test_real_photo_clip_events_equal_video_actions(real_clip, tmp_path, capsys):
-    """Issue 33's "a real clip as a CompressedImage bag: the node's events equal
-    video_actions.py's on the same frames", on frames of a real photograph (scikit-image's
+    """A real clip as a CompressedImage bag: the node's events equal video_actions.py's
+    on the same frames, here on frames of a real photograph (scikit-image's
     astronaut, zoomed and panned), not a camera video: the repository has none."""
     rc = real_clip
     # the bag holds what was meant: 16 JPEG CompressedImages of 320 x 240, in stamp order
