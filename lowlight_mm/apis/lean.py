@@ -306,17 +306,26 @@ class LeanTopdownPose:
 # detection
 # ---------------------------------------------------------------------------
 def _det_steps(model):
+    """The ``(Resize, Pad)`` transforms of a detector's test pipeline (None where absent).
+
+    Besides loading and packing, the lean path reproduces one ``Resize`` followed
+    by one ``Pad``; any other transform, a second one or another order is refused.
+    """
     from mmdet.utils import get_test_pipeline_cfg
-    steps = []
-    for t in get_test_pipeline_cfg(model.cfg):
-        kind = _type(t)
-        if kind.startswith('LoadImage') or kind in ('LoadAnnotations', 'PackDetInputs'):
-            continue
-        if kind not in ('Resize', 'Pad'):
+    pipeline = list(get_test_pipeline_cfg(model.cfg))
+    kinds = [_type(t) for t in pipeline]
+    for kind in kinds:
+        if not (kind.startswith('LoadImage') or
+                kind in ('LoadAnnotations', 'PackDetInputs', 'Resize', 'Pad')):
             raise InputError(f'the lean detector path cannot run this model: its test '
                              f'pipeline has {kind} (use the mmdet pipeline: lean=False)')
-        steps.append(dict(t))
-    return steps
+    resize, pad = find_transform(pipeline, 'Resize'), find_transform(pipeline, 'Pad')
+    if kinds.count('Resize') > 1 or kinds.count('Pad') > 1 or \
+            (resize is not None and pad is not None and pad < resize):
+        raise InputError('the lean detector path cannot run this model: it reproduces one '
+                         f'Resize then one Pad, its test pipeline has {kinds} (use the mmdet '
+                         'pipeline: lean=False)')
+    return tuple(None if i is None else dict(pipeline[i]) for i in (resize, pad))
 
 
 def lean_detector_support(model) -> Optional[str]:
@@ -353,7 +362,7 @@ class LeanDetector:
                              f'the lean detector path cannot run this model: {why} '
                              '(use the mmdet pipeline: lean=False)')
         self.model = model
-        self.steps = _det_steps(model)
+        self.resize, self.pad = _det_steps(model)
         pre = model.data_preprocessor
         self.mean = pre.mean.detach().cpu().numpy().reshape(1, 3, 1, 1).astype(np.float32)
         self.std = pre.std.detach().cpu().numpy().reshape(1, 3, 1, 1).astype(np.float32)
@@ -391,27 +400,28 @@ class LeanDetector:
         for img in images:
             x, meta = img, dict(ori_shape=img.shape[:2])
             sf = (1.0, 1.0)
-            for t in self.steps:
-                if _type(t) == 'Resize':
-                    h0, w0 = x.shape[:2]
-                    interp = t.get('interpolation', 'bilinear')
-                    if t.get('keep_ratio', False):
-                        x = mmcv.imrescale(x, t['scale'], interpolation=interp,
-                                           backend=t.get('backend', 'cv2'))
-                    else:
-                        x = mmcv.imresize(x, tuple(t['scale']), interpolation=interp,
-                                          backend=t.get('backend', 'cv2'))
-                    sf = (x.shape[1] / w0 * sf[0], x.shape[0] / h0 * sf[1])
-                    meta['img_shape'] = x.shape[:2]
-                else:  # Pad
-                    pad_val = t.get('pad_val', dict(img=0))
-                    pad_val = pad_val.get('img', 0) if isinstance(pad_val, dict) else pad_val
-                    if t.get('size') is not None:
-                        size = t['size']
-                        x = mmcv.impad(x, shape=(size[1], size[0]), pad_val=pad_val)
-                    elif t.get('size_divisor') is not None:
-                        x = mmcv.impad_to_multiple(x, t['size_divisor'], pad_val=pad_val)
-                    meta['img_shape'] = x.shape[:2]  # mmdet's Pad sets it to the padded shape
+            t = self.resize
+            if t is not None:
+                h0, w0 = x.shape[:2]
+                interp = t.get('interpolation', 'bilinear')
+                if t.get('keep_ratio', False):
+                    x = mmcv.imrescale(x, t['scale'], interpolation=interp,
+                                       backend=t.get('backend', 'cv2'))
+                else:
+                    x = mmcv.imresize(x, tuple(t['scale']), interpolation=interp,
+                                      backend=t.get('backend', 'cv2'))
+                sf = (x.shape[1] / w0 * sf[0], x.shape[0] / h0 * sf[1])
+                meta['img_shape'] = x.shape[:2]
+            t = self.pad
+            if t is not None:
+                pad_val = t.get('pad_val', dict(img=0))
+                pad_val = pad_val.get('img', 0) if isinstance(pad_val, dict) else pad_val
+                if t.get('size') is not None:
+                    size = t['size']
+                    x = mmcv.impad(x, shape=(size[1], size[0]), pad_val=pad_val)
+                elif t.get('size_divisor') is not None:
+                    x = mmcv.impad_to_multiple(x, t['size_divisor'], pad_val=pad_val)
+                meta['img_shape'] = x.shape[:2]  # mmdet's Pad sets it to the padded shape
             meta.setdefault('img_shape', x.shape[:2])
             meta['scale_factor'] = sf
             arrays.append(x)

@@ -162,3 +162,23 @@ def test_onnxruntime_threads_do_not_spin(pose_model, tmp_path):
     assert opts.intra_op_num_threads == 2
     spin = OnnxNet(path, spin=True).session.get_session_options()
     assert spin.get_session_config_entry('session.intra_op.allow_spinning') == '1'
+
+
+def test_the_lean_detector_reproduces_one_resize_then_one_pad():
+    from types import SimpleNamespace
+
+    from mmengine.config import Config
+    from lowlight_mm.apis.lean import _det_steps, lean_detector_support
+
+    def model(*kinds):
+        pipe = [dict(type='LoadImageFromFile')] + [dict(type=k, size=(32, 32)) for k in kinds] \
+            + [dict(type='PackDetInputs')]
+        return SimpleNamespace(cfg=Config(dict(test_dataloader=dict(dataset=dict(pipeline=pipe)))))
+    resize, pad = _det_steps(model('mmdet.Resize', 'Pad'))
+    assert resize['type'] == 'mmdet.Resize' and pad['type'] == 'Pad'
+    assert _det_steps(model('Resize')) == (dict(type='Resize', size=(32, 32)), None)
+    assert "one Resize then one Pad, its test pipeline has ['LoadImageFromFile', 'Pad', " \
+        "'Resize'" in lean_detector_support(model('Pad', 'Resize'))
+    assert 'one Resize then one Pad' in lean_detector_support(model('Resize', 'Resize', 'Pad'))
+    assert 'its test pipeline has RandomFlip' in lean_detector_support(model('Resize',
+                                                                             'RandomFlip'))
