@@ -1121,7 +1121,6 @@ def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
     cv2.insertChannel(y, t, 0)
     rows = rows or t.shape[0]
     if dtype == np.uint8:
-        lut = _output_lut(gamma_out)
         out = np.empty(t.shape, np.uint8)
         scale, offset = _index_map(black)
         # back to the channels and to the LUT's index in one affine 3x4
@@ -1131,6 +1130,7 @@ def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
             f = cv2.transform(block, m, dst=_scratch('x', block.shape, np.float32))
             idx = cv2.addWeighted(f, 1.0, f, 0.0, 0.0, dtype=cv2.CV_16U,  # rounds, saturates
                                   dst=_scratch('q', block.shape, np.uint16))
+            lut = _output_lut(gamma_out, cv2.minMaxLoc(_flat(idx))[1])
             _lookup16(lut, idx, out[r:r + rows])
         return out
     return _output_curve(cv2.transform(t, from_ycc), dtype, gamma_out, black)
