@@ -10,8 +10,11 @@ Contenders, side by side in this process:
 
 * ``ours-ort``: :class:`~lowlight_mm.apis.stream.ActionStream` with the
   lean path on ONNX Runtime (the defaults of ``video_actions.py``: detector
-  every 5th frame, boxes following the tracks in between, flip test off).
-* ``ours-torch``: the same on torch.
+  every 5th frame, boxes following the tracks in between, flip test off),
+  and the recogniser's network on ONNX Runtime too (``ActionModel(...,
+  backend='onnxruntime')``, what ``ActionStream(build=dict(backend=
+  'onnxruntime'))`` builds; its test pipeline is mmaction's own).
+* ``ours-torch``: the same on torch (the recogniser's ``test_step``).
 * ``hand-loop``: the per-frame loop an MMLab user writes by hand:
   ``mmdet.apis.inference_detector`` every 5th frame (the last boxes kept in
   between), ``mmpose.apis.inference_topdown`` on every frame (flip off, as

@@ -174,6 +174,41 @@ def sikr_decode(logits: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return np.stack([j_x / w, j_y / h], -1).astype(np.float32), scores.astype(np.float32)
 
 
+def _warp_matrices(centers: np.ndarray, scales: np.ndarray, output_size) -> np.ndarray:
+    """mmpose's ``get_warp_matrix(center, scale, rot=0, output_size)`` of many boxes at once.
+
+    The same three float32 point pairs as mmpose builds (the centre, the
+    centre moved half the scale width left, and the point a right angle from
+    both), solved together in float64 as ``cv2.getAffineTransform`` solves each.
+
+    Args:
+        centers (np.ndarray): ``(n, 2)`` box centres.
+        scales (np.ndarray): ``(n, 2)`` box scales (the aspect already fixed).
+        output_size (tuple): ``(w, h)``.
+
+    Returns:
+        np.ndarray: ``(n, 2, 3)`` float64 affine matrices.
+    """
+    c = np.asarray(centers, np.float64)
+    n = len(c)
+    dw, dh = float(output_size[0]), float(output_size[1])
+    src = np.zeros((n, 3, 2), np.float32)
+    src[:, 0] = c
+    src[:, 1, 0] = c[:, 0] + np.asarray(scales, np.float64)[:, 0] * -0.5
+    src[:, 1, 1] = c[:, 1]
+    dst = np.zeros((3, 2), np.float32)
+    dst[0] = [dw * 0.5, dh * 0.5]
+    dst[1] = dst[0] + np.array([dw * -0.5, 0.])
+    # mmpose's _get_3rd_point, in float32: b + (-d_y, d_x) with d = a - b
+    d = src[:, 0] - src[:, 1]
+    src[:, 2] = src[:, 1] + np.stack([-d[:, 1], d[:, 0]], -1)
+    dd = dst[0] - dst[1]
+    dst[2] = dst[1] + np.array([-dd[1], dd[0]], np.float32)
+    a = np.concatenate([src.astype(np.float64), np.ones((n, 3, 1))], -1)  # (n, 3, 3)
+    b = np.broadcast_to(dst.astype(np.float64), (n, 3, 2))
+    return np.linalg.solve(a, b).transpose(0, 2, 1)
+
+
 class LeanTopdownPose:
     """A top-down SIKR pose model over many person boxes, pre/post-processing in numpy.
 
@@ -243,7 +278,7 @@ class LeanTopdownPose:
             scales (mmpose's ``input_center`` / ``input_scale``), N = sum n_f.
         """
         import cv2
-        from mmpose.structures.bbox import bbox_xyxy2cs, get_warp_matrix
+        from mmpose.structures.bbox import bbox_xyxy2cs
         w, h = self.input_size
         out = np.zeros((sum(len(b) for b in boxes), h, w, 3), np.uint8)
         centers = np.zeros((len(out), 2), np.float32)
@@ -257,11 +292,10 @@ class LeanTopdownPose:
             sw, sh = s[:, :1], s[:, 1:]
             s = np.where(sw > sh * (w / h), np.hstack([sw, sw / (w / h)]),
                          np.hstack([sh * (w / h), sh]))
-            for cj, sj in zip(c, s):
-                mat = get_warp_matrix(cj, sj, 0., output_size=(w, h))
+            for cj, mat in zip(c, _warp_matrices(c, s, (w, h))):
                 cv2.warpAffine(img, mat, (w, h), dst=out[i], flags=cv2.INTER_LINEAR)
-                centers[i], scales[i] = cj, sj
                 i += 1
+            centers[i - len(c):i], scales[i - len(c):i] = c, s
         return out, centers, scales
 
     def _normalise(self, crops: np.ndarray) -> np.ndarray:
