@@ -978,27 +978,31 @@ def apply(img, params, rng, channel_order='rgb'):
         img = np.ascontiguousarray(img)
     params = expose(img, params, channel_order)
     c = _chain_constants(params, channel_order)
+    c['path'] = _path(img.dtype, c)
     h, w = img.shape[:2]
     rows = max(1, _BLOCK_PIXELS // max(w, 1))
-    if c['nr']:
+    if c['path'] == 'signed':
         # The box filter spans block borders: blocks give the signed linear
         # image, chroma and the output curve run on the whole of it.
-        lin = _scratch('signed', img.shape, np.float32)
-        for y in range(0, h, rows):
-            _apply_block(img[y:y + rows], c, rng, lin[y:y + rows])
-        return _finish_signed(lin, img.dtype, c['gamma'], c['from_ycc'], c['nr'],
-                              c['black'], rows)
-    if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
-        out = np.empty(img.shape, np.uint8)
-        for y in range(0, h, rows):
-            _apply_block(img[y:y + rows], c, rng, out[y:y + rows])
-        return out
-    if rows >= h:
-        return _apply_block(img, c, rng)
-    out = np.empty(img.shape, img.dtype)
+        out = _scratch('signed', img.shape, np.float32)
+    else:
+        out = np.empty(img.shape, img.dtype)
     for y in range(0, h, rows):
-        out[y:y + rows] = _apply_block(img[y:y + rows], c, rng)
+        _apply_block(img[y:y + rows], c, rng, out[y:y + rows])
+    if c['path'] == 'signed':
+        return _finish_signed(out, img.dtype, c['gamma'], c['from_ycc'], c['nr'],
+                              c['black'], rows)
     return out
+
+
+def _path(dtype, c):
+    """Which ending of the chain a block takes (:func:`_apply_block`):
+    'signed' with chroma_nr (processed signed values, finished on the whole
+    image by :func:`_finish_signed`), 'index' for uint8 at most 16 bits
+    (steps 4-5 fused to the output LUT's index), 'float' otherwise."""
+    if c['nr']:
+        return 'signed'
+    return 'index' if dtype == np.uint8 and c['levels'] <= _U16_MAX else 'float'
 
 
 # Scratch arrays of the fast path, reused from call to call (per thread).
@@ -1256,24 +1260,29 @@ def _output_curve(x, dtype, gamma, black):
     return x
 
 
-def _apply_block(img, c, rng, out=None):
-    """:func:`apply` on a block of rows, with the constants ``c`` ready.
-
-    With chroma_nr it writes the processed, signed block in the luma/chroma
-    basis to ``out``; with a uint8 image and at most 16 bits the 8-bit
-    result to ``out``; else it returns the block's result."""
+def _apply_block(img, c, rng, out):
+    """:func:`apply` on a block of rows, with the constants ``c`` ready, into
+    ``out`` (the block's rows of the result): steps 1-3, then the ending of
+    ``c['path']`` (:func:`_path`); 'signed' writes the processed, signed block
+    in the luma/chroma basis."""
     x, hi = _unprocess(img, c)
     _add_noise(x, c, rng)
-    if c['nr']:
-        # chroma_nr: quantise below the black level too (a pedestal: clip at
-        # -1), process on signed values; _finish_signed does the rest.
-        return _process(_quantise(x, c['levels'], -1.0), c, hi, dst=out)
-    if img.dtype == np.uint8 and c['levels'] <= _U16_MAX:
+    if c['path'] == 'index':
         idx = _process_to_index(x, c, hi)
         top = cv2.minMaxLoc(_flat(idx))[1]
-        return _lookup16(_output_lut(c['gamma'], top), idx, out)
-    return _output_curve(_process(_quantise(x, c['levels'], 0.0), c, hi), img.dtype,
-                         c['gamma'], c['black'])
+        _lookup16(_output_lut(c['gamma'], top), idx, out)
+        return
+    # signed: quantise below the black level too (a pedestal: clip at -1)
+    signed = c['path'] == 'signed'
+    xq = _quantise(x, c['levels'], -1.0 if signed else 0.0)
+    if out.dtype != np.float32:  # uint8 beyond 16 bits: through a float block
+        out[...] = _output_curve(_process(xq, c, hi), out.dtype, c['gamma'], c['black'])
+        return
+    x = _process(xq, c, hi, dst=out)
+    if x is not out:  # (cv2 writes into a contiguous dst of its type)
+        out[...] = x
+    if not signed:
+        _output_curve(out, out.dtype, c['gamma'], c['black'])
 
 
 def synthesize(img, seed, *keys, preset='default', channel_order='rgb',
