@@ -417,7 +417,10 @@ class StreamSession:
     def _track(self, fr, xyxy, src, measured, box_scores, kp, sc, shape) -> np.ndarray:
         rule = self.schedule.follow
         ids = self.tracker.step(fr.index, xyxy_to_xywh(xyxy), kp, sc)
-        _, confident = boxes_from_keypoints(kp, sc, shape, rule.min_score, 0.5)
+        # boxes_from_keypoints' ok mask (a confident pose: half its joints at min_score),
+        # without the boxes, which only a detection frame's merge would need the flag of
+        confident = (sc >= rule.min_score).sum(1) >= max(1, int(np.ceil(0.5 * sc.shape[1]))) \
+            if len(sc) else np.zeros(0, bool)
         window = self.recognition.window
         followed, lost = [], False
         for j, tid in enumerate(ids.tolist()):
