@@ -174,14 +174,14 @@ class ActionModel:
         if self.model.cls_head.average_clips not in ('prob', 'score'):
             raise ValueError("the action backend 'onnxruntime' averages clips by 'prob' or "
                              f"'score', not {self.model.cls_head.average_clips!r}")
-        from .lean import _backend_net
+        from .lean import backend_net
         # a probe window of one person: its pipeline output gives the network's input shape
         # (UniformSampleFrames fixes T; FormatGCNInput pads to its num_person)
         v = int(getattr(self.model.backbone.graph, 'num_node', 17))
         n = 48
         probe = [(np.zeros((1, n, v, 2), np.float32), np.ones((1, n, v), np.float32))]
         example = np.asarray(self._items(probe, (64, 64))[0]['inputs'], np.float32)[None]
-        net = _backend_net(recognizer_network(self.model), 'onnxruntime', None, threads,
+        net = backend_net(recognizer_network(self.model), 'onnxruntime', None, threads,
                            example, ['scores'], False, 'cpu')
         return net, tuple(example.shape[1:])
 

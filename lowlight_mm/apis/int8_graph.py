@@ -35,6 +35,8 @@ from typing import Dict, Tuple
 
 import numpy as np
 
+from .backends import export_onnx
+
 __all__ = ['conv_se', 'kernel_aligned', 'aligned_channels', 'export_int8_ready']
 
 # MLAS's symmetric INT8 convolution on AVX2/AVX-512 (convsym.cpp's dispatch tables)
@@ -88,7 +90,6 @@ def export_int8_ready(module, example: np.ndarray, path: str, output_names) -> s
     :func:`kernel_aligned`; written to ``path``, which is returned."""
     import os
 
-    from .backends import export_onnx
     tmp = export_onnx(conv_se(module), example, path + '.se.onnx', output_names)
     try:
         kernel_aligned(tmp, path)

@@ -31,10 +31,11 @@ from ..utils.pipelines import find_transform, model_test_pipeline
 from .backends import (ONNX_BACKENDS, OnnxNet, TorchNet, check_backend, export_onnx,
                        is_int8_graph, quantize_onnx)
 from .calibration import toy_calibration_images
+from .int8_graph import export_int8_ready
 
 __all__ = ['LeanDetector', 'LeanTopdownPose', 'PoseNetwork', 'DetectorNetwork',
            'PointBoxDecoder', 'nms', 'batched_nms', 'sikr_decode', 'lean_pose_support',
-           'lean_detector_support', 'numpy_decode_support', 'find_step', 'CALIB_IMAGES']
+           'lean_detector_support', 'numpy_decode_support', 'find_step', 'backend_net', 'CALIB_IMAGES']
 
 # toy-world images an INT8 graph is calibrated on when it is quantised at start-up
 CALIB_IMAGES = 32
@@ -99,7 +100,7 @@ class DetectorNetwork(nn.Module):
         return tuple(t for group in out for t in group)
 
 
-def _backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw, device,
+def backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw, device,
                  calibration=None):
     """The network on its back-end; ``calibration()`` gives the INT8 calibration batches."""
     check_backend(backend)
@@ -114,8 +115,13 @@ def _backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw
         # The session holds the graph in memory once built, so the exported file is
         # removed at once: no directory is left behind by a killed run or a worker.
         with tempfile.TemporaryDirectory(prefix='lowlight_mm_onnx_') as d:
-            path = export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
-                               dynamic_hw=dynamic_hw)
+            if int8 and isinstance(module, PoseNetwork):
+                # the graph rewritten for ONNX Runtime's INT8 convolution kernel, as
+                # export_onnx.py --int8 writes it (equal in float, checked at export)
+                path = export_int8_ready(module, example, os.path.join(d, 'net.onnx'), names)
+            else:
+                path = export_onnx(module, example, os.path.join(d, 'net.onnx'), names,
+                                   dynamic_hw=dynamic_hw)
             if int8:
                 path = quantize_onnx(path, os.path.join(d, 'net_int8.onnx'), calibration())
             return OnnxNet(path, threads)
@@ -248,7 +254,7 @@ class LeanTopdownPose:
         self.flip_indices = list(meta.get('flip_indices', range(self.num_keypoints)))
         self.backend = backend
         w, h = self.input_size
-        self.net = _backend_net(PoseNetwork(model), backend, onnx_file, threads,
+        self.net = backend_net(PoseNetwork(model), backend, onnx_file, threads,
                                 np.zeros((1, 3, h, w), np.float32), ['logits'], False, device,
                                 calibration=self.calibration_inputs)
 
@@ -414,7 +420,7 @@ class LeanDetector:
         self.decoder = PointBoxDecoder(model.bbox_head) \
             if why is None and self.groups == [len(groups[0])] * 2 else None
         names = [f'out{i}' for i in range(sum(self.groups))]
-        self.net = _backend_net(DetectorNetwork(model), backend, onnx_file, threads, probe,
+        self.net = backend_net(DetectorNetwork(model), backend, onnx_file, threads, probe,
                                 names, True, device, calibration=self.calibration_inputs)
 
     @property

@@ -176,6 +176,7 @@ def build_stream(opts, *, source: Optional[str] = None, fps: Optional[float] = N
     import torch
 
     from .action_model import ActionModel
+    from .backends import ONNX_BACKENDS
     from .inference import BatchTopdownPose, PersonDetector
     from .stream import ActionStream
     torch.set_num_threads(opts.threads)
@@ -194,8 +195,12 @@ def build_stream(opts, *, source: Optional[str] = None, fps: Optional[float] = N
     pose = BatchTopdownPose(opts.pose_config, opts.pose_checkpoint, device=opts.device,
                             backend=backend, flip_test=opts.flip_test,
                             onnx_file=getattr(opts, 'pose_onnx', None), threads=opts.threads)
+    # the recogniser on ONNX Runtime when the pose network is (float: INT8 is not offered
+    # for the ST-GCN), as ActionStream(build=...) builds it
     action = ActionModel((opts.action_config, opts.action_checkpoint), thr,
-                         device=opts.device) if opts.action_config else None
+                         device=opts.device,
+                         backend='onnxruntime' if backend in ONNX_BACKENDS else 'torch',
+                         threads=opts.threads) if opts.action_config else None
     labels, subset = class_names(opts.labels, action.num_outputs if action else 0, flag)
     stream = ActionStream(det, pose, action, labels=labels, class_subset=subset,
                           schedule=schedule_of(opts), boxes_hook=hook, fps=fps,

@@ -121,6 +121,31 @@ def test_int8_quantised_at_start_up_leaves_no_file(toy, tmp_path, monkeypatch):
     assert out[0].ndim == 2 and out[0].shape[1] == 5
 
 
+def test_int8_pose_quantised_at_start_up_equals_the_tools_graph(zoo_graphs, toy, monkeypatch):
+    """Without onnx_file the pose network is quantised from the kernel-aligned float graph,
+    as ``export_onnx.py --int8`` writes it: with the same 8 calibration images the poses
+    equal those of the tool's graph, and the float graph handed to the quantiser carries
+    the rewrite's SpaceToDepth stem."""
+    import onnx
+    from lowlight_mm.apis import lean
+    from lowlight_mm.apis.inference import BatchTopdownPose
+    _, int8 = zoo_graphs
+    monkeypatch.setattr(lean, 'CALIB_IMAGES', 8)
+    ops = []
+    real = lean.quantize_onnx
+    monkeypatch.setattr(lean, 'quantize_onnx', lambda src, dst, inputs: ops.extend(
+        n.op_type for n in onnx.load(src).graph.node) or real(src, dst, inputs))
+    boxes = _boxes(toy)
+    start_up = BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, flip_test=False,
+                                backend='onnxruntime-int8', threads=1)(toy.frames, boxes)
+    tool = BatchTopdownPose(ZOO_CONFIG, ZOO_CKPT, flip_test=False, backend='onnxruntime-int8',
+                            onnx_file=int8, threads=1)(toy.frames, boxes)
+    assert 'SpaceToDepth' in ops
+    for a, b in zip(start_up, tool):
+        np.testing.assert_array_equal(a.keypoints, b.keypoints)
+        np.testing.assert_array_equal(a.keypoint_scores, b.keypoint_scores)
+
+
 # ---------------------------------------------------------------------------
 # the float graph rewritten for ONNX Runtime's INT8 convolution kernel
 # ---------------------------------------------------------------------------

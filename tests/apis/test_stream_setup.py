@@ -106,3 +106,22 @@ def test_video_id_and_schedule_rules():
                                                                           merge_iou=0.5)
     with pytest.raises(CLIError, match=r'^merge_iou must be an IoU in \[0, 1\], got 1.5$'):
         check_model_options(_opts(boxes=__file__, merge_iou=1.5), param_name)
+
+
+@pytest.mark.parametrize('backend,recogniser', [('onnxruntime', 'onnxruntime'),
+                                                ('torch', 'torch')])
+def test_the_recogniser_runs_on_the_pose_networks_runtime(tmp_path, backend, recogniser):
+    """With an ONNX back-end the tools' recogniser runs on ONNX Runtime too (the stream's
+    own build does the same); with torch, on torch."""
+    from helpers import ZOO_M_B
+    from lowlight_mm.apis.stream_setup import build_stream
+    from toy_models import rtmdet_tiny_config, save_random_rtmdet_checkpoint
+    det_ckpt = save_random_rtmdet_checkpoint(tmp_path / 'det.pth')
+    opts = SimpleNamespace(
+        boxes=None, video_id='', det_every=5, merge_iou=None, threads=1, thresholds=None,
+        backend=backend, det_backend=None, det_score_thr=0.3, det_config=rtmdet_tiny_config(),
+        det_checkpoint=det_ckpt, device='cpu', pose_config=ZOO_M_B[0],
+        pose_checkpoint=ZOO_M_B[1], flip_test=False, action_config=ZOO_STGCN[0],
+        action_checkpoint=ZOO_STGCN[1], labels=None, window=48, stride=8, smoothing=1.0)
+    _, _, _, action = build_stream(opts, source='clip.mp4', fps=25.0)
+    assert action.backend == recogniser
