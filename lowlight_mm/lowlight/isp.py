@@ -1162,12 +1162,13 @@ def _unprocess(img, c):
     if img.dtype == np.uint8:
         lut = _input_lut(gamma)
         lin = cv2.LUT(img, lut, dst=_scratch('lin', img.shape, np.float32))
-        # the rows holding a level that can pass the inflection point
+        # the rows holding a level that can pass the inflection point (numpy,
+        # not cv2.reduce: that starts OpenCV's thread pool, and a process
+        # forked after it hangs in cv2.setNumThreads)
         level = int(np.searchsorted(lut, c['bound']))
-        flat = _flat(img)
-        bright = 0 if level > 255 else cv2.minMaxLoc(flat)[1] >= level
+        rows = np.flatnonzero(_flat(img).max(axis=1) >= level) if level <= 255 else ()
+        bright = len(rows) > 0
         if bright:
-            rows = np.flatnonzero(cv2.reduce(flat, 1, cv2.REDUCE_MAX) >= level)
             r0, r1 = int(rows[0]), int(rows[-1]) + 1
     else:
         lin = np.maximum(inverse_tonemap(img), 1e-8).astype(np.float32)
