@@ -114,7 +114,7 @@ def bench_row(args, name, cap, init, frame, tmp):
     det = PersonDetector(model, score_thr=0.3, backend='onnxruntime', threads=args.threads)
     lean = det._lean
     assert lean.decoding == 'numpy', det.path
-    batch, _ = lean._prepare([frame])
+    batch, _ = lean.prepare([frame])
     onnx = osp.join(tmp, f'{name}.onnx')
     export_onnx(DetectorNetwork(model), batch, onnx, [f'out{i}' for i in range(sum(lean.groups))],
                 dynamic_hw=True)

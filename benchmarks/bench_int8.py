@@ -136,7 +136,7 @@ def part_speed(args, tmp):
             x = pose._lean._normalise(pose._lean.crops([frame], [boxes[:, :4]])[0])
             what = f'{len(x)} crops {x.shape[3]}x{x.shape[2]}'
         else:
-            x = LeanDetector(det_model)._prepare([img])[0]
+            x = LeanDetector(det_model).prepare([img])[0]
             what = f'1 frame {x.shape[3]}x{x.shape[2]}'
         nets = {'fp32': OnnxNet(fp32, args.threads), 'int8': OnnxNet(int8, args.threads)}
         if kind == 'pose':

@@ -70,9 +70,9 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..')))
 sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
 
 import lowlight_mm  # noqa: E402,F401
+import bench_detector  # noqa: E402
 from bench_extract import quiet, rendered_xyxy  # noqa: E402
-from lowlight_mm.apis.inference import (BatchTopdownPose, PersonDetector,  # noqa: E402
-                                        resolve_config)
+from lowlight_mm.apis.inference import BatchTopdownPose, PersonDetector  # noqa: E402
 from lowlight_mm.apis.stream import STAGES, ActionModel, ActionStream  # noqa: E402
 from lowlight_mm.apis.stream_eval import compare_runs  # noqa: E402
 from lowlight_mm.testing.videos import (ToyActor, darken, render_toy_frames,  # noqa: E402
@@ -91,7 +91,6 @@ POSES = {
 }
 ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
           'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
-DETECTOR = 'mmdet::rtmdet/rtmdet_tiny_8xb32-300e_coco.py'
 DET_EVERY, WINDOW, STRIDE = 5, 48, 8
 CONTENDERS = ('ours-ort', 'ours-torch', 'hand-loop', 'every-frame')
 
@@ -101,16 +100,8 @@ def _path(rel):
 
 
 def det_config(size):
-    from mmengine.config import Config
-    cfg = Config.fromfile(resolve_config(DETECTOR))
-    cfg.model.backbone.init_cfg = None
-    cfg.model.test_cfg.update(score_thr=0.3, nms_pre=30, max_per_img=20)
-    for t in cfg.test_dataloader.dataset.pipeline:
-        if t['type'] == 'Resize':
-            t['scale'] = (size, size)
-        if t['type'] == 'Pad':
-            t['size'] = (size, size)
-    return cfg
+    """RTMDet-tiny at ``size`` with the online caps, as bench_detector.py builds it."""
+    return bench_detector.det_config('rtmdet-tiny', size, bench_detector.CAPS['online caps'])
 
 
 def build(det_size, pose_name):

@@ -132,7 +132,7 @@ def export_onnx(module, example: np.ndarray, path: str, output_names: Sequence[s
     axes = {0: 'batch', 2: 'height', 3: 'width'} if dynamic_hw else {0: 'batch'}
     dynamic = {'input': axes}
     dynamic.update({n: {0: 'batch'} for n in output_names})
-    # named for this process: a rerun after kill -9 sweeps it (issue #34)
+    # named for this process: a rerun after kill -9 sweeps it
     tmp = owned_temp(osp.dirname(osp.abspath(path)), suffix='.onnx')
     try:
         with warnings.catch_warnings():

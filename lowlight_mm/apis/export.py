@@ -75,7 +75,7 @@ def export_network(kind: str, config, checkpoint: Optional[str], out: str,
         calibration = LeanTopdownPose(model).calibration_inputs if int8 else None
     else:
         lean = LeanDetector(model)  # checks the pipeline, and knows the input size
-        example, _ = lean._prepare([np.zeros((480, 640, 3), np.uint8)])
+        example, _ = lean.prepare([np.zeros((480, 640, 3), np.uint8)])
         example = example + rng.standard_normal(example.shape).astype(np.float32)
         module, names, dyn = DetectorNetwork(model), \
             [f'out{i}' for i in range(sum(lean.groups))], True

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..checkpoint import check_checkpoint_fits, read_checkpoint
 from ..utils.cli import InputError
-from ..utils.pipelines import model_test_pipeline
+from ..utils.pipelines import model_test_pipeline, transform_type
 from .backends import ONNX_BACKENDS, check_backend
 
 __all__ = ['resolve_config', 'init_upstream', 'IMAGE_EXTS', 'VIDEO_EXTS', 'FrameSourceError',
@@ -83,7 +83,7 @@ def init_upstream(init, config, checkpoint, **kwargs):
     from mmengine.config import Config
     if isinstance(config, Config):
         config = copy.deepcopy(config)
-    # extraction and online use load strictly (issue #34): a checkpoint of another
+    # extraction and online use load strictly: a checkpoint of another
     # model is refused with its key counts, and a file that is none in one line
     ckpt = read_checkpoint(checkpoint) if checkpoint is not None else None
     model = init(resolve_config(config), checkpoint, **kwargs)
@@ -331,7 +331,7 @@ class PersonDetector:
         pipeline[0].type = 'mmdet.LoadImageFromNDArray'
         # Ground-truth loading has no data at inference (inference_detector keeps
         # it, and mmdet's LoadAnnotations skips missing keys; drop it all the same).
-        pipeline = [t for t in pipeline if 'LoadAnnotations' not in str(t.get('type'))]
+        pipeline = [t for t in pipeline if transform_type(t) != 'LoadAnnotations']
         # Unprefixed transform names are mmdet's whatever scope is current now.
         with DefaultScope.overwrite_default_scope(self.model.cfg.get('default_scope', 'mmdet')):
             self.pipeline = Compose(pipeline)

@@ -27,7 +27,7 @@ import numpy as np
 from torch import nn
 
 from ..utils.cli import InputError
-from ..utils.pipelines import find_transform, model_test_pipeline
+from ..utils.pipelines import find_transform, model_test_pipeline, transform_type
 from .backends import (ONNX_BACKENDS, OnnxNet, TorchNet, check_backend, export_onnx,
                        is_int8_graph, quantize_onnx)
 from .calibration import toy_calibration_images
@@ -39,10 +39,6 @@ __all__ = ['LeanDetector', 'LeanTopdownPose', 'PoseNetwork', 'DetectorNetwork',
 
 # toy-world images an INT8 graph is calibrated on when it is quantised at start-up
 CALIB_IMAGES = 32
-
-
-def _type(t) -> str:
-    return str(t.get('type', '')).split('.')[-1]
 
 
 def find_step(pipeline, name: str) -> Optional[dict]:
@@ -139,7 +135,7 @@ def backend_net(module, backend, onnx_file, threads, example, names, dynamic_hw,
 def lean_pose_support(model) -> Optional[str]:
     """None when :class:`LeanTopdownPose` reproduces ``model``'s test path, else why not."""
     pipeline = model_test_pipeline(model.cfg)
-    types = [_type(t) for t in pipeline]
+    types = [transform_type(t) for t in pipeline]
     for t in types:
         if t not in ('LoadImage', 'GetBBoxCenterScale', 'TopdownAffine', 'PackPoseInputs'):
             return f'its test pipeline has {t}, which the lean path does not reproduce'
@@ -353,7 +349,7 @@ def _det_steps(model):
     """
     from mmdet.utils import get_test_pipeline_cfg
     pipeline = list(get_test_pipeline_cfg(model.cfg))
-    kinds = [_type(t) for t in pipeline]
+    kinds = [transform_type(t) for t in pipeline]
     for kind in kinds:
         if not (kind.startswith('LoadImage') or
                 kind in ('LoadAnnotations', 'PackDetInputs', 'Resize', 'Pad')):
@@ -410,7 +406,7 @@ class LeanDetector:
         self.divisor = int(getattr(pre, 'pad_size_divisor', 1))
         self.pad_value = float(getattr(pre, 'pad_value', 0))
         self.backend = backend
-        probe = self._prepare([np.zeros((64, 64, 3), np.uint8)])[0]
+        probe = self.prepare([np.zeros((64, 64, 3), np.uint8)])[0]
         import torch
         with torch.no_grad():
             groups = model.bbox_head.forward(model.extract_feat(torch.from_numpy(probe)))
@@ -431,10 +427,12 @@ class LeanDetector:
     def calibration_inputs(self, num_images: Optional[int] = None) -> List[np.ndarray]:
         """INT8 calibration batches: toy-world images, day and night, prepared one by one
         (``num_images``, default :data:`CALIB_IMAGES`)."""
-        return [self._prepare([img])[0]
+        return [self.prepare([img])[0]
                 for img, _ in toy_calibration_images(num_images or CALIB_IMAGES)]
 
-    def _prepare(self, images):
+    def prepare(self, images):
+        """(the network's input batch, per-image metas) of ``images``: the test pipeline's
+        resize and pad, in numpy."""
         import mmcv
         arrays, metas = [], []
         for img in images:
@@ -489,7 +487,7 @@ class LeanDetector:
             list[tuple]: per image ``(bboxes (n, 4), scores (n,), labels (n,))``
             numpy arrays in image pixels.
         """
-        batch, metas = self._prepare(images)
+        batch, metas = self.prepare(images)
         outs = self.net(batch)
         if self.decoder is not None:
             n = self.groups[0]

@@ -10,7 +10,7 @@ it wraps are walked depth first, in order.
 """
 from typing import Any, Iterator, Optional, Tuple
 
-__all__ = ['iter_datasets', 'find_pipeline', 'find_transform', 'model_test_pipeline']
+__all__ = ['iter_datasets', 'find_pipeline', 'find_transform', 'transform_type', 'model_test_pipeline']
 
 Path = Tuple[Any, ...]
 
@@ -55,6 +55,12 @@ def find_pipeline(dataset_cfg) -> Tuple[Path, Any]:
     raise KeyError('pipeline')
 
 
+def transform_type(t) -> str:
+    """A transform's type without its registry scope: ``'mmpose.TopdownAffine'`` and
+    ``'TopdownAffine'`` are both ``'TopdownAffine'``."""
+    return str(t.get('type', '')).split('.')[-1]
+
+
 def find_transform(pipeline, name: str) -> Optional[int]:
     """Index of the first transform of type ``name`` in ``pipeline``, or None.
 
@@ -62,7 +68,7 @@ def find_transform(pipeline, name: str) -> Optional[int]:
     transform as the bare name.
     """
     for i, t in enumerate(pipeline or []):
-        if str(t.get('type', '')).split('.')[-1] == name:
+        if transform_type(t) == name:
             return i
     return None
 
