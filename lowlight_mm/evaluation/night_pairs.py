@@ -152,7 +152,7 @@ def night_pairs_figure(ann, img_dir, night_img_dir=None, num=6, ids=None, seed=0
     """
     from tqdm import tqdm
 
-    from ..lowlight.backends import build_backend
+    from ..lowlight.night_backends import build_backend
     # Without a twin directory the night half is made as coco_to_night makes it.
     backend = None if night_img_dir else build_backend('isp', seed=seed, preset=preset)
     images, by_img, ids, skeleton = keypoint_images(ann, ids, num)

@@ -13,7 +13,7 @@ The mmpose transform that applies the ISP on the fly, ``RandomLowLight``,
 lives with the other pipeline transforms in :mod:`lowlight_mm.datasets.transforms`.
 """
 from . import isp
-from .backends import NightBackend, backend_settings, build_backend
+from .night_backends import NightBackend, backend_settings, build_backend
 from .convert import ConversionResult, convert_coco_to_night
 from .cyclegan_turbo import CycleGANTurboTranslator
 

@@ -46,9 +46,10 @@ from typing import List, Tuple
 from ..fileio import check_output_location, file_sha256
 from .. import jobs
 from ..utils.cli import InputError
+from ..utils.json_files import read_json
 from ..jobs import read_journal
 from . import twin
-from .backends import backend_settings, build_backend
+from .night_backends import backend_settings, build_backend
 
 __all__ = ['convert_coco_to_night', 'ConversionResult', 'NightConversionError',
            'load_coco', 'select_images', 'build_output_annotations', 'parse_ranges',
@@ -104,13 +105,7 @@ def load_coco(path):
         NightConversionError: missing file, invalid JSON, or a malformed
             image or annotation record.
     """
-    if not osp.isfile(path):
-        raise NightConversionError(f'{path}: annotation file not found')
-    try:
-        with open(path) as f:
-            data = json.load(f)
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise NightConversionError(f'{path}: not valid JSON ({e})') from None
+    data = read_json(path, NightConversionError, missing='annotation file not found')
     if not isinstance(data, dict) or not isinstance(data.get('images'), list):
         raise NightConversionError(f'{path}: expected a COCO dict with an "images" list')
     seen = set()

@@ -126,7 +126,7 @@ def in_process_worker(cfg):
 
 
 def _set_worker(cfg):
-    from .backends import ISPBackend
+    from .night_backends import ISPBackend
     _WORKER.clear()
     _WORKER.update(cfg)
     if _WORKER.get('backend') is None:

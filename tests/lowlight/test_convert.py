@@ -9,7 +9,7 @@ import torch
 
 from lowlight_mm.datasets import toy
 from lowlight_mm.lowlight import isp
-from lowlight_mm.lowlight.backends import (BACKENDS, CycleGANTurboBackend,
+from lowlight_mm.lowlight.night_backends import (BACKENDS, CycleGANTurboBackend,
                                            ISPBackend, NightBackend,
                                            UnknownBackendError, backend_settings,
                                            build_backend)
