@@ -12,7 +12,7 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
   ``RandomLowLight`` (seeding, drawing, the exposure of a target preset, the
   ISP) on 256x192 crops of real photographs (scikit-image's bundled ones),
   against the same work with :func:`isp.apply_reference`; calls alternate
-  as above. Goals: default <= 0.75 ms, arid <= 1 ms (issue #35).
+  as above. Goals: default <= 0.75 ms, arid <= 1 ms.
 * ``converter_640x480_{default,arid}``: throughput of the offline
   converter's per-image work (decode + synthesise + encode + atomic write,
   ``twin.convert_one_isp``) in ``--workers`` processes, against the decode +
