@@ -221,6 +221,20 @@ def test_people_positions_are_the_foot_points_on_the_floor(clip, tmp_path, capsy
     assert checked >= 3
 
 
+def _video_actions_events(clip, out, capsys):
+    """video_actions.py's events on the clip's folder of frames, with the node's models and
+    settings: the independent path the node's events are compared with."""
+    va = load_tool('demo/video_actions.py')
+    assert va.main([clip['frames_dir'], '--boxes', clip['boxes'], '--video-id', 'clip',
+                    '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
+                    '--action-config', ACT_CFG, '--action-checkpoint', ACT_CKPT,
+                    '--labels', 'toy', '--window', '8', '--stride', '4', '--threads', '1',
+                    '--backend', 'torch', '--fps', str(FPS), '--print-every', '0',
+                    '--out-jsonl', str(out)]) == 0
+    capsys.readouterr()
+    return [json.loads(ln) for ln in out.read_text().splitlines()]
+
+
 def test_events_equal_video_actions_on_the_same_frames(clip, tmp_path, capsys):
     """The bag's JPEG frames through the node and, as a folder of the same JPEG files,
     through video_actions.py with the same models and settings: the same events."""
@@ -228,16 +242,8 @@ def test_events_equal_video_actions_on_the_same_frames(clip, tmp_path, capsys):
     assert clip['tool'].main(['--params-file', _params(tmp_path, clip), '--input-bag',
                               clip['bag'], '--output-bag', str(tmp_path / 'o.mcap'),
                               '--out-jsonl', str(ev)]) == 0
-    va = load_tool('demo/video_actions.py')
-    assert va.main([clip['frames_dir'], '--boxes', clip['boxes'], '--video-id', 'clip',
-                    '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
-                    '--action-config', ACT_CFG, '--action-checkpoint', ACT_CKPT,
-                    '--labels', 'toy', '--window', '8', '--stride', '4', '--threads', '1',
-                    '--backend', 'torch', '--fps', str(FPS), '--print-every', '0',
-                    '--out-jsonl', str(ref)]) == 0
-    capsys.readouterr()
     ours = [json.loads(ln) for ln in ev.read_text().splitlines()]
-    theirs = [json.loads(ln) for ln in ref.read_text().splitlines()]
+    theirs = _video_actions_events(clip, ref, capsys)
     assert len(ours) == len(theirs) == N
     # the node's times are whole-ns stamps (round(i * 1e9 / 30)), video_actions' i / 30: the
     # times and the image velocities (px/s, float32) agree to rounding, the rest exactly
@@ -442,16 +448,8 @@ def test_real_photo_clip_events_equal_video_actions(real_clip, tmp_path, capsys)
                             '--output-bag', str(tmp_path / 'o.mcap'),
                             '--out-jsonl', str(ev)]) == 0
     assert f'{N} of {N} frames processed in stamp order' in capsys.readouterr().out
-    va = load_tool('demo/video_actions.py')
-    assert va.main([rc['frames_dir'], '--boxes', rc['boxes'], '--video-id', 'clip',
-                    '--pose-config', POSE_CFG, '--pose-checkpoint', POSE_CKPT,
-                    '--action-config', ACT_CFG, '--action-checkpoint', ACT_CKPT,
-                    '--labels', 'toy', '--window', '8', '--stride', '4', '--threads', '1',
-                    '--backend', 'torch', '--fps', str(FPS), '--print-every', '0',
-                    '--out-jsonl', str(ref)]) == 0
-    capsys.readouterr()
     ours = [json.loads(ln) for ln in ev.read_text().splitlines()]
-    theirs = [json.loads(ln) for ln in ref.read_text().splitlines()]
+    theirs = _video_actions_events(rc, ref, capsys)
     # every frame processed, one track (the astronaut) on each, its box the given one
     # (--boxes: a detection every frame, so the box is the record's, xywh -> xyxy)
     assert [e['frame'] for e in ours] == list(range(N))
