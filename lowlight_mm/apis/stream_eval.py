@@ -12,6 +12,10 @@ with a run that detects on every frame:
 * ``action_agreement``: of the track-frames the every-frame run labels, the
   share where the same person carries the same action in this run.
 
+:func:`action_accuracy` scores one run against the true actions instead (a
+toy video's actors' actions, from the renderer): of its labelled
+track-frames of true people, the share whose action is that person's.
+
 Each track box is assigned to a true person by maximum total IoU (Hungarian),
 at IoU >= ``min_iou``. Pure numpy/scipy.
 """
@@ -22,7 +26,7 @@ from scipy.optimize import linear_sum_assignment
 
 from .follow import box_iou
 
-__all__ = ['assign_to_truth', 'compare_runs']
+__all__ = ['assign_to_truth', 'compare_runs', 'action_accuracy']
 
 
 def assign_to_truth(boxes: np.ndarray, truth: np.ndarray, min_iou: float = 0.3) -> np.ndarray:
@@ -116,3 +120,34 @@ def compare_runs(events: Sequence[dict], reference: Sequence[dict], truth_boxes:
                 id_switches=_id_switches(ours, people),
                 ref_id_switches=_id_switches(ref, people),
                 action_agreement=agree / total if total else float('nan'), labelled=total)
+
+
+def action_accuracy(events: Sequence[dict], truth_boxes: np.ndarray, actions: Sequence[str],
+                    min_iou: float = 0.3) -> dict:
+    """How often a run's labels are the people's true actions.
+
+    Args:
+        events (list[dict]): The run's events.
+        truth_boxes (np.ndarray): ``(P, T, 4)`` xywh true boxes.
+        actions (list[str]): The true action of each of the ``P`` people.
+        min_iou (float): Least IoU that makes a box a person.
+
+    Returns:
+        dict: ``accuracy`` (NaN when nothing is labelled), ``correct`` and
+        ``labelled`` (track-frames of true people with an action), and
+        ``per_person`` (each person's accuracy, NaN where never labelled).
+    """
+    t = np.asarray(truth_boxes, np.float64)
+    truth = np.concatenate([t[..., :2], t[..., :2] + t[..., 2:]], -1)
+    per, _ = _per_person(events, truth, min_iou)
+    right = np.zeros(t.shape[0], np.int64)
+    seen = np.zeros(t.shape[0], np.int64)
+    for d in per.values():
+        for p, (_, action, _) in d.items():
+            if p >= 0 and action is not None:
+                seen[p] += 1
+                right[p] += int(action == actions[p])
+    total = int(seen.sum())
+    return dict(accuracy=int(right.sum()) / total if total else float('nan'),
+                correct=int(right.sum()), labelled=total,
+                per_person=[float(r / s) if s else float('nan') for r, s in zip(right, seen)])

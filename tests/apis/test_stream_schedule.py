@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from helpers import ZOO_M_A, ZOO_M_B, ZOO_STGCN
-from lowlight_mm.apis.stream_eval import assign_to_truth, compare_runs
+from lowlight_mm.apis.stream_eval import action_accuracy, assign_to_truth, compare_runs
 from lowlight_mm.testing.videos import ToyActor, darken, render_toy_frames
 
 ZOO_POSE = {'M_b': ZOO_M_B, 'M_a': ZOO_M_A}
@@ -45,6 +45,26 @@ def test_compare_runs_hand_worked():
     assert r['id_switches'] == 1 and r['ref_id_switches'] == 0
     # 6 labelled reference track-frames; ours differs on person 1 at frame 1
     assert r['labelled'] == 6 and r['action_agreement'] == pytest.approx(5 / 6)
+
+
+def test_action_accuracy_hand_worked():
+    # the same two people; the true actions are 'a' (person 0) and 'b' (person 1)
+    truth = np.zeros((2, 3, 4), np.float32)
+    truth[0] = [0, 0, 10, 10]
+    truth[1] = [50, 0, 10, 10]
+    events = [_ev(0, True, [(0, (0, 0, 10, 10), None), (1, (50, 0, 60, 10), 'b')]),
+              _ev(1, False, [(0, (5, 0, 15, 10), 'a'), (1, (50, 0, 60, 10), 'a')]),
+              # a box on nobody with an action counts for no one
+              _ev(2, False, [(0, (0, 0, 10, 10), 'x'), (7, (50, 0, 60, 10), 'b'),
+                             (8, (100, 100, 110, 110), 'b')])]
+    r = action_accuracy(events, truth, ['a', 'b'])
+    # person 0: labelled at frames 1 ('a', right) and 2 ('x', wrong); person 1: frames 0,
+    # 1, 2 with 'b', 'a', 'b': 2 of 3 right
+    assert (r['correct'], r['labelled']) == (3, 5)
+    assert r['accuracy'] == pytest.approx(3 / 5)
+    assert r['per_person'] == pytest.approx([1 / 2, 2 / 3])
+    none = action_accuracy(events[:1], truth, ['a', 'b'], min_iou=1.1)
+    assert none['labelled'] == 0 and np.isnan(none['accuracy'])
 
 
 def test_assign_to_truth_takes_the_best_total_and_a_floor():
