@@ -167,7 +167,7 @@ def main(argv=None):
         rows, args.rounds = rows[:1], 5
     frame = toy_frame()
     print(f'# threads {args.threads} (torch {torch.get_num_threads()}, onnxruntime '
-          f'{onnxruntime.__version__} intra-op {args.threads}, no spinning), '
+          f'{onnxruntime.__version__} intra-op {args.threads}, pools spinning within a run only), '
           f'frame {frame.shape[1]}x{frame.shape[0]}, detector input '
           f'{args.det_size}x{args.det_size}, random weights (biased), 2 warm-up + '
           f'{args.rounds} interleaved rounds, {load_average()}', flush=True)

@@ -73,11 +73,14 @@ class OnnxNet:
     Args:
         path (str): The ``.onnx`` file; its one input takes ``(N, 3, H, W)`` float32.
         threads (int, optional): Intra-op threads (default: ONNX Runtime's own).
-        spin (bool): Let idle pool threads spin-wait (ONNX Runtime's default);
-            off here, since other work shares the cores between runs.
+        spin (bool): Let the pool threads spin-wait between the operators of a
+            run (ONNX Runtime's default) instead of sleeping and waking per
+            operator; they stop when the run returns either way
+            (``session.force_spinning_stop``), since other work shares the
+            cores between runs.
     """
 
-    def __init__(self, path: str, threads: Optional[int] = None, spin: bool = False):
+    def __init__(self, path: str, threads: Optional[int] = None, spin: bool = True):
         try:
             import onnxruntime as ort
         except ImportError:
@@ -90,10 +93,14 @@ class OnnxNet:
         if threads:
             opts.intra_op_num_threads = int(threads)
             opts.inter_op_num_threads = 1
-        # ONNX Runtime's pool spin-waits after each run by default; online, torch ops
-        # (decoding, the ST-GCN) and a second session run next, and on a few cores the
-        # spinning threads take their time (docs/benchmarks.md, bench_stream).
+        # ONNX Runtime's pool spin-waits between operators and, by default, for a while
+        # after each run too; online, numpy, torch ops and other sessions run next on
+        # the same few cores, so the pool stops spinning as soon as a run returns.
+        # Within a run spinning saves a sleep and wake-up per operator: on 2 cores the
+        # zoo's pose network for two people 3.3 -> 2.6 ms, RTMDet-tiny at 320
+        # 29 -> 27 ms (docs/benchmarks.md, bench_stream).
         opts.add_session_config_entry('session.intra_op.allow_spinning', '1' if spin else '0')
+        opts.add_session_config_entry('session.force_spinning_stop', '1')
         try:
             self.session = ort.InferenceSession(path, opts, providers=['CPUExecutionProvider'])
         except Exception as e:  # onnxruntime raises its own Fail/InvalidGraph types

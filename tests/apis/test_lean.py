@@ -150,18 +150,42 @@ def test_a_missing_onnxruntime_is_one_line(monkeypatch, tmp_path):
         OnnxNet(str(tmp_path / 'x.onnx'))
 
 
-def test_onnxruntime_threads_do_not_spin(pose_model, tmp_path):
-    """Idle pool threads would spin between runs and take the cores torch needs next."""
+def test_onnxruntime_threads_do_not_spin_between_runs(pose_model, tmp_path):
+    """Idle pool threads would spin between runs and take the cores torch needs next:
+    they may spin within a run (between its operators) but stop when it returns."""
+    import time
+
+    import onnxruntime as ort
     from lowlight_mm.apis.backends import OnnxNet
     from lowlight_mm.apis.lean import PoseNetwork
     from lowlight_mm.apis.backends import export_onnx
     path = export_onnx(PoseNetwork(pose_model), np.zeros((1, 3, 128, 96), np.float32),
                        str(tmp_path / 'p.onnx'), ['logits'])
-    opts = OnnxNet(path, threads=2).session.get_session_options()
-    assert opts.get_session_config_entry('session.intra_op.allow_spinning') == '0'
-    assert opts.intra_op_num_threads == 2
-    spin = OnnxNet(path, spin=True).session.get_session_options()
-    assert spin.get_session_config_entry('session.intra_op.allow_spinning') == '1'
+    x = np.zeros((2, 3, 128, 96), np.float32)
+
+    def cpu_ms_idle_after_a_run(run):
+        for _ in range(3):
+            run()
+        worst = 0.0
+        for _ in range(3):
+            run()
+            c0 = time.process_time()
+            time.sleep(0.1)  # the process idle: only spinning pool threads use the CPU
+            worst = max(worst, (time.process_time() - c0) * 1e3)
+        return worst
+
+    for spin in (True, False):
+        net = OnnxNet(path, threads=2, spin=spin)
+        opts = net.session.get_session_options()
+        assert opts.intra_op_num_threads == 2
+        assert opts.get_session_config_entry('session.intra_op.allow_spinning') == \
+            ('1' if spin else '0')
+        assert cpu_ms_idle_after_a_run(lambda: net(x)) < 5, spin
+    # the check can fail: ONNX Runtime's own default (spinning, no stop) spins after a run
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads, opts.inter_op_num_threads = 2, 1
+    raw = ort.InferenceSession(path, opts, providers=['CPUExecutionProvider'])
+    assert cpu_ms_idle_after_a_run(lambda: raw.run(None, {'input': x})) > 10
 
 
 def test_the_lean_detector_reproduces_one_resize_then_one_pad():
