@@ -31,8 +31,8 @@ from ..utils.pipelines import model_test_pipeline, transform_type
 from .backends import ONNX_BACKENDS, check_backend
 
 __all__ = ['resolve_config', 'init_upstream', 'IMAGE_EXTS', 'VIDEO_EXTS', 'FrameSourceError',
-           'Frame', 'iter_frames', 'list_frame_files', 'chunked', 'PersonDetector',
-           'BatchTopdownPose', 'PosePrediction']
+           'Frame', 'iter_frames', 'prefetched', 'list_frame_files', 'chunked',
+           'PersonDetector', 'BatchTopdownPose', 'PosePrediction']
 
 IMAGE_EXTS = ('.jpg', '.jpeg', '.png', '.bmp', '.tif', '.tiff', '.webp')
 VIDEO_EXTS = ('.avi', '.mp4', '.mkv', '.mov', '.webm', '.mpg', '.mpeg', '.m4v', '.wmv')
@@ -208,8 +208,71 @@ def _iter_arrays(frames: Iterable, on_bad: str, fps: float) -> Iterator[Frame]:
         yield Frame(i, i / fps, np.ascontiguousarray(img, np.uint8))
 
 
+def prefetched(items: Iterable, depth: int = 2) -> Iterator:
+    """The items of ``items``, in order, produced up to ``depth`` ahead by a background thread.
+
+    For decoders that release the GIL (OpenCV's ``VideoCapture.read`` and
+    ``imread``): the next frame decodes on another core while the caller
+    runs its networks and Python on this one. The items are the ones the
+    iterator gives, in its order; an exception it raises is raised here, at
+    the item where it occurred. Closing the returned generator (or dropping
+    it) stops the thread, which closes ``items`` (a video is released).
+
+    Args:
+        items (iterable): Consumed in the background thread only.
+        depth (int): Items decoded ahead at most (>= 1).
+    """
+    import queue
+    import threading
+    if depth < 1:
+        raise ValueError(f'depth must be >= 1, got {depth}')
+    q: 'queue.Queue' = queue.Queue(depth)
+    stop = threading.Event()
+
+    def put(item) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def work():
+        it = iter(items)
+        try:
+            for x in it:
+                if not put((0, x)):
+                    return
+            put((1, None))
+        except BaseException as e:  # handed to the consumer, raised there
+            put((2, e))
+        finally:
+            close = getattr(it, 'close', None)
+            if close is not None:
+                close()
+
+    def consume():
+        th = threading.Thread(target=work, name='lowlight_mm-prefetch', daemon=True)
+        th.start()
+        try:
+            while True:
+                kind, x = q.get()
+                if kind == 0:
+                    yield x
+                elif kind == 1:
+                    return
+                else:
+                    raise x
+        finally:
+            stop.set()
+            th.join()
+
+    return consume()
+
+
 def iter_frames(source: Union[str, int, Iterable], on_bad: str = 'raise',
-                fps: Optional[float] = None) -> Iterator[Frame]:
+                fps: Optional[float] = None, prefetch: int = 0) -> Iterator[Frame]:
     """Frames of a video file, a folder of images, a camera or an iterable of arrays.
 
     Args:
@@ -222,6 +285,10 @@ def iter_frames(source: Union[str, int, Iterable], on_bad: str = 'raise',
             (its index is then missing from the output).
         fps (float, optional): Frame rate for the times; default the video's
             own rate, 30 for folders and arrays.
+        prefetch (int): For a video file or a folder: decode up to this many
+            frames ahead in a background thread (:func:`prefetched`; the same
+            frames, times and errors); 0: in the caller's thread. Cameras and
+            iterables are read in the caller's thread.
 
     Yields:
         Frame: In source order.
@@ -235,9 +302,9 @@ def iter_frames(source: Union[str, int, Iterable], on_bad: str = 'raise',
         return _iter_camera(int(source), fps)
     if isinstance(source, (str, os.PathLike)):
         path = os.fspath(source)
-        if osp.isdir(path):
-            return _iter_folder(path, on_bad, fps or 30.0)
-        return _iter_video(path, on_bad, fps)
+        it = _iter_folder(path, on_bad, fps or 30.0) if osp.isdir(path) else \
+            _iter_video(path, on_bad, fps)
+        return prefetched(it, int(prefetch)) if prefetch else it
     return _iter_arrays(source, on_bad, fps or 30.0)
 
 

@@ -202,7 +202,8 @@ class ActionStream:
             getattr(self.pose, 'num_keypoints', 17))
         return self.last_session
 
-    def __call__(self, frames: Union[str, int, Iterator, Sequence]) -> Iterator[dict]:
+    def __call__(self, frames: Union[str, int, Iterator, Sequence],
+                 prefetch: int = 2) -> Iterator[dict]:
         """Events of a new session, one per frame that decodes (module docstring).
 
         Args:
@@ -210,8 +211,10 @@ class ActionStream:
                 iterable of ``(H, W, 3)`` BGR arrays (or :class:`Frame`); an
                 item that is not an image is skipped and counted in
                 ``stats['missing_frames']``.
+            prefetch (int): Frames of a video file or folder decoded ahead in a
+                background thread (:meth:`StreamSession.run`); 0: none.
         """
-        return self.session().run(frames)
+        return self.session().run(frames, prefetch=prefetch)
 
     def detect(self, image: np.ndarray, index: int) -> np.ndarray:
         """The detector's ``(n, 5)`` xyxy + score boxes of a frame, after ``boxes_hook``."""
@@ -324,10 +327,19 @@ class StreamSession:
         self.stats = _empty_stats()
         self.timing_total = {k: 0.0 for k in STAGES}
 
-    def run(self, frames) -> Iterator[dict]:
-        """Events of ``frames`` (see :meth:`ActionStream.__call__`)."""
+    def run(self, frames, prefetch: int = 2) -> Iterator[dict]:
+        """Events of ``frames`` (see :meth:`ActionStream.__call__`).
+
+        Args:
+            frames: As :meth:`ActionStream.__call__` takes them.
+            prefetch (int): A video file or folder decodes up to this many
+                frames ahead in a background thread while this one runs the
+                models (:func:`~.inference.iter_frames`; the same frames and
+                times); 0: in this thread. The ``decode`` stage is then the
+                time spent waiting for a frame.
+        """
         source = frames if isinstance(frames, (str, int)) else iter(frames)
-        it = iter_frames(source, on_bad='skip', fps=self.fps)
+        it = iter_frames(source, on_bad='skip', fps=self.fps, prefetch=prefetch)
         while True:
             t0 = time.perf_counter()
             try:

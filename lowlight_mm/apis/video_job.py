@@ -77,10 +77,15 @@ def check_outputs(args) -> None:
 
 
 class SourceFrames:
-    """The source's frames, each kept for the outputs (the stream yields events only)."""
+    """The source's frames, each kept for the outputs (the stream yields events only).
 
-    def __init__(self, source, fps=None):
-        self.it = iter_frames(source, on_bad='skip', fps=fps)
+    A video file or folder decodes up to ``prefetch`` frames ahead in a background
+    thread (:func:`~.inference.iter_frames`: the same frames and times) while the
+    stream runs its models on the current one.
+    """
+
+    def __init__(self, source, fps=None, prefetch: int = 2):
+        self.it = iter_frames(source, on_bad='skip', fps=fps, prefetch=prefetch)
         self.last = {}
 
     def __iter__(self):

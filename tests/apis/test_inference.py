@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from lowlight_mm.apis.inference import (FrameSourceError, chunked, iter_frames,
-                                        list_frame_files, resolve_config)
+                                        list_frame_files, prefetched, resolve_config)
 from lowlight_mm.testing.videos import ToyActor, render_toy_frames, write_video
 from toy_models import (rtmdet_tiny_config, save_random_pose_checkpoint,
                         save_random_rtmdet_checkpoint, TOY_POSE_CONFIG)
@@ -72,6 +72,68 @@ def test_array_iterator_skips_bad_frames_when_asked():
     frames = [np.zeros((4, 4, 3), np.uint8), None, np.ones((4, 4, 3), np.uint8)]
     got = list(iter_frames(frames, on_bad='skip'))
     assert [f.index for f in got] == [0, 2]
+
+
+def test_prefetched_video_frames_equal_a_plain_opencv_loop(tmp_path, toy):
+    """Decoding ahead in a thread gives the frames, in order, with the times, a hand-written
+    cv2 loop reads."""
+    import cv2
+    path = write_video(str(tmp_path / 'v.avi'), toy.frames, fps=25)
+    cap = cv2.VideoCapture(path)
+    want = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        want.append((img, cap.get(cv2.CAP_PROP_POS_MSEC) / 1000.0))
+    cap.release()
+    for depth in (1, 2, 5):
+        got = list(iter_frames(path, prefetch=depth))
+        assert [f.index for f in got] == list(range(len(want)))
+        for f, (img, t) in zip(got, want):
+            np.testing.assert_array_equal(f.image, img)
+            assert f.time == pytest.approx(t if t > 0 else f.index / 25)
+    bad = tmp_path / 'bad.mp4'
+    bad.write_bytes(b'not a video' * 10)
+    with pytest.raises(FrameSourceError, match='bad.mp4'):
+        list(iter_frames(str(bad), prefetch=2))
+    with pytest.raises(ValueError, match='depth'):
+        list(prefetched(range(3), 0))
+
+
+def test_prefetched_runs_ahead_in_another_thread_and_stops_when_closed():
+    import threading
+    import time
+    made, closed = [], []
+
+    def source():
+        try:
+            for i in range(100):
+                made.append((i, threading.get_ident()))
+                yield i
+                if i == 6:
+                    raise RuntimeError('frame 7 is broken')
+        finally:
+            closed.append(True)
+
+    it = prefetched(source(), depth=2)
+    assert next(it) == 0
+    deadline = time.monotonic() + 5
+    while len(made) < 4 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.2)
+    # item 0 handed over, 1 and 2 queued, 3 made and waiting for room: no further
+    assert [i for i, _ in made] == [0, 1, 2, 3]
+    assert threading.get_ident() not in {t for _, t in made}
+    it.close()  # stops the thread, which closes the source
+    assert closed == [True]
+    assert len(made) == 4
+    # an error of the source comes out at the item it broke, after the ones before it
+    got = []
+    with pytest.raises(RuntimeError, match='frame 7'):
+        for x in prefetched(source(), depth=3):
+            got.append(x)
+    assert got == list(range(7))
 
 
 def test_chunked():
