@@ -3,8 +3,8 @@
 Every contender gets the same two-person toy video (640x480 by default,
 OpenCV MJPG ``.avi``), the same models, the same threads, the same
 detection schedule where it has one, and the same protocol: one warm-up
-round, then ``--rounds`` rounds, interleaved; the figure is the median over
-all rounds with its min-max.
+round, then ``--rounds`` rounds (default 5), interleaved; the figure is the
+median over all rounds with its min-max.
 
 Contenders, side by side in this process:
 
@@ -22,6 +22,18 @@ Contenders, side by side in this process:
   every 8 frames.
 * ``every-frame``: ours-ort detecting on every frame (``det_every=1``), the
   reference of the schedule's measures (below); timed too.
+
+How each reads the video and is warmed. The ``ours`` contenders read it
+through the stream's own source (``ActionStream(...)(path)``), which decodes
+up to ``--prefetch`` frames (default 2, ActionStream's default) ahead in a
+background thread (OpenCV's decoder releases the GIL) while the models run
+on the current frame: the same frames and times, so the same events. Their
+ONNX Runtime pools spin between a run's operators and stop when it returns
+(``OnnxNet``). The hand loop reads ``cv2.VideoCapture.read`` in its loop, as
+a hand-written loop does. Every contender's models are built once per row
+(ours: the detector, pose and recogniser objects with their ONNX Runtime
+sessions) and the warm-up round runs each contender once on them, so every
+timed round runs on warmed models; building is never timed.
 
 Models. Pose and action are the model zoo's trained checkpoints
 (``checkpoints/``): M_b (day) and M_a (night, 'arid15') toy SIKR
@@ -52,8 +64,10 @@ IoU of the followed boxes with the rendered ones, ID switches (ours and the
 every-frame run's), and the share of the every-frame run's labelled
 track-frames whose action ours gives too. Usage::
 
-    python benchmarks/bench_stream.py           # M_b and M_a, lit and dark, 2 rounds of 96 frames
+    python benchmarks/bench_stream.py           # M_b and M_a, lit and dark, 5 rounds of 96 frames
     python benchmarks/bench_stream.py --quick   # M_a, lit and dark, 1 round
+    python benchmarks/bench_stream.py --rows M_b:lit --rounds 3   # one row
+    python benchmarks/bench_stream.py --prefetch 0   # ours decoding in its loop too
     python benchmarks/bench_stream.py --r50     # and FastPose-R50 (random) at 256x192, lit
 """
 import argparse
@@ -130,18 +144,22 @@ def build(det_size, pose_name):
     return det, pose, act
 
 
-def ours(backend, threads, det_every=DET_EVERY):
-    def run(video, boxes, det, pose, act):
-        rec = ActionStream(PersonDetector(det, score_thr=0.3, backend=backend, threads=threads),
-                           BatchTopdownPose(pose, backend=backend, flip_test=False,
-                                            threads=threads),
-                           ActionModel(act, backend='torch' if backend == 'torch' else
-                                       'onnxruntime', threads=threads),
-                           boxes_hook=lambda i, _: boxes[i],
+def ours(backend, threads, models, det_every=DET_EVERY, prefetch=2):
+    """A contender running ActionStream; its detector, pose and recogniser (and their ONNX
+    Runtime sessions) are built once, here, so the warm-up round warms the sessions the
+    timed rounds run, as it warms the hand loop's torch models."""
+    det, pose, act = models
+    parts = (PersonDetector(det, score_thr=0.3, backend=backend, threads=threads),
+             BatchTopdownPose(pose, backend=backend, flip_test=False, threads=threads),
+             ActionModel(act, backend='torch' if backend == 'torch' else 'onnxruntime',
+                         threads=threads))
+
+    def run(video, boxes, *_):
+        rec = ActionStream(*parts, boxes_hook=lambda i, _: boxes[i],
                            schedule=dict(det_every=det_every),
                            recognition=dict(window=WINDOW, stride=STRIDE))
         t0 = time.perf_counter()
-        events = list(rec(video))
+        events = list(rec(video, prefetch=prefetch))
         dt = time.perf_counter() - t0
         n = len(events)
         st = {k: rec.timing_total[k] / n for k in STAGES}
@@ -199,9 +217,12 @@ def _rng(v):
 def bench_row(args, size, pose_name, light, video, truth_boxes, models):
     h, w = size
     boxes = rendered_xyxy(truth_boxes)
-    runs = dict(zip(CONTENDERS, (ours('onnxruntime', args.threads),
-                                 ours('torch', args.threads), hand_loop,
-                                 ours('onnxruntime', args.threads, det_every=1))))
+    runs = dict(zip(CONTENDERS, (ours('onnxruntime', args.threads, models,
+                                      prefetch=args.prefetch),
+                                 ours('torch', args.threads, models, prefetch=args.prefetch),
+                                 hand_loop,
+                                 ours('onnxruntime', args.threads, models, det_every=1,
+                                      prefetch=args.prefetch))))
     fps = {c: [] for c in CONTENDERS}
     stages, measures = [], []
     for r in range(args.rounds + 1):  # round 0 is the warm-up
@@ -240,7 +261,16 @@ def bench_row(args, size, pose_name, light, video, truth_boxes, models):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--frames', type=int, default=96)
-    p.add_argument('--rounds', type=int, default=2)
+    p.add_argument('--rounds', type=int, default=5,
+                   help='timed rounds after the warm-up (5: the run-to-run spread of 2 '
+                   'rounds moved the ratio by up to 0.65x on a shared host)')
+    p.add_argument('--rows', nargs='+', metavar='POSE:LIGHT',
+                   help='only these rows, e.g. M_b:lit M_a:dark (default: every pose, lit '
+                   'and dark)')
+    p.add_argument('--prefetch', type=int, default=2,
+                   help="frames the stream's video source decodes ahead in a background "
+                   'thread (ActionStream\'s default 2; 0: in the loop, as the hand loop '
+                   'reads)')
     p.add_argument('--threads', type=int, default=2, help='torch and ONNX Runtime threads')
     p.add_argument('--det-size', type=int, default=320, help='detector test input (square)')
     p.add_argument('--size', type=int, nargs=2, default=(480, 640), metavar=('H', 'W'))
@@ -257,12 +287,24 @@ def main(argv=None):
         rows.append(('r50-256x192', 'lit'))
     if args.quick:
         rows, args.rounds = [('M_a', 'lit'), ('M_a', 'dark')], 1
+    if args.rows:
+        want = [tuple(r.split(':', 1)) for r in args.rows]
+        bad = [r for r, w in zip(args.rows, want)
+               if len(w) != 2 or w[0] not in POSES or w[1] not in ('lit', 'dark')]
+        if bad:
+            p.error(f'--rows {bad}: give POSE:LIGHT, POSE one of {sorted(POSES)}, LIGHT '
+                    'lit or dark')
+        rows = want
     print(f'# threads {args.threads} (torch {torch.get_num_threads()}, onnxruntime '
           f'{onnxruntime.__version__} intra-op {args.threads}), os.cpu_count {os.cpu_count()}, '
           f'det_every {DET_EVERY}, flip test off, window {WINDOW}, stride {STRIDE}, detector '
           f'input {args.det_size}x{args.det_size}, {size[1]}x{size[0]}, {args.frames} frames, '
-          f'1 warm-up + {args.rounds} rounds, dark = gamma 2, x0.35, noise 4, load average '
-          f'{os.getloadavg()[0]:.1f}', flush=True)
+          f'1 warm-up + {args.rounds} rounds, dark = gamma 2, x0.35, noise 4; ours: video '
+          f'decoded {args.prefetch} frame(s) ahead in a background thread'
+          f'{" (none: in the loop)" if not args.prefetch else ""}, ONNX Runtime pools '
+          f'spinning within a run and stopped when it returns, models built once per row '
+          f'and warmed by the warm-up round; hand loop: cv2 read in the loop, models '
+          f'warmed by the warm-up round; load average {os.getloadavg()[0]:.1f}', flush=True)
     tmp = tempfile.mkdtemp(prefix='bench_stream_video_')
     try:
         vids, truth = videos(size, args.frames, tmp)
