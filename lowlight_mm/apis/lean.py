@@ -720,8 +720,12 @@ class PointBoxDecoder:
     def _level(self, cls: np.ndarray, reg: np.ndarray, level: int):
         c, h, w = cls.shape
         logits = cls.reshape(c, h * w)
-        # (prior, class) pairs in the row-major order of mmdet's (H*W, C) scores
-        p, k = np.nonzero(logits.T > self.logit_thr)
+        # (prior, class) pairs in the row-major order of mmdet's (H*W, C) scores: found
+        # in the contiguous (C, H*W) logits (a nonzero of the transposed view walks it
+        # column by column, ~4x slower), then put in (prior, class) order
+        k, p = np.divmod(np.flatnonzero(logits > self.logit_thr), h * w)
+        order = np.argsort(p * c + k, kind='stable')
+        p, k = p[order], k[order]
         import torch
         s = torch.from_numpy(np.ascontiguousarray(logits[k, p], np.float32)).sigmoid().numpy()
         ok = s > np.float32(self.score_thr)
