@@ -345,25 +345,30 @@ def sample_params(rng, preset='default', **ranges):
         ``tint, chroma_nr, black`` where the ranges set them.
     """
     r = _resolved(preset, ranges)
-    gamma = rng.uniform(*r['gamma_range'])
-    weights = rng.uniform(1e-8, 1e8, size=4)  # Brooks et al.'s random_ccm
+    # rng.uniform(lo, hi) is lo + (hi - lo) * rng.random() and rng.normal(m,
+    # s) is m + s * rng.standard_normal() (numpy's random_uniform and
+    # random_normal, the same draws), without uniform's and normal's
+    # argument handling (a third of the call)
+    uniform = _uniform
+    gamma = uniform(rng, *r['gamma_range'])
+    # Brooks et al.'s random_ccm: rng.uniform(1e-8, 1e8, size=4)
+    weights = 1e-8 + (1e8 - 1e-8) * rng.random(4)
     rgb2cam = rgb2cam_matrix(weights)
     m, s = r['rgb_gain_mean_std']
-    inv_rgb_gain = min(max(float(rng.normal(m, s)), m - 3 * s), m + 3 * s)
-    red = rng.uniform(*r['red_range'])
-    blue = rng.uniform(*r['blue_range'])
+    inv_rgb_gain = min(max(m + s * rng.standard_normal(), m - 3 * s), m + 3 * s)
+    red = uniform(rng, *r['red_range'])
+    blue = uniform(rng, *r['blue_range'])
     lo, hi = r['darkness_range']
     if r['darkness'] == 'uniform':
-        k = rng.uniform(lo, hi)
+        k = uniform(rng, lo, hi)
     elif r['darkness'] == 'loguniform':
-        k = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+        k = math.exp(uniform(rng, math.log(lo), math.log(hi)))
     else:
         km, ks = r['darkness_mean_std']
         k = _truncnorm(rng, km, ks, lo, hi)
-    log_shot = rng.uniform(math.log(r['shot_range'][0]),
-                           math.log(r['shot_range'][1]))
+    log_shot = uniform(rng, math.log(r['shot_range'][0]), math.log(r['shot_range'][1]))
     a, b, c = r['read_line']
-    log_read = a * log_shot + b + rng.normal(0.0, c)
+    log_read = a * log_shot + b + (0.0 + c * rng.standard_normal())
     bits = int(r['bits'][rng.integers(len(r['bits']))])
     out = dict(gamma=float(gamma), rgb_gain=1.0 / inv_rgb_gain,
                red_gain=float(red), blue_gain=float(blue),
@@ -378,6 +383,12 @@ def sample_params(rng, preset='default', **ranges):
             out[key] = [float(t) for t in v] if key in ('tint', 'exposure') else \
                 (int(v) if key == 'chroma_nr' else float(v))
     return out
+
+
+def _uniform(rng, lo, hi):
+    """``rng.uniform(lo, hi)``, the same value (numpy's random_uniform:
+    ``lo + (hi - lo) * next_double``)."""
+    return lo + (hi - lo) * rng.random()
 
 
 def _truncnorm(rng, mean, std, lo, hi):
@@ -798,6 +809,22 @@ _POOL_SIZE = 1 << 22
 _POOL = []
 
 
+def _pool():
+    """The noise pool of :func:`normal_noise` (made once per process)."""
+    if not _POOL:
+        pool = np.random.default_rng(0x10A11).standard_normal(
+            _POOL_SIZE, dtype=np.float32)
+        pool.setflags(write=False)
+        _POOL.extend([pool, float(pool.max())])
+    return _POOL[0]
+
+
+def _pool_max():
+    """The largest value of the noise pool."""
+    _pool()
+    return _POOL[1]
+
+
 def normal_noise(rng, n):
     """``n`` standard normal float32 values, fast.
 
@@ -814,12 +841,7 @@ def normal_noise(rng, n):
         np.ndarray: (n,) float32; a read-only view into the pool when
         ``n <= 2**21``.
     """
-    if not _POOL:
-        pool = np.random.default_rng(0x10A11).standard_normal(
-            _POOL_SIZE, dtype=np.float32)
-        pool.setflags(write=False)
-        _POOL.append(pool)
-    pool = _POOL[0]
+    pool = _pool()
     half = _POOL_SIZE // 2
     if n <= half:
         off = int(rng.integers(0, _POOL_SIZE - n + 1))
@@ -1035,50 +1057,66 @@ def _scratch(name, shape, dtype):
 
 def _chain_constants(params, channel_order):
     """The matrices and scalars of one parameter set, in the image's channel
-    order (the matrices are permuted, not the pixels)."""
-    rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
-    gains = _gains(params)
+    order (the matrices are permuted, not the pixels).
+
+    The element-wise products are plain Python floats (the same IEEE
+    float64 operations, in the same order, as numpy's broadcasting of
+    them); the inverse stays numpy's (LAPACK's pivoting order)."""
+    rgb2cam = np.array(params['rgb2cam'], dtype=np.float64)
+    g = params['rgb_gain']
+    gains = [params['red_gain'] * g, g, params['blue_gain'] * g]  # _gains
     k = float(params['k'])
-    tint = np.asarray(params.get('tint', (1.0, 1.0, 1.0)), dtype=np.float64)
+    tint = [float(t) for t in params.get('tint', (1.0, 1.0, 1.0))]
     luma = LUMA709
     if channel_order == 'bgr':
         # both axes reversed: the values of p @ rgb2cam @ p, p the reversal
         rgb2cam = np.ascontiguousarray(rgb2cam[::-1, ::-1])
         gains, tint, luma = gains[::-1], tint[::-1], luma[::-1]
-    inv = 1.0 / gains
+    inv = [1.0 / t for t in gains]
     nr = int(params.get('chroma_nr', 0))
     levels = float(2 ** int(params['bits']) - 1)
+    r = rgb2cam.tolist()
     # The camera image's gray is w . lin with w the column means of rgb2cam
     # (weights summing to 1, positive for these matrices), so it can pass the
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
-    gray_w = (rgb2cam[0] + rgb2cam[1] + rgb2cam[2]) / 3.0  # rgb2cam.mean(axis=0)
+    gray_w = [(r[0][j] + r[1][j] + r[2][j]) / 3.0 for j in range(3)]  # rgb2cam.mean(axis=0)
     # highlight pixels undo their own protected gains (see
     # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
-    cam2rgb = tint[:, None] * np.linalg.inv(rgb2cam)
+    ri = np.linalg.inv(rgb2cam).tolist()
+    cam2rgb = [[tint[i] * v for v in ri[i]] for i in range(3)]
     # white balance + inverse CCM + tint in one matrix
-    process = cam2rgb * gains[None, :]
-    c = dict(gamma=float(params['gamma']), rgb2cam=rgb2cam, inv=inv, k=k, nr=nr,
+    process = [[row[j] * gains[j] for j in range(3)] for row in cam2rgb]
+    ki = [k * t for t in inv]
+    c = dict(gamma=float(params['gamma']), rgb2cam=rgb2cam, inv=np.array(inv), k=k, nr=nr,
              black=float(params.get('black', 0.0)), levels=levels,
              shot=float(params['shot']), read=float(params['read']),
-             m1=(k * inv[:, None] * rgb2cam).astype(np.float32),
-             gray_w=gray_w[None].astype(np.float32),
-             bound=_INFLECTION / gray_w[gray_w > 0].sum())
+             m1=np.array([[ki[i] * v for v in r[i]] for i in range(3)], np.float32),
+             gray_w=np.array([gray_w], np.float32),
+             bound=_INFLECTION / sum(v for v in gray_w if v > 0))
     if nr:
         # chroma_nr works in (luma, ch0 - luma, ch2 - luma): processing maps
         # straight there, so that only the two chroma planes are blurred and
         # one 3x3 transform a block returns to RGB (see _finish_signed).
         to_ycc = _ycc_matrix(luma)
-        process, cam2rgb = to_ycc @ process, to_ycc @ cam2rgb
+        process, cam2rgb = to_ycc @ np.array(process), to_ycc @ np.array(cam2rgb)
         c['from_ycc'] = _from_ycc(channel_order)
+        process, cam2rgb = process.tolist(), cam2rgb
+    else:
+        cam2rgb = np.array(cam2rgb)
     # the same, with 1/levels folded in, to the output LUT's 16-bit index
     # with the black point (the fused uint8 path, levels <= 2**16 - 1): one
     # affine 3x4 matrix.
     scale, offset = _index_map(c['black'])
-    m2_u16 = np.empty((3, 4), np.float32)
-    m2_u16[:, :3] = process * (scale / levels)
-    m2_u16[:, 3] = offset
-    c.update(m2=process.astype(np.float32), cam2rgb=cam2rgb, m2_u16=m2_u16)
+    s = scale / levels
+    c.update(m2=np.array(process, np.float32), cam2rgb=cam2rgb,
+             m2_u16=np.array([[row[0] * s, row[1] * s, row[2] * s, offset] for row in process],
+                             np.float32))
+    # The top of the raw values (before noise) that the quantisation's clip
+    # at the top level can meet: lin <= 1, and highlight pixels' gains
+    # (_unprocess) are at most max(1, inv); see _add_noise and
+    # _process_to_index.
+    c['x_top'] = k * max(1.0, max(inv)) * max(sum(v for v in row if v > 0) for row in r)
     return c
 
 
@@ -1193,11 +1231,18 @@ def _unprocess(img, c):
 def _add_noise(x, c, rng):
     """Step 3, in place: ``x += sqrt(max(x * shot + read, 0)) * N(0, 1)``
     (the std in the scratch array of :func:`_unprocess`'s linear input,
-    which is done with)."""
+    which is done with).
+
+    On the 'index' path the ``max`` is left out: where ``x * shot + read``
+    is negative, ``x`` itself is (shot, read > 0), the square root is NaN
+    and so is the sum; the saturating uint16 conversion of
+    :func:`_process_to_index` makes 0 of a NaN as of a negative value, so
+    the quantised values are the same."""
     n = normal_noise(rng, x.size).reshape(x.shape)
     std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'],
                           dst=_scratch('lin', x.shape, np.float32))
-    cv2.max(_flat(std), 0.0, dst=_flat(std))
+    if not (c['path'] == 'index' and c['shot'] >= 0.0 and c['read'] >= 0.0):
+        cv2.max(_flat(std), 0.0, dst=_flat(std))
     cv2.sqrt(std, std)
     cv2.accumulateProduct(std, n, x)  # x += std * n, one pass
 
@@ -1235,7 +1280,9 @@ def _process_to_index(x, c, hi):
     levels = c['levels']
     q = cv2.addWeighted(x, levels, x, 0.0, 0.0, dtype=cv2.CV_16U,
                         dst=_scratch('q', x.shape, np.uint16))
-    if levels < _U16_MAX:  # 16 bits: the saturation is the clip
+    # 16 bits: the saturation is the clip; below, the clip at the top level
+    # only where a value can reach it (:func:`_below_top`)
+    if levels < _U16_MAX and not _below_top(c):
         cv2.min(_flat(q), levels, dst=_flat(q))
     idx = cv2.transform(q, c['m2_u16'], dst=_scratch('idx', x.shape, np.uint16))
     if hi is not None:
@@ -1244,6 +1291,19 @@ def _process_to_index(x, c, hi):
         v = (q.reshape(-1, 3)[rows] * hi_inv) @ (c['cam2rgb'].T * (scale / levels)) + offset
         idx.reshape(-1, 3)[rows] = np.clip(np.rint(v), 0, _U16_MAX)
     return idx
+
+
+def _below_top(c):
+    """Whether every noisy raw value of the chain ``c`` rounds below its top
+    quantisation level: the raw values before noise are at most
+    ``c['x_top']`` (:func:`_chain_constants`), the noise adds at most
+    ``sqrt(x_top * shot + read)`` times the largest value of the noise pool
+    (:func:`normal_noise`); with a margin for float32 rounding."""
+    shot, read = c['shot'], c['read']
+    if not (shot >= 0.0 and read >= 0.0):
+        return False
+    top = c['x_top'] + math.sqrt(c['x_top'] * shot + read) * _pool_max()
+    return top * (1.0 + 1e-4) < 1.0
 
 
 def _output_curve(x, dtype, gamma, black):

@@ -376,3 +376,41 @@ def test_fast_path_max_difference_is_bounded(order):
         d = np.abs(fast - ref)
         assert (d <= bound).all(), (i, d.max(), bound[d > bound])
         assert d[r > 0.25].max() < 1e-4, (i, d[r > 0.25].max())
+
+
+def _saturated_images():
+    """Pure primaries, secondaries, white and black (24x64 each colour
+    band), flat and with texture: the raw values of a camera matrix with
+    negative entries go below zero, and bright ones reach the top level."""
+    rng = np.random.default_rng(7)
+    cols = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0], [0, 255, 255],
+                     [255, 0, 255], [255, 255, 255], [0, 0, 0]], np.uint8)
+    flat = np.repeat(np.repeat(cols[None], 24, 0), 8, 1)
+    tex = np.clip(flat.astype(int) + rng.integers(-40, 41, flat.shape), 0, 255).astype(np.uint8)
+    return [flat, tex, np.concatenate([flat, tex], 0)]
+
+
+def test_fused_uint8_path_unchanged_where_clips_act():
+    """The uint8 path leaves out the noise variance's max(., 0) and the clip
+    at the top quantisation level where they cannot change a value: with
+    each of Brooks et al.'s four cameras (three have negative matrix
+    entries), saturated colours, strong shot noise, read noise near 0
+    (negative variances) and k up to 0.9 (values past the top level), at
+    12, 14 and 16 bits, the outputs are those of isp.py at e7ea42b (sha256
+    made there, before these cuts)."""
+    import hashlib
+    h = hashlib.sha256()
+    for preset, bits in (('default', None), ('extreme', None), ('mild', (12, )),
+                         ('default', (16, ))):
+        kw = {} if bits is None else dict(bits=bits)
+        for seed in range(4):
+            for cam in range(4):
+                for j, img in enumerate(_saturated_images()):
+                    p = isp.sample_params(isp.derive_rng(seed, j), preset=preset, **kw)
+                    p.update(rgb2cam=isp.rgb2cam_matrix(np.eye(4)[cam]).tolist(),
+                             k=0.3 + 0.2 * seed, shot=0.02, read=1e-7)
+                    rng = isp.derive_rng(seed, j, 'noise')
+                    for order in ('rgb', 'bgr'):
+                        h.update(isp.apply(img, p, rng, order).tobytes())
+    assert h.hexdigest() == \
+        'a4db0b221a5641b578b603746fe9082de22cce84d6ebdfe73494ad1490b8a9b6'
