@@ -428,6 +428,34 @@ def test_missing_and_corrupt_frames_are_skipped(models):
         assert kp.std(0).min() > 0.1 * (box[0, 2:] - box[0, :2]).min()  # spread out
 
 
+def test_a_video_decoded_ahead_gives_the_events_of_its_frames_read_by_hand(models, tmp_path):
+    """The stream's video source decodes frames in a background thread (prefetch): its
+    events equal the stream's on the frames a plain cv2 loop reads, at every depth."""
+    import cv2
+    toy = render_toy_frames([ToyActor('drink', (0.3, 0.5)), ToyActor('jump', (0.7, 0.55))],
+                            12, seed=5)
+    video = write_video(str(tmp_path / 'two.avi'), toy.frames)
+    cap = cv2.VideoCapture(video)
+    frames = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        frames.append(img)
+    cap.release()
+    assert len(frames) == 12
+
+    def events(source, **kw):
+        rec = ActionStream(None, models['pose'], boxes_hook=_hook(toy), fps=25,
+                           schedule=dict(det_every=3))
+        return [(e['frame'], e['time'], e['detected'], e['tracks']) for e in rec(source, **kw)]
+    want = events(frames)
+    assert [e[2] for e in want] == [i % 3 == 0 for i in range(12)]
+    assert all(len(e[3]) == 2 for e in want)
+    for kw in ({}, dict(prefetch=0), dict(prefetch=1), dict(prefetch=4)):
+        assert events(video, **kw) == want, kw
+
+
 def test_labels_equal_the_offline_path(models, tmp_path, capsys):
     """extract_poses + bridge + tools/test.py on the clip give the stream's scores."""
     T, thr = 16, 0.5
