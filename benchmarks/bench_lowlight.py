@@ -13,6 +13,11 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
   ISP) on 256x192 crops of real photographs (scikit-image's bundled ones),
   against the same work with :func:`isp.apply_reference`; calls alternate
   as above. Goals: default <= 0.75 ms, arid <= 1 ms.
+* the three crop rows again as ``..._block<B>``, with ``--block`` calls of
+  a contender in a row instead of one (the same blocks for both): called
+  right after the peer, whose float64 temporaries evict our data from the
+  cache, ours runs slower than among a pipeline's lighter transforms; both
+  protocols are printed, side by side.
 * ``converter_640x480_{default,arid}``: throughput of the offline
   converter's per-image work (decode + synthesise + encode + atomic write,
   ``twin.convert_one_isp``) in ``--workers`` processes, against the decode +
@@ -34,7 +39,7 @@ README) is printed as a comment for comparison; it is not run here.
 Usage::
 
     python benchmarks/bench_lowlight.py [--quick] [--workers 2] [--images 200] [--rounds 3]
-        [--jpegs photos|synthetic]
+        [--crops 300] [--block 10] [--jpegs photos|synthetic]
 """
 import argparse
 import multiprocessing as mp
@@ -42,6 +47,7 @@ import os
 import os.path as osp
 import sys
 import tempfile
+import time
 
 import cv2
 import numpy as np
@@ -103,10 +109,34 @@ def photo_jpeg(rng, photos, w=640, h=480, quality=90):
     return buf.tobytes()
 
 
-def bench_transform(n, preset):
+def in_blocks(calls, n, block):
+    """Per-call timings of each of ``calls`` (name -> zero-argument
+    callable), ``n`` timed calls each, on benchmarks/protocol.py's
+    interleaved protocol with ``block`` calls of a contender in a row (one
+    warm-up block each first). ``block=1`` alternates call by call: then
+    each of our calls follows one of the peer's, whose float64 temporaries
+    push our data out of the cache; a training pipeline's other transforms
+    do that less. Every contender gets the same blocks."""
+    times = {k: [] for k in calls}
+
+    def run(name):
+        def f():
+            for _ in range(block):
+                t0 = time.perf_counter()
+                calls[name]()
+                times[name].append(time.perf_counter() - t0)
+        return f
+
+    out = interleaved({k: run(k) for k in calls}, -(-n // block), warmup=1)
+    for k in calls:
+        out[k].times = times[k][block:block + n]  # the warm-up block left out
+    return out
+
+
+def bench_transform(n, preset, block=1):
     """Per-call timings of RandomLowLight's per-sample work, ours against
     the same steps with the numpy reference chain, on the same ``n`` crops
-    and sample keys, alternating."""
+    and sample keys, alternating in blocks of ``block`` calls."""
     from lowlight_mm.datasets.transforms import RandomLowLight
     from lowlight_mm.lowlight import isp
     crops = photo_crops(n + 1)
@@ -124,10 +154,10 @@ def bench_transform(n, preset):
         params = isp.sample_params(isp.derive_rng(0, i), preset=preset)
         return isp.apply_reference(crops[i], params, isp.derive_rng(0, i, i, 'noise'), 'bgr')
 
-    return interleaved(dict(ours=ours, peer=peer), n, warmup=1)
+    return in_blocks(dict(ours=ours, peer=peer), n, block)
 
 
-def bench_crop(n):
+def bench_crop(n, block=1):
     """Per-call timings of ours and the reference on the same ``n`` calls.
 
     Call i of each uses the same crop, parameters and noise seed; the calls
@@ -148,8 +178,8 @@ def bench_crop(n):
             return fn(crop, params[i], isp.derive_rng(1, i), 'bgr')
         return run
 
-    return interleaved(dict(ours=call('ours', isp.apply),
-                            peer=call('peer', isp.apply_reference)), n, warmup=1)
+    return in_blocks(dict(ours=call('ours', isp.apply),
+                          peer=call('peer', isp.apply_reference)), n, block)
 
 
 def _io_only(task):
@@ -197,6 +227,9 @@ def main(argv=None):
                    help='converter images (default 200, quick 16)')
     p.add_argument('--crops', type=int, default=None,
                    help='crop calls of each contender (default 300, quick 30)')
+    p.add_argument('--block', type=int, default=10,
+                   help='the crop rows again with this many calls of a contender in a row '
+                        '(1: only call by call)')
     p.add_argument('--rounds', type=int, default=None,
                    help='timed converter passes of each contender (default 3, quick 1)')
     p.add_argument('--jpegs', choices=('photos', 'synthetic'), default='photos',
@@ -209,19 +242,27 @@ def main(argv=None):
     cv2.setNumThreads(1)
     from lowlight_mm.lowlight import twin
 
-    print(f'# knobs: crops={n_crop} (256x192) images={n_img} (640x480 JPEG q90 {args.jpegs} in, '
-          f'q95 out) workers={args.workers} rounds={args.rounds} warmup=1 cv2 threads=1 '
-          f'OMP_NUM_THREADS={os.environ.get("OMP_NUM_THREADS")}', flush=True)
+    if args.block < 1:
+        p.error('--block must be >= 1')
+    print(f'# knobs: crops={n_crop} (256x192) crop blocks={sorted({1, args.block})} (calls of a '
+          f'contender in a row, one warm-up block each) images={n_img} (640x480 JPEG q90 '
+          f'{args.jpegs} in, q95 out) workers={args.workers} rounds={args.rounds} warmup=1 '
+          f'cv2 threads=1 OMP_NUM_THREADS={os.environ.get("OMP_NUM_THREADS")}', flush=True)
     print(f'# {load_average()}', flush=True)
-    t = bench_crop(n_crop)
-    ratio_line('isp_crop_256x192', t['ours'], t['peer'], 1e3, 'ms', spread='IQR',
-               note=f'median of {n_crop} calls each, alternating; isp.apply on a blurred-noise '
-                    'crop; peer numpy_reference; goal: ours <= 1 ms')
-    for preset, goal in (('default', 0.75), ('arid', 1.0)):
-        t = bench_transform(n_crop, preset)
-        ratio_line(f'random_low_light_256x192_{preset}', t['ours'], t['peer'], 1e3, 'ms',
-                   spread='IQR', note=f'median of {n_crop} calls each, alternating; photo '
-                   f'crops; peer the same steps with numpy_reference; goal: ours <= {goal} ms')
+    # each crop row twice: alternating call by call (the rows' names as
+    # before), then in blocks of --block calls (the names + _block<B>)
+    for block in sorted({1, args.block}):
+        tail = '' if block == 1 else f'_block{block}'
+        how = 'alternating' if block == 1 else f'alternating in blocks of {block} calls'
+        t = bench_crop(n_crop, block)
+        ratio_line(f'isp_crop_256x192{tail}', t['ours'], t['peer'], 1e3, 'ms', spread='IQR',
+                   note=f'median of {n_crop} calls each, {how}; isp.apply on a blurred-noise '
+                        'crop; peer numpy_reference; goal: ours <= 1 ms')
+        for preset, goal in (('default', 0.75), ('arid', 1.0)):
+            t = bench_transform(n_crop, preset, block)
+            ratio_line(f'random_low_light_256x192_{preset}{tail}', t['ours'], t['peer'], 1e3,
+                       'ms', spread='IQR', note=f'median of {n_crop} calls each, {how}; photo '
+                       f'crops; peer the same steps with numpy_reference; goal: ours <= {goal} ms')
 
     with tempfile.TemporaryDirectory() as tmp:
         src = osp.join(tmp, 'src')

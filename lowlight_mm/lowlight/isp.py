@@ -408,6 +408,9 @@ _AE_PIXELS = 1 << 12  # the histograms read at most about this many pixels
 _AE_EDGES = np.concatenate([np.arange(32), np.arange(32, 256, 7)])
 _AE_COUNTS = np.diff(np.append(_AE_EDGES, 256))
 _AE_BINS = len(_AE_EDGES)
+# (256, 1, 3) uint8: level v of channel c -> its bin + c * _AE_BINS
+_AE_BIN_LUT = (np.repeat(np.arange(_AE_BINS), _AE_COUNTS)[:, None]
+               + _AE_BINS * np.arange(3)).astype(np.uint8).reshape(256, 1, 3)
 _AE_GRID = 33  # candidates of the black point's 1-D solve
 _AE_CRUSH = 0.9  # the black point leaves at least 10 % of the pixels lit
 # The white balance (gray world) stays within 2 stops a channel. One stop
@@ -432,9 +435,9 @@ def _histograms(img, channel_order):
         sub = np.ascontiguousarray(img[::step, ::step])
     if sub.dtype != np.uint8:
         sub = cv2.convertScaleAbs(sub, alpha=255.0)  # rounds, saturates
-    h = np.stack([cv2.calcHist([sub], [c], None, [256], [0, 256]).reshape(-1)
-                  for c in range(3)]).astype(np.float64)
-    h = np.add.reduceat(h, _AE_EDGES, axis=1)
+    # each value's bin, offset by its channel's (one LUT), then one count
+    h = np.bincount(cv2.LUT(sub, _AE_BIN_LUT).reshape(-1),
+                    minlength=3 * _AE_BINS).reshape(3, _AE_BINS).astype(np.float64)
     h /= max(h[0].sum(), 1.0)
     return h[::-1] if channel_order == 'bgr' else h
 
