@@ -645,10 +645,14 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
             tint = sc / sc.mean()
             p = tint[:, None] * cam2rgb_g
             if nr:
-                p = np.repeat((LUMA709 @ p)[None], 3, axis=0)
-            w2 = np.square(p)
-            a = shot * np.einsum('cj,j,cj->c', w2, inv, ratio) / tint
-            b = (read + q) * w2.sum(axis=1)
+                # every channel's the luma row's: the same (3,) weights
+                w2 = np.square(LUMA709 @ p)
+                a = shot * (ratio * (w2 * inv)).sum(axis=1) / tint
+                b = np.full(3, (read + q) * w2.sum())
+            else:
+                w2 = np.square(p)
+                a = shot * np.einsum('cj,j,cj->c', w2, inv, ratio) / tint
+                b = (read + q) * w2.sum(axis=1)
             return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc, a, b), 1e-12))
         return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc), 1e-12))
 
@@ -1044,18 +1048,29 @@ def _scratch(name, shape, dtype):
     of this thread's scratch array ``name`` (grown as needed); a fresh array
     when it is larger than ``_SCRATCH_MAX`` values. Callers never return
     one, nor hold one across another call that uses the same name."""
+    views = getattr(_SCRATCH, 'views', None)
+    if views is None:
+        views = _SCRATCH.views = {}
+    view = views.get((name, shape, dtype))
+    if view is not None:  # the view of this shape made before
+        return view
     n = math.prod(shape)
     if n > _SCRATCH_MAX:
         return np.empty(shape, dtype)
     pool = getattr(_SCRATCH, 'arrays', None)
     if pool is None:
         pool = _SCRATCH.arrays = {}
-    dtype = np.dtype(dtype)
-    key = (name, dtype)
+    key = (name, np.dtype(dtype))
     buf = pool.get(key)
     if buf is None or buf.size < n:
-        buf = pool[key] = np.empty(n, dtype)
-    return buf[:n].reshape(shape)
+        buf = pool[key] = np.empty(n, key[1])
+        # views of the old buffer would keep it alive
+        for k in [k for k in views if k[0] == name and np.dtype(k[2]) == key[1]]:
+            del views[k]
+    if len(views) >= 64:
+        views.clear()
+    view = views[(name, shape, dtype)] = buf[:n].reshape(shape)
+    return view
 
 
 def _chain_constants(params, channel_order):
@@ -1302,10 +1317,10 @@ def _below_top(c):
     ``c['x_top']`` (:func:`_chain_constants`), the noise adds at most
     ``sqrt(x_top * shot + read)`` times the largest value of the noise pool
     (:func:`normal_noise`); with a margin for float32 rounding."""
-    shot, read = c['shot'], c['read']
-    if not (shot >= 0.0 and read >= 0.0):
+    shot, read, x_top = c['shot'], c['read'], c['x_top']
+    if not (shot >= 0.0 and read >= 0.0 and x_top >= 0.0):
         return False
-    top = c['x_top'] + math.sqrt(c['x_top'] * shot + read) * _pool_max()
+    top = x_top + math.sqrt(x_top * shot + read) * _pool_max()
     return top * (1.0 + 1e-4) < 1.0
 
 
