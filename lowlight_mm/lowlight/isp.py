@@ -270,6 +270,8 @@ def _resolved(preset, ranges):
 
 
 def _key_int(key):
+    if type(key) is int and key >= 0:  # the common case, before the abc checks
+        return key
     if isinstance(key, (bool, np.bool_)):
         return int(key)
     if isinstance(key, numbers.Integral) and int(key) >= 0:
@@ -311,8 +313,34 @@ def derive_rng(seed, *keys):
     # non-negative ints (each int's words, least significant first; 0 is one
     # word): the same generator, without SeedSequence's conversion of each
     # int in Python (a third of the call).
-    return np.random.Generator(np.random.PCG64(
-        np.random.SeedSequence(np.array(words, np.uint32))))
+    # PCG64 seeds itself with the sequence's generate_state(4, np.uint64),
+    # whose numpy.errstate wrapper is half of that: _SeedState gives it the
+    # same words, made in Python from the sequence's pool.
+    return np.random.Generator(np.random.PCG64(_SeedState(
+        np.random.SeedSequence(np.array(words, np.uint32)).pool)))
+
+
+class _SeedState(np.random.bit_generator.ISeedSequence):
+    """What ``SeedSequence.generate_state(n, np.uint64)`` returns for the
+    sequence whose pool is ``pool`` (numpy's algorithm: the pool's words
+    cycled through a multiplicative hash, pairs of uint32 little-endian
+    first), for PCG64's seeding."""
+    __slots__ = ('pool', )
+
+    def __init__(self, pool):
+        self.pool = pool.tolist()
+
+    def generate_state(self, n_words, dtype=np.uint32):
+        if np.dtype(dtype) != np.uint64:
+            raise ValueError('only uint64 words')
+        h, words, pool = 0x8b51f9dd, [], self.pool
+        for i in range(2 * n_words):
+            v = pool[i % len(pool)] ^ h
+            h = (h * 0x58f38ded) & 0xFFFFFFFF
+            v = (v * h) & 0xFFFFFFFF
+            words.append(v ^ (v >> 16))
+        return np.array([words[i] | words[i + 1] << 32 for i in range(0, len(words), 2)],
+                        np.uint64)
 
 
 def rgb2cam_matrix(weights):

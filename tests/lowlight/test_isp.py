@@ -89,6 +89,22 @@ def test_derive_rng_is_keyed_and_stable_across_processes():
     assert float(out) == isp.derive_rng(3, 'img_001.jpg', 7).random()
 
 
+def test_derive_rng_is_numpys_generator_of_the_key_ints():
+    """derive_rng seeds PCG64 with words made in Python from the
+    SeedSequence's pool: the generator is numpy's own default_rng of the
+    keys' ints (its SeedSequence's conversion and generate_state), for
+    small, 64-bit, string, bool and zero keys."""
+    rng = np.random.default_rng(0)
+    for i in range(300):
+        keys = [int(rng.integers(0, 2**31)), int(rng.integers(0, 2**63)), 'noise',
+                f'img_{i}.jpg', True, 0][:1 + i % 6]
+        seed = int(rng.integers(0, 2**40)) if i % 3 else 0
+        ours = isp.derive_rng(seed, *keys)
+        ref = np.random.default_rng([isp._key_int(k) for k in [seed] + keys])
+        assert ours.bit_generator.state == ref.bit_generator.state
+        assert ours.integers(0, 2**62, 4).tolist() == ref.integers(0, 2**62, 4).tolist()
+
+
 @pytest.mark.parametrize('order', ['rgb', 'bgr'])
 def test_fast_path_matches_reference_without_noise(order):
     img = _img(1)
