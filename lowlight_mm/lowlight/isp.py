@@ -1330,11 +1330,15 @@ def _process_to_index(x, c, hi):
     # only where a value can reach it (:func:`_below_top`)
     if levels < _U16_MAX and not _below_top(c):
         cv2.min(_flat(q), levels, dst=_flat(q))
-    idx = cv2.transform(q, c['m2_u16'], dst=_scratch('idx', x.shape, np.uint16))
     if hi is not None:
         rows, hi_inv = hi
+        q_hi = q.reshape(-1, 3)[rows]  # (a copy, before q becomes the index)
+    # in place: one uint16 array less in cache (cv2.transform reads each
+    # pixel before writing it)
+    idx = cv2.transform(q, c['m2_u16'], dst=q)
+    if hi is not None:
         scale, offset = _index_map(c['black'])
-        v = (q.reshape(-1, 3)[rows] * hi_inv) @ (c['cam2rgb'].T * (scale / levels)) + offset
+        v = (q_hi * hi_inv) @ (c['cam2rgb'].T * (scale / levels)) + offset
         idx.reshape(-1, 3)[rows] = np.clip(np.rint(v), 0, _U16_MAX)
     return idx
 
