@@ -29,8 +29,9 @@ up to ``--prefetch`` frames (default 2, ActionStream's default) ahead in a
 background thread (OpenCV's decoder releases the GIL) while the models run
 on the current frame: the same frames and times, so the same events. Their
 ONNX Runtime pools spin between a run's operators and stop when it returns
-(``OnnxNet``). The hand loop reads ``cv2.VideoCapture.read`` in its loop, as
-a hand-written loop does. Every contender's models are built once per row
+(``OnnxNet``; ``--ort-spin off``: they sleep between operators). The hand
+loop reads ``cv2.VideoCapture.read`` in its loop, as a hand-written loop
+does. Every contender's models are built once per row
 (ours: the detector, pose and recogniser objects with their ONNX Runtime
 sessions) and the warm-up round runs each contender once on them, so every
 timed round runs on warmed models; building is never timed.
@@ -67,7 +68,7 @@ track-frames whose action ours gives too. Usage::
     python benchmarks/bench_stream.py           # M_b and M_a, lit and dark, 5 rounds of 96 frames
     python benchmarks/bench_stream.py --quick   # M_a, lit and dark, 1 round
     python benchmarks/bench_stream.py --rows M_b:lit --rounds 3   # one row
-    python benchmarks/bench_stream.py --prefetch 0   # ours decoding in its loop too
+    python benchmarks/bench_stream.py --prefetch 0 --ort-spin off   # as ours ran before
     python benchmarks/bench_stream.py --r50     # and FastPose-R50 (random) at 256x192, lit
 """
 import argparse
@@ -277,7 +278,13 @@ def main(argv=None):
     p.add_argument('--poses', nargs='+', default=['M_b', 'M_a'], choices=sorted(POSES))
     p.add_argument('--r50', action='store_true', help='add FastPose-R50 (random) at 256x192, lit')
     p.add_argument('--quick', action='store_true', help='M_a only, 1 round')
+    p.add_argument('--ort-spin', choices=('on', 'off'), default='on',
+                   help="ONNX Runtime pools spinning between a run's operators (on: OnnxNet's "
+                   'default; off: sleeping between them, as before 75ae1c6); they stop when a '
+                   'run returns either way')
     args = p.parse_args(argv)
+    from lowlight_mm.apis import backends
+    backends.DEFAULT_SPIN = args.ort_spin == 'on'
     import onnxruntime
     import torch
     torch.set_num_threads(args.threads)
@@ -302,7 +309,8 @@ def main(argv=None):
           f'1 warm-up + {args.rounds} rounds, dark = gamma 2, x0.35, noise 4; ours: video '
           f'decoded {args.prefetch} frame(s) ahead in a background thread'
           f'{" (none: in the loop)" if not args.prefetch else ""}, ONNX Runtime pools '
-          f'spinning within a run and stopped when it returns, models built once per row '
+          f'{"spinning" if args.ort_spin == "on" else "sleeping"} between a run\'s operators '
+          f'and stopped when it returns, models built once per row '
           f'and warmed by the warm-up round; hand loop: cv2 read in the loop, models '
           f'warmed by the warm-up round; load average {os.getloadavg()[0]:.1f}', flush=True)
     tmp = tempfile.mkdtemp(prefix='bench_stream_video_')

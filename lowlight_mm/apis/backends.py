@@ -25,6 +25,9 @@ __all__ = ['BACKENDS', 'ONNX_BACKENDS', 'TorchNet', 'OnnxNet', 'export_onnx', 'q
            'is_int8_graph', 'check_backend']
 
 BACKENDS = ('torch', 'onnxruntime', 'onnxruntime-int8')
+# OnnxNet's ``spin`` when none is given (benchmarks/bench_stream.py --ort-spin off sets it
+# False to measure the pools sleeping between operators as they did before)
+DEFAULT_SPIN = True
 ONNX_BACKENDS = ('onnxruntime', 'onnxruntime-int8')  # the ones that run an ONNX graph
 
 
@@ -77,10 +80,10 @@ class OnnxNet:
             run (ONNX Runtime's default) instead of sleeping and waking per
             operator; they stop when the run returns either way
             (``session.force_spinning_stop``), since other work shares the
-            cores between runs.
+            cores between runs. Default :data:`DEFAULT_SPIN` (True).
     """
 
-    def __init__(self, path: str, threads: Optional[int] = None, spin: bool = True):
+    def __init__(self, path: str, threads: Optional[int] = None, spin: Optional[bool] = None):
         try:
             import onnxruntime as ort
         except ImportError:
@@ -89,6 +92,7 @@ class OnnxNet:
         if not osp.isfile(path):
             raise InputError(f'{path}: no such ONNX file (tools/deployment/export_onnx.py '
                              'writes it)')
+        spin = DEFAULT_SPIN if spin is None else bool(spin)
         opts = ort.SessionOptions()
         if threads:
             opts.intra_op_num_threads = int(threads)
