@@ -18,7 +18,9 @@ mmdet, mmpose and torch are imported when a model is built, not at import.
 import copy
 import os
 import os.path as osp
+import queue
 import re
+import threading
 import time
 from dataclasses import dataclass
 from typing import Iterable, Iterator, List, Optional, Sequence, Union
@@ -222,8 +224,6 @@ def prefetched(items: Iterable, depth: int = 2) -> Iterator:
         items (iterable): Consumed in the background thread only.
         depth (int): Items decoded ahead at most (>= 1).
     """
-    import queue
-    import threading
     if depth < 1:
         raise ValueError(f'depth must be >= 1, got {depth}')
     q: 'queue.Queue' = queue.Queue(depth)
