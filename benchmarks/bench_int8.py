@@ -326,9 +326,14 @@ def main(argv=None):
     _FRAMES[0] = args.frames
     import onnxruntime
     import torch
+    from lowlight_mm.apis import backends
     torch.set_num_threads(args.threads)
+    # every OnnxNet here takes backends.DEFAULT_SPIN: the pools spin between a run's
+    # operators and stop when it returns (session.force_spinning_stop), or sleep between them
+    spin = ('spinning between a run\'s operators, stopped at its return' if backends.DEFAULT_SPIN
+            else 'sleeping between a run\'s operators')
     print(f'# threads {args.threads} (torch {torch.get_num_threads()}, onnxruntime '
-          f'{onnxruntime.__version__} intra-op {args.threads}, no spinning), INT8: static QDQ, '
+          f'{onnxruntime.__version__} intra-op {args.threads}, {spin}), INT8: static QDQ, '
           f'weights s8 per channel 7-bit, activations u8 MinMax, {args.calib} toy calibration '
           f'images (seed 1, every second dark), pose graphs rewritten for the INT8 kernel '
           f'(apis.int8_graph); {load_average()}', flush=True)
