@@ -25,6 +25,7 @@ a box that lost its person does not live on.
 
 numpy and scipy; :class:`~lowlight_mm.apis.stream.StreamSession` runs it.
 """
+import math
 from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
@@ -212,19 +213,53 @@ def follow_box(box: np.ndarray, last_kp: np.ndarray, last_sc: np.ndarray, kp: np
         tuple: the ``(4,)`` float32 box, and whether the joints moved it (else
         it is ``predicted``).
     """
-    both = (last_sc >= rule.min_score) & (sc >= rule.min_score)
-    need = max(2, int(np.ceil(rule.min_joints * len(sc))))
-    if both.sum() < need:
+    # plain float math on the few joints and four coordinates (numpy's per-call cost is
+    # most of it on arrays this small); the same operations in the same order as
+    # numpy's mean and std (axis-0 sums run row after row), so the same bits
+    # numpy compares a float32 array with the threshold rounded to float32: so here
+    tl, tc = _threshold(rule.min_score, last_sc), _threshold(rule.min_score, sc)
+    ls, cs = last_sc.tolist(), sc.tolist()
+    use = [i for i in range(len(cs)) if ls[i] >= tl and cs[i] >= tc]
+    need = max(2, int(math.ceil(rule.min_joints * len(cs))))
+    if len(use) < need:
         return np.asarray(predicted[:4], np.float32), False
-    a, b = last_kp[both].astype(np.float64), kp[both].astype(np.float64)
-    ca, cb = a.mean(0), b.mean(0)
-    # the spread of the same joints, per axis; a spread under 2 px says nothing of scale
-    sa, sb = a.std(0), b.std(0)
-    step = np.where(sa > 2, sb / np.maximum(sa, 1e-9), 1.0)
-    step = np.clip(step, 1 - rule.max_scale_step, 1 + rule.max_scale_step)
-    lo = cb + (np.asarray(box[:2], np.float64) - ca) * step
-    hi = cb + (np.asarray(box[2:4], np.float64) - ca) * step
-    return np.concatenate([lo, hi]).astype(np.float32), True
+    lk, ck = last_kp.tolist(), kp.tolist()
+    n = len(use)
+    box = [float(v) for v in box[:4]]
+    out = []
+    lo_s, hi_s = 1 - rule.max_scale_step, 1 + rule.max_scale_step
+    for ax in (0, 1):
+        a = [lk[i][ax] for i in use]
+        b = [ck[i][ax] for i in use]
+        ca, cb = _mean(a, n), _mean(b, n)
+        # the spread of the same joints, per axis; a spread under 2 px says nothing of scale
+        sa, sb = _std(a, ca, n), _std(b, cb, n)
+        step = sb / max(sa, 1e-9) if sa > 2 else 1.0
+        step = min(max(step, lo_s), hi_s)
+        out.append((cb + (box[ax] - ca) * step, cb + (box[ax + 2] - ca) * step))
+    (x1, x2), (y1, y2) = out
+    return np.array([x1, y1, x2, y2], np.float32), True
+
+
+def _threshold(t, scores):
+    """``t`` as numpy compares it with ``scores`` (rounded to their float dtype)."""
+    dt = getattr(scores, 'dtype', None)
+    return float(dt.type(t)) if dt is not None and dt.kind == 'f' else float(t)
+
+
+def _mean(v, n):
+    s = 0.0
+    for x in v:
+        s += x
+    return s / n
+
+
+def _std(v, m, n):
+    s = 0.0
+    for x in v:
+        d = x - m
+        s += d * d
+    return math.sqrt(s / n)
 
 
 def merge_detections(detections: np.ndarray, followed: np.ndarray, confident: np.ndarray,

@@ -359,7 +359,8 @@ class StreamSession:
         on_schedule = (fr.index - self.first_frame) % sch.det_every == 0
         detect = self.redetect or not self.followed or on_schedule
         tracks = [self.tracks[t] for t in self.followed]
-        followed = np.array([np.r_[tr.predicted(fr.time), tr.score] for tr in tracks],
+        # rows of Python floats (the float32 box's exact values, the score), as np.r_ gave
+        followed = np.array([tr.predicted(fr.time).tolist() + [tr.score] for tr in tracks],
                             np.float32).reshape(-1, 5)
         src = np.asarray(self.followed, np.int64)
         if detect:
@@ -417,7 +418,7 @@ class StreamSession:
         """``(n, 4)`` xyxy boxes: a detection's, or the followed track's moved by its
         joints (else by its velocity); and ``(n,)`` bool, which were measured (not
         moved by the velocity alone)."""
-        out = boxes[:, :4].astype(np.float32).copy()
+        out = np.array(boxes[:, :4], np.float32)  # a copy
         measured = np.ones(len(out), bool)
         for j, t in enumerate(src.tolist()):
             if t >= 0:
@@ -497,6 +498,8 @@ class StreamSession:
 
     def _out_tracks(self, fr, ids, xyxy, kp, sc) -> List[dict]:
         out = []
+        # tolist: the Python floats of the float32 values, as astype(float).tolist() gives
+        boxes, kps, scs = xyxy.tolist(), kp.tolist(), sc.tolist()
         for j, tid in enumerate(ids.tolist()):
             tr = self.tracks[tid]
             if tr.probs is not None:
@@ -506,8 +509,7 @@ class StreamSession:
             else:
                 action, prob, age = None, None, -1
             out.append(dict(
-                id=int(tid), bbox=[float(v) for v in xyxy[j]],
-                keypoints=kp[j].astype(float).tolist(),
-                scores=sc[j].astype(float).tolist(), action=action, action_prob=prob,
-                velocity=[float(v) for v in tr.velocity], action_age=int(age)))
+                id=int(tid), bbox=boxes[j], keypoints=kps[j], scores=scs[j], action=action,
+                action_prob=prob, velocity=[float(v) for v in tr.velocity.tolist()],
+                action_age=int(age)))
         return out

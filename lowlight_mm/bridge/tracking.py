@@ -25,6 +25,8 @@ _EPS = 1e-9
 _PAIR_CHUNK = 1 << 18
 _GROUPS_AHEAD = 3
 _BRUTE_FORCE_CELLS = 12  # up to 3 x 4 live tracks x detections: enumerate
+# oks_pairs' 2 (2 sigma)^2 of COCO-17, (1, 17) float32
+_COCO17_TWO_VAR = 2 * ((2 * np.asarray(COCO17_SIGMAS, np.float32)) ** 2)[None]
 
 
 def box_iou_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -39,8 +41,9 @@ def box_iou_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     ax2, ay2 = a[:, 0] + a[:, 2], a[:, 1] + a[:, 3]
     bx2, by2 = b[:, 0] + b[:, 2], b[:, 1] + b[:, 3]
-    iw = np.clip(np.minimum(ax2, bx2) - np.maximum(a[:, 0], b[:, 0]), 0, None)
-    ih = np.clip(np.minimum(ay2, by2) - np.maximum(a[:, 1], b[:, 1]), 0, None)
+    # np.maximum(x, 0): what np.clip(x, 0, None) calls, without its Python wrappers
+    iw = np.maximum(np.minimum(ax2, bx2) - np.maximum(a[:, 0], b[:, 0]), 0)
+    ih = np.maximum(np.minimum(ay2, by2) - np.maximum(a[:, 1], b[:, 1]), 0)
     inter = iw * ih
     union = a[:, 2] * a[:, 3] + b[:, 2] * b[:, 3] - inter
     return inter / np.maximum(union, _EPS)
@@ -66,14 +69,17 @@ def oks_pairs(kp_a: np.ndarray, sc_a: np.ndarray, kp_b: np.ndarray,
         np.ndarray: ``(P,)`` OKS in [0, 1].
     """
     v = kp_a.shape[1]
-    if sigmas is None:
-        sigmas = COCO17_SIGMAS if v == 17 else np.full(v, 0.05, np.float32)
+    if sigmas is None and v == 17:
+        two_var = _COCO17_TWO_VAR  # the products below, made once
+    else:
+        if sigmas is None:
+            sigmas = np.full(v, 0.05, np.float32)
+        two_var = 2 * ((2 * np.asarray(sigmas, np.float32)) ** 2)[None]
     # float32 throughout: numpy's float32 exp is several times faster than
     # float64's, and OKS needs no more digits than the coordinates carry.
     d = np.asarray(kp_a, np.float32) - np.asarray(kp_b, np.float32)
     d2 = d[..., 0] ** 2 + d[..., 1] ** 2  # not .sum(-1): numpy is slow on tiny axes
-    var = (2 * np.asarray(sigmas, np.float32)) ** 2
-    e = d2 / (2 * var[None] * np.maximum(area, 1.0).astype(np.float32)[:, None])
+    e = d2 / (two_var * np.maximum(area, 1.0).astype(np.float32)[:, None])
     vis = ((sc_a > 0) & (sc_b > 0)).astype(np.float32)
     sim = np.exp(-e)
     n = vis.sum(1)
@@ -400,12 +406,12 @@ class OnlineTracker:
             del self.tracks[t]  # past any gap a track may bridge: never matched again
         matched = {}
         if live and n:
-            ti = np.repeat(np.arange(len(live)), n)
-            dj = np.tile(np.arange(n), len(live))
+            pos = np.arange(len(live) * n)
+            ti, dj = pos // n, pos % n  # every (live track, detection) pair, track-major
             last = [self.tracks[t] for t in live]
             sim = pair_similarity(
-                np.stack([v[1] for v in last])[ti], np.stack([v[2] for v in last])[ti],
-                np.stack([v[3] for v in last])[ti], np.asarray(boxes, np.float32)[dj],
+                np.array([v[1] for v in last])[ti], np.array([v[2] for v in last])[ti],
+                np.array([v[3] for v in last])[ti], np.asarray(boxes, np.float32)[dj],
                 np.asarray(keypoints, np.float32)[dj], np.asarray(scores, np.float32)[dj],
                 self.iou_weight)
             pairs = [(s_, live[i], j) for s_, i, j in zip(sim.tolist(), ti.tolist(),
