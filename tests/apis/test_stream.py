@@ -165,6 +165,49 @@ def test_follow_box_hand_worked():
     np.testing.assert_allclose(out, box + 1)  # the predicted box stands
 
 
+def _follow_box_numpy(box, last_kp, last_sc, kp, sc, predicted, rule):
+    """The module docstring's step 2 in numpy (mean, std, where, clip): the reference."""
+    both = (last_sc >= rule.min_score) & (sc >= rule.min_score)
+    if both.sum() < max(2, int(np.ceil(rule.min_joints * len(sc)))):
+        return np.asarray(predicted[:4], np.float32), False
+    a, b = last_kp[both].astype(np.float64), kp[both].astype(np.float64)
+    ca, cb, sa, sb = a.mean(0), b.mean(0), a.std(0), b.std(0)
+    step = np.clip(np.where(sa > 2, sb / np.maximum(sa, 1e-9), 1.0),
+                   1 - rule.max_scale_step, 1 + rule.max_scale_step)
+    return np.concatenate([cb + (box[:2].astype(np.float64) - ca) * step,
+                           cb + (box[2:4].astype(np.float64) - ca) * step]).astype(
+                               np.float32), True
+
+
+def test_follow_box_same_bits_as_numpy():
+    """follow_box's float math gives numpy's mean/std result bit for bit, and compares scores
+    with the threshold as numpy does (rounded to float32: 0.3 is not a float32)."""
+    from lowlight_mm.apis.follow import FollowRule, follow_box
+    rng = np.random.default_rng(0)
+    moved_any = 0
+    for it in range(1500):
+        v = int(rng.choice([5, 17, 133]))
+        rule = FollowRule(min_score=float(rng.choice([0.5, 0.3, 0.1, 0.7])),
+                          min_joints=float(rng.uniform(0, 0.6)),
+                          max_scale_step=float(rng.uniform(0, 0.3)))
+        c, spread = rng.uniform(0, 640, 2), float(rng.choice([1.5, 3, 30, 200]))
+        last = (c + rng.normal(0, spread, (v, 2))).astype(np.float32)
+        kp = ((last + rng.normal(rng.normal(0, 5), spread * 0.1, (v, 2)))
+              * rng.uniform(0.8, 1.2)).astype(np.float32)
+        ls, cs = rng.uniform(0, 1, (2, v)).astype(np.float32)
+        if it % 3 == 0:  # scores on the float32 threshold and just under it
+            ls[:v // 2] = np.float32(rule.min_score)
+            cs[:v // 3] = np.nextafter(np.float32(rule.min_score), np.float32(0))
+        box = (np.r_[c - 50, c + 50] + rng.normal(0, 3, 4)).astype(np.float32)
+        pred = (box + rng.normal(0, 2, 4)).astype(np.float32)
+        want, w_moved = _follow_box_numpy(box, last, ls, kp, cs, pred, rule)
+        got, g_moved = follow_box(box, last, ls, kp, cs, pred, rule)
+        assert g_moved == w_moved and got.dtype == np.float32
+        assert got.tobytes() == want.tobytes(), (it, got, want)
+        moved_any += g_moved
+    assert 300 < moved_any < 1400  # both branches taken
+
+
 def test_weak_poses_keep_the_schedule_and_boxes_move_by_velocity():
     """The night case: no joint is confident; the detector still runs 1 frame in k only."""
     # 30 frames across 0.6 of the width: 6.4 px a frame; the first 7 are run
