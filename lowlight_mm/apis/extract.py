@@ -195,8 +195,10 @@ class PoseExtractor:
         parts = dict(frame=[], keypoints=[], scores=[], boxes=[], box_scores=[])
         total, shape, decoded = 0, None, 0
         expected = expected_frame_count(inp.path)
-        # An unreadable frame file is skipped and counted, as a cut video is.
-        for frames in chunked(iter_frames(inp.path, on_bad='skip'), self.chunk):
+        # An unreadable frame file is skipped and counted, as a cut video is. The next
+        # frames decode in a background thread while a chunk's networks run (the same
+        # frames; a decoder's error is raised here, at the frame where it occurred).
+        for frames in chunked(iter_frames(inp.path, on_bad='skip', prefetch=2), self.chunk):
             images = [f.image for f in frames]
             if shape is None:
                 shape = tuple(int(x) for x in images[0].shape[:2])
