@@ -189,7 +189,7 @@ def nms(boxes: np.ndarray, iou_thr: float = 0.5) -> np.ndarray:
 def visible_fraction(box: np.ndarray, img_shape) -> float:
     """Share of an xyxy box's area inside the ``(h, w)`` image (0 for an empty box)."""
     h, w = img_shape
-    x1, y1, x2, y2 = (float(v) for v in box[:4])
+    x1, y1, x2, y2 = map(float, box[:4].tolist() if isinstance(box, np.ndarray) else box[:4])
     area = max(x2 - x1, 0.0) * max(y2 - y1, 0.0)
     if area <= 0:
         return 0.0

@@ -436,6 +436,8 @@ class StreamSession:
             if len(sc) else np.zeros(0, bool)
         window = self.recognition.window
         followed, lost = [], False
+        # Python scalars of the per-box values, once (float(np.float32) is the same float)
+        scores_, confident_, measured_ = box_scores.tolist(), confident.tolist(), measured.tolist()
         for j, tid in enumerate(ids.tolist()):
             tr = self.tracks.get(tid)
             if tr is None:
@@ -445,7 +447,7 @@ class StreamSession:
                 tr.frames.popitem(last=False)
             # the velocity from measured boxes only: a box moved by the velocity
             # says nothing new of it
-            if measured[j]:
+            if measured_[j]:
                 center = (xyxy[j, :2] + xyxy[j, 2:]) / 2
                 if tr.center is not None and fr.time > tr.t_last:
                     v = (center - tr.center) / (fr.time - tr.t_last)
@@ -453,8 +455,8 @@ class StreamSession:
                     tr.velocity = a * v + (1 - a) * tr.velocity
                 tr.center, tr.t_last = center, fr.time
             tr.box, tr.t_seen = xyxy[j].copy(), fr.time
-            tr.kp, tr.sc, tr.score = kp[j], sc[j], float(box_scores[j])
-            tr.confident = bool(confident[j])
+            tr.kp, tr.sc, tr.score = kp[j], sc[j], scores_[j]
+            tr.confident = bool(confident_[j])
             if visible_fraction(tr.box, shape) < rule.min_visible:
                 lost = True  # the box left the image: found again by the detector
             else:
