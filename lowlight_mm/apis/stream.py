@@ -438,6 +438,7 @@ class StreamSession:
         followed, lost = [], False
         # Python scalars of the per-box values, once (float(np.float32) is the same float)
         scores_, confident_, measured_ = box_scores.tolist(), confident.tolist(), measured.tolist()
+        centers = (xyxy[:, :2] + xyxy[:, 2:]) / 2  # each row's float32 centre, as row by row
         for j, tid in enumerate(ids.tolist()):
             tr = self.tracks.get(tid)
             if tr is None:
@@ -448,7 +449,7 @@ class StreamSession:
             # the velocity from measured boxes only: a box moved by the velocity
             # says nothing new of it
             if measured_[j]:
-                center = (xyxy[j, :2] + xyxy[j, 2:]) / 2
+                center = centers[j]
                 if tr.center is not None and fr.time > tr.t_last:
                     v = (center - tr.center) / (fr.time - tr.t_last)
                     a = rule.velocity_smoothing
