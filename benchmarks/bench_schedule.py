@@ -56,23 +56,15 @@ sys.path.insert(0, osp.abspath(osp.join(osp.dirname(__file__), '..')))
 sys.path.insert(0, osp.dirname(osp.abspath(__file__)))
 
 import lowlight_mm  # noqa: E402,F401
+import bench_stream  # noqa: E402
 from bench_extract import quiet, rendered_xyxy  # noqa: E402
+from bench_stream import ACTION, ROOT, STRIDE, WINDOW  # noqa: E402
 from lowlight_mm.apis.stream_eval import action_accuracy, assign_to_truth, compare_runs  # noqa: E402,E501
 from lowlight_mm.datasets.toy_actions import ACTIONS  # noqa: E402
 from lowlight_mm.testing.videos import ToyActor, darken, render_toy_frames, write_video  # noqa: E402,E501
 
-ROOT = osp.abspath(osp.join(osp.dirname(__file__), '..'))
-POSES = {
-    'M_b': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96.py',
-            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-128x96_'
-            '20261221-f5aba87f.pth'),
-    'M_a': ('configs/pose/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96.py',
-            'checkpoints/sikr_fastpose-r18w12_1xb32-3250it_toy-online-night-arid15-128x96_'
-            '20261221-03e94c42.pth'),
-}
-ACTION = ('configs/action/stgcn_toy5-lit-keypoint-2d.py',
-          'checkpoints/stgcn_toy5-lit-keypoint-2d_20261223-7c719443.pth')
-WINDOW, STRIDE = 48, 8
+# bench_stream.py's models, the zoo's trained ones only (the rows with a checkpoint)
+POSES = {name: v for name, v in bench_stream.POSES.items() if v[1]}
 # bench_stream.py's two people; 'varied' swaps their actions per video
 PATHS = (dict(x=(0.2, 0.45)), dict(x=(0.8, 0.55), height=0.55))
 

@@ -70,6 +70,12 @@ def _per_person(events: Sequence[dict], truth_xyxy: np.ndarray, min_iou: float):
     return out, detected
 
 
+def _xyxy(truth_boxes) -> np.ndarray:
+    """``(P, T, 4)`` xywh true boxes as float64 xyxy."""
+    t = np.asarray(truth_boxes, np.float64)
+    return np.concatenate([t[..., :2], t[..., :2] + t[..., 2:]], -1)
+
+
 def _id_switches(per: Dict[int, dict], people: int) -> int:
     switches = 0
     for p in range(people):
@@ -101,8 +107,7 @@ def compare_runs(events: Sequence[dict], reference: Sequence[dict], truth_boxes:
         (NaN when the reference labels nothing) and ``labelled`` (the
         reference's labelled track-frames of true people).
     """
-    t = np.asarray(truth_boxes, np.float64)
-    truth = np.concatenate([t[..., :2], t[..., :2] + t[..., 2:]], -1)
+    truth = _xyxy(truth_boxes)
     ours, detected = _per_person(events, truth, min_iou)
     ref, _ = _per_person(reference, truth, min_iou)
     ious: List[float] = [v[2] for f, d in ours.items() if not detected[f] for v in d.values()]
@@ -114,7 +119,7 @@ def compare_runs(events: Sequence[dict], reference: Sequence[dict], truth_boxes:
             total += 1
             mine = ours.get(f, {}).get(p)
             agree += int(mine is not None and mine[1] == action)
-    people = t.shape[0]
+    people = truth.shape[0]
     return dict(det_runs=float(np.mean([detected[f] for f in detected])) if detected else 0.0,
                 box_iou=float(np.mean(ious)) if ious else float('nan'), followed=len(ious),
                 id_switches=_id_switches(ours, people),
@@ -137,11 +142,10 @@ def action_accuracy(events: Sequence[dict], truth_boxes: np.ndarray, actions: Se
         ``labelled`` (track-frames of true people with an action), and
         ``per_person`` (each person's accuracy, NaN where never labelled).
     """
-    t = np.asarray(truth_boxes, np.float64)
-    truth = np.concatenate([t[..., :2], t[..., :2] + t[..., 2:]], -1)
+    truth = _xyxy(truth_boxes)
     per, _ = _per_person(events, truth, min_iou)
-    right = np.zeros(t.shape[0], np.int64)
-    seen = np.zeros(t.shape[0], np.int64)
+    right = np.zeros(truth.shape[0], np.int64)
+    seen = np.zeros(truth.shape[0], np.int64)
     for d in per.values():
         for p, (_, action, _) in d.items():
             if p >= 0 and action is not None:

@@ -1147,7 +1147,7 @@ def _chain_constants(params, channel_order):
         to_ycc = _ycc_matrix(luma)
         process, cam2rgb = to_ycc @ np.array(process), to_ycc @ np.array(cam2rgb)
         c['from_ycc'] = _from_ycc(channel_order)
-        process, cam2rgb = process.tolist(), cam2rgb
+        process = process.tolist()
     else:
         cam2rgb = np.array(cam2rgb)
     # the same, with 1/levels folded in, to the output LUT's 16-bit index
