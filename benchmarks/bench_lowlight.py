@@ -157,6 +157,75 @@ def bench_transform(n, preset, block=1):
     return in_blocks(dict(ours=ours, peer=peer), n, block)
 
 
+def _floor_setup(crops, seed=0):
+    """What :func:`floor_call` needs for each crop, made before any timing:
+    RandomLowLight's ``default`` parameters for sample ``(i, i)``, the chain's
+    constants, both LUTs (the output LUT whole) and the noise view."""
+    from lowlight_mm.lowlight import isp
+    ready = []
+    for i, img in enumerate(crops):
+        params = isp.sample_params(isp.derive_rng(seed, i))
+        c = isp._chain_constants(params, 'bgr', img.dtype)
+        assert c['path'] == 'index', c['path']
+        lut_in = isp._input_lut(c['gamma']).copy()
+        noise = isp.normal_noise(isp.derive_rng(seed, i, i, 'noise'), img.size).reshape(img.shape)
+        ready.append((img, c, lut_in, int(np.searchsorted(lut_in, c['bound'])),
+                      isp._output_lut(c['gamma']).copy(), noise))
+    return ready
+
+
+def floor_call(img, c, lut_in, level, lut_out, noise, scratch):
+    """The pixel passes of ``RandomLowLight(preset='default')`` on a uint8
+    crop, and nothing else: the same cv2/numpy calls on the same arrays as
+    isp.apply's 'index' path, with the parameters, constants, LUTs and noise
+    made beforehand (:func:`_floor_setup`), the highlight rows found and
+    their gray computed but no pixel's gains fixed (photo crops have a few
+    hundred such pixels), and the top-level clip left out. It equals ours'
+    output wherever no pixel passes the highlight point. The time of any
+    byte-identical implementation built from these passes is at least this."""
+    from lowlight_mm.lowlight import isp
+    lin = cv2.LUT(img, lut_in, dst=scratch['lin'])
+    rows = np.flatnonzero(img.reshape(img.shape[0], -1).max(axis=1) >= level) \
+        if level <= 255 else ()
+    x = cv2.transform(lin, c['m1'], dst=scratch['x'])
+    if len(rows):
+        gray = cv2.transform(lin[int(rows[0]):int(rows[-1]) + 1], c['gray_w'])
+        np.flatnonzero(gray > isp._INFLECTION)
+    std = cv2.addWeighted(x, c['shot'], x, 0.0, c['read'], dst=scratch['lin'])
+    cv2.sqrt(std, std)
+    cv2.accumulateProduct(std, noise, x)
+    q = cv2.addWeighted(x, c['levels'], x, 0.0, 0.0, dtype=cv2.CV_16U, dst=scratch['q'])
+    idx = cv2.transform(q, c['m2_u16'], dst=q)
+    cv2.minMaxLoc(idx.reshape(idx.shape[0], -1))
+    return np.take(lut_out, idx, mode='wrap', out=np.empty(img.shape, np.uint8))
+
+
+def bench_floor(n, block=1):
+    """Per-call timings of :func:`floor_call` against the numpy reference
+    chain of ``bench_transform(n, 'default')``'s peer, on the same crops and
+    sample keys, on the same protocol."""
+    from lowlight_mm.lowlight import isp
+    crops = photo_crops(n + 1)
+    ready = _floor_setup(crops)
+    shape = crops[0].shape
+    scratch = dict(lin=np.empty(shape, np.float32), x=np.empty(shape, np.float32),
+                   q=np.empty(shape, np.uint16))
+    calls = dict(ours=0, peer=0)
+
+    def ours():
+        i = calls['ours'] % len(crops)
+        calls['ours'] += 1
+        return floor_call(*ready[i], scratch)
+
+    def peer():
+        i = calls['peer'] % len(crops)
+        calls['peer'] += 1
+        params = isp.sample_params(isp.derive_rng(0, i))
+        return isp.apply_reference(crops[i], params, isp.derive_rng(0, i, i, 'noise'), 'bgr')
+
+    return in_blocks(dict(ours=ours, peer=peer), n, block)
+
+
 def bench_crop(n, block=1):
     """Per-call timings of ours and the reference on the same ``n`` calls.
 
@@ -263,6 +332,11 @@ def main(argv=None):
             ratio_line(f'random_low_light_256x192_{preset}{tail}', t['ours'], t['peer'], 1e3,
                        'ms', spread='IQR', note=f'median of {n_crop} calls each, {how}; photo '
                        f'crops; peer the same steps with numpy_reference; goal: ours <= {goal} ms')
+        t = bench_floor(n_crop, block)
+        ratio_line(f'pixel_floor_256x192_default{tail}', t['ours'], t['peer'], 1e3, 'ms',
+                   spread='IQR', note=f'median of {n_crop} calls each, {how}; ours: the pixel '
+                   'passes of random_low_light_256x192_default alone (the same cv2/numpy calls, '
+                   'parameters, constants, LUTs and noise made beforehand); peer as there')
 
     with tempfile.TemporaryDirectory() as tmp:
         src = osp.join(tmp, 'src')

@@ -352,11 +352,21 @@ def rgb2cam_matrix(weights):
     Returns:
         np.ndarray: (3, 3) float64, rows summing to 1 (so white stays white).
     """
-    w = np.asarray(weights, dtype=np.float64)
+    return np.array(_rgb2cam_rows(np.asarray(weights, dtype=np.float64).tolist()))
+
+
+def _rgb2cam_rows(w):
+    """:func:`rgb2cam_matrix` of the 4 weights ``w`` (floats), as nested
+    lists: the two matrix products numpy's (BLAS's order), the sums and
+    quotients plain floats in numpy's order (its sums of under 8 values run
+    left to right)."""
+    t = ((w[0] + w[1]) + w[2]) + w[3]  # w.sum()
     # np.tensordot(w / w.sum(), XYZ2CAMS, axes=1), as the product it makes
-    xyz2cam = np.dot((w / w.sum()).reshape(1, 4), _XYZ2CAMS_FLAT).reshape(3, 3)
-    rgb2cam = xyz2cam @ RGB2XYZ
-    return rgb2cam / rgb2cam.sum(axis=-1, keepdims=True)
+    xyz2cam = np.dot(np.array([[w[0] / t, w[1] / t, w[2] / t, w[3] / t]]),
+                     _XYZ2CAMS_FLAT).reshape(3, 3)
+    rows = (xyz2cam @ RGB2XYZ).tolist()
+    # each row over its sum
+    return [[a / n, b / n, c / n] for a, b, c in rows for n in ((a + b) + c, )]
 
 
 def sample_params(rng, preset='default', **ranges):
@@ -380,8 +390,8 @@ def sample_params(rng, preset='default', **ranges):
     uniform = _uniform
     gamma = uniform(rng, *r['gamma_range'])
     # Brooks et al.'s random_ccm: rng.uniform(1e-8, 1e8, size=4)
-    weights = 1e-8 + (1e8 - 1e-8) * rng.random(4)
-    rgb2cam = rgb2cam_matrix(weights)
+    span = 1e8 - 1e-8
+    rgb2cam = _rgb2cam_rows([1e-8 + span * v for v in rng.random(4).tolist()])
     m, s = r['rgb_gain_mean_std']
     inv_rgb_gain = min(max(m + s * rng.standard_normal(), m - 3 * s), m + 3 * s)
     red = uniform(rng, *r['red_range'])
@@ -400,7 +410,7 @@ def sample_params(rng, preset='default', **ranges):
     bits = int(r['bits'][rng.integers(len(r['bits']))])
     out = dict(gamma=float(gamma), rgb_gain=1.0 / inv_rgb_gain,
                red_gain=float(red), blue_gain=float(blue),
-               rgb2cam=rgb2cam.tolist(), k=float(k),
+               rgb2cam=rgb2cam, k=float(k),
                shot=float(math.exp(log_shot)), read=float(math.exp(log_read)),
                bits=bits)
     # Fixed camera settings, no draw: the presets without them keep their
@@ -907,7 +917,10 @@ def _cached(key, make):
 
 def _input_lut(gamma):
     """uint8 -> linear float32 (256,): inverse tone map, then ``x ** gamma``."""
-    return _cached(('in', gamma), lambda: (_tonemapped_levels() ** gamma).astype(np.float32))
+    lut = _LUT_CACHE.get(('in', gamma))
+    if lut is None:
+        lut = _cached(('in', gamma), lambda: (_tonemapped_levels() ** gamma).astype(np.float32))
+    return lut
 
 
 @functools.lru_cache(maxsize=1)
@@ -960,14 +973,17 @@ def _output_lut(gamma, top=_U16_MAX):
     Returns:
         np.ndarray: (2**16,) uint8, valid at the indices up to ``top``.
     """
-    entry = _cached(('out', gamma), lambda: [np.empty(1 << _OUT_BITS, np.uint8), 0])
+    entry = _LUT_CACHE.get(('out', gamma))
+    if entry is None:
+        entry = _cached(('out', gamma), lambda: [np.empty(1 << _OUT_BITS, np.uint8), 0])
     lut, done = entry
     need = (int(top) >> 8) + 1
     if need > done:
-        t = np.multiply(_log_index()[done:need], np.float32(1.0 / gamma))
+        log = _log_index()
+        t = np.multiply(log[done:need], np.float32(1.0 / gamma))
         cv2.exp(t, t)
         cv2.convertScaleAbs(t, alpha=255.0,  # rounds, saturates
-                            dst=lut.reshape(_log_index().shape)[done:need])
+                            dst=lut.reshape(log.shape)[done:need])
         entry[1] = need
     return lut
 
@@ -1034,8 +1050,7 @@ def apply(img, params, rng, channel_order='rgb'):
     if not img.flags.c_contiguous:
         img = np.ascontiguousarray(img)
     params = expose(img, params, channel_order)
-    c = _chain_constants(params, channel_order)
-    c['path'] = _path(img.dtype, c)
+    c = _chain_constants(params, channel_order, img.dtype)
     h, w = img.shape[:2]
     rows = max(1, _BLOCK_PIXELS // max(w, 1))
     if c['path'] == 'signed':
@@ -1101,14 +1116,16 @@ def _scratch(name, shape, dtype):
     return view
 
 
-def _chain_constants(params, channel_order):
+def _chain_constants(params, channel_order, dtype):
     """The matrices and scalars of one parameter set, in the image's channel
-    order (the matrices are permuted, not the pixels).
+    order (the matrices are permuted, not the pixels), and ``path``, the
+    chain's ending for an image of ``dtype`` (:func:`_path`).
 
     The element-wise products are plain Python floats (the same IEEE
     float64 operations, in the same order, as numpy's broadcasting of
-    them); the inverse stays numpy's (LAPACK's pivoting order)."""
-    rgb2cam = np.array(params['rgb2cam'], dtype=np.float64)
+    them); the inverse stays numpy's (LAPACK's pivoting order). ``m2``, the
+    float ending's matrix, is made only for the paths that read it."""
+    r = params['rgb2cam']
     g = params['rgb_gain']
     gains = [params['red_gain'] * g, g, params['blue_gain'] * g]  # _gains
     k = float(params['k'])
@@ -1116,28 +1133,32 @@ def _chain_constants(params, channel_order):
     luma = LUMA709
     if channel_order == 'bgr':
         # both axes reversed: the values of p @ rgb2cam @ p, p the reversal
-        rgb2cam = np.ascontiguousarray(rgb2cam[::-1, ::-1])
+        r = [row[::-1] for row in r[::-1]]
         gains, tint, luma = gains[::-1], tint[::-1], luma[::-1]
+    r = [[float(v) for v in row] for row in r]
+    rgb2cam = np.array(r, dtype=np.float64)
     inv = [1.0 / t for t in gains]
     nr = int(params.get('chroma_nr', 0))
     levels = float(2 ** int(params['bits']) - 1)
-    r = rgb2cam.tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
     # The camera image's gray is w . lin with w the column means of rgb2cam
     # (weights summing to 1, positive for these matrices), so it can pass the
     # inflection point only where some channel passes inflection / sum(w > 0):
     # blocks without bright pixels skip the test.
-    gray_w = [(r[0][j] + r[1][j] + r[2][j]) / 3.0 for j in range(3)]  # rgb2cam.mean(axis=0)
+    gray_w = [(r00 + r10 + r20) / 3.0, (r01 + r11 + r21) / 3.0,
+              (r02 + r12 + r22) / 3.0]  # rgb2cam.mean(axis=0)
     # highlight pixels undo their own protected gains (see
     # _safe_inverse_gains): the inverse CCM alone, per-pixel gains apart.
-    ri = np.linalg.inv(rgb2cam).tolist()
-    cam2rgb = [[tint[i] * v for v in ri[i]] for i in range(3)]
+    ri = _inv(rgb2cam, r).tolist()
+    cam2rgb = [[t * v for v in row] for t, row in zip(tint, ri)]
     # white balance + inverse CCM + tint in one matrix
-    process = [[row[j] * gains[j] for j in range(3)] for row in cam2rgb]
+    g0, g1, g2 = gains
+    process = [[row[0] * g0, row[1] * g1, row[2] * g2] for row in cam2rgb]
     ki = [k * t for t in inv]
     c = dict(gamma=float(params['gamma']), rgb2cam=rgb2cam, inv=np.array(inv), k=k, nr=nr,
              black=float(params.get('black', 0.0)), levels=levels,
              shot=float(params['shot']), read=float(params['read']),
-             m1=np.array([[ki[i] * v for v in r[i]] for i in range(3)], np.float32),
+             m1=np.array([[t * v for v in row] for t, row in zip(ki, r)], np.float32),
              gray_w=np.array([gray_w], np.float32),
              bound=_INFLECTION / sum(v for v in gray_w if v > 0))
     if nr:
@@ -1150,20 +1171,48 @@ def _chain_constants(params, channel_order):
         process = process.tolist()
     else:
         cam2rgb = np.array(cam2rgb)
+    c['cam2rgb'] = cam2rgb
+    c['path'] = path = _path(dtype, c)
+    if path != 'index':
+        c['m2'] = np.array(process, np.float32)
     # the same, with 1/levels folded in, to the output LUT's 16-bit index
     # with the black point (the fused uint8 path, levels <= 2**16 - 1): one
     # affine 3x4 matrix.
     scale, offset = _index_map(c['black'])
     s = scale / levels
-    c.update(m2=np.array(process, np.float32), cam2rgb=cam2rgb,
-             m2_u16=np.array([[row[0] * s, row[1] * s, row[2] * s, offset] for row in process],
-                             np.float32))
+    c['m2_u16'] = np.array([[row[0] * s, row[1] * s, row[2] * s, offset] for row in process],
+                           np.float32)
     # The top of the raw values (before noise) that the quantisation's clip
     # at the top level can meet: lin <= 1, and highlight pixels' gains
     # (_unprocess) are at most max(1, inv); see _add_noise and
     # _process_to_index.
     c['x_top'] = k * max(1.0, max(inv)) * max(sum(v for v in row if v > 0) for row in r)
     return c
+
+
+def _inv(m, rows=None):
+    """``np.linalg.inv`` of a (3, 3) float64 matrix (``rows``: its values
+    as nested lists, when the caller has them): the same LAPACK call
+    (numpy's ``_umath_linalg.inv`` gufunc, which ``np.linalg.inv`` calls
+    inside an ``errstate`` block that costs several times the inversion),
+    the same values; a singular or non-finite input (a determinant of 0 or
+    not finite, or a result that is not finite) goes through
+    ``np.linalg.inv``, which raises as before."""
+    if _UMATH_INV is not None:
+        (a, b, c), (d, e, f), (g, h, i) = m.tolist() if rows is None else rows
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        if det != 0.0 and math.isfinite(det):
+            inv = _UMATH_INV(m, signature='d->d')
+            if math.isfinite(inv.sum()):
+                return inv
+    return np.linalg.inv(m)
+
+
+try:  # numpy's private gufunc behind np.linalg.inv (numpy 1.x and 2.x)
+    from numpy.linalg import _umath_linalg
+    _UMATH_INV = _umath_linalg.inv
+except (ImportError, AttributeError):  # pragma: no cover - another numpy
+    _UMATH_INV = None
 
 
 @functools.lru_cache(maxsize=2)
@@ -1249,8 +1298,11 @@ def _unprocess(img, c):
         # the rows holding a level that can pass the inflection point (numpy,
         # not cv2.reduce: that starts OpenCV's thread pool, and a process
         # forked after it hangs in cv2.setNumThreads)
+        # (first the image's largest value: most crops have none so bright)
         level = int(np.searchsorted(lut, c['bound']))
-        rows = np.flatnonzero(_flat(img).max(axis=1) >= level) if level <= 255 else ()
+        flat = _flat(img)
+        rows = np.flatnonzero(flat.max(axis=1) >= level) \
+            if level <= 255 and cv2.minMaxLoc(flat)[1] >= level else ()
         bright = len(rows) > 0
         if bright:
             r0, r1 = int(rows[0]), int(rows[-1]) + 1
