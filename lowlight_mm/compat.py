@@ -55,6 +55,13 @@ upstream behaviour:
    into the first run's work dir, and its log as well when it started within
    the same second. :func:`own_run_names` (called by
    :func:`lowlight_mm.engine.runner_utils.build_runner`) names each run uniquely.
+7. ``numpy 2.4``'s ``np.linalg.inv`` runs every call inside an ``np.errstate``
+   block, which costs several times the LAPACK inversion of a 3x3 matrix, and
+   the synthesis inverts one per sample. :func:`numpy_inv_gufunc` hands back
+   the private gufunc ``np.linalg.inv`` calls (``numpy.linalg._umath_linalg.inv``),
+   or None where the installed numpy lacks it (``tests/test_compat.py`` fails
+   then, naming it); :func:`lowlight_mm.lowlight.isp._inv` calls it only where
+   ``np.linalg.inv`` would not raise, and ``np.linalg.inv`` itself otherwise.
 """
 import importlib
 import importlib.util
@@ -68,7 +75,7 @@ import types
 __all__ = ['MissingUpstreamModuleError', 'install_drn_placeholder',
            'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS', 'init_cpu_distributed',
            'own_run_names', 'add_registry_location', 'checkpoint_scheme_loader',
-           'MMENGINE_PRIVATES', 'mmengine_privates_problems']
+           'MMENGINE_PRIVATES', 'mmengine_privates_problems', 'numpy_inv_gufunc']
 
 
 class MissingUpstreamModuleError(ImportError):
@@ -264,6 +271,20 @@ def mmengine_privates_problems():
             problems.append(f'{name}: a {type(getattr(obj, attr)).__name__}, not a '
                             f'{kind.__name__}; lowlight_mm.compat relies on it')
     return problems
+
+
+def numpy_inv_gufunc():
+    """numpy's private ``_umath_linalg.inv`` gufunc (item 7), or None.
+
+    Returns:
+        numpy.ufunc | None: called as ``f(a, signature='d->d')``, the values
+        of ``np.linalg.inv(a)`` for a float64 matrix; no error handling.
+    """
+    try:
+        from numpy.linalg import _umath_linalg
+    except ImportError:
+        return None
+    return getattr(_umath_linalg, 'inv', None)
 
 
 def add_registry_location(registry, location):

@@ -193,3 +193,12 @@ def test_add_registry_location_and_checkpoint_scheme_loader():
     loader = compat.checkpoint_scheme_loader('')
     assert loader is CheckpointLoader._schemes['']
     assert compat.checkpoint_scheme_loader('no-such-scheme://') is None
+
+
+def test_numpys_inv_gufunc_is_there_and_is_np_linalg_inv():
+    import numpy as np
+    inv = compat.numpy_inv_gufunc()
+    assert inv is not None, (f'numpy {np.__version__} has no numpy.linalg._umath_linalg.inv; '
+                             'lowlight_mm.compat item 7 relies on it')
+    m = np.array([[2.0, 1.0, 0.5], [0.3, 1.7, 0.2], [0.1, 0.4, 1.1]])
+    assert np.array_equal(inv(m, signature='d->d'), np.linalg.inv(m))

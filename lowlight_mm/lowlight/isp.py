@@ -79,6 +79,8 @@ import threading
 import cv2
 import numpy as np
 
+from ..compat import numpy_inv_gufunc
+
 __all__ = [
     'DEFAULT_RANGES', 'OPTIONAL_RANGES', 'ARID_STATS', 'LUMA709', 'PRESETS',
     'resolve_ranges', 'derive_rng',
@@ -1193,8 +1195,8 @@ def _chain_constants(params, channel_order, dtype):
 def _inv(m, rows=None):
     """``np.linalg.inv`` of a (3, 3) float64 matrix (``rows``: its values
     as nested lists, when the caller has them): the same LAPACK call
-    (numpy's ``_umath_linalg.inv`` gufunc, which ``np.linalg.inv`` calls
-    inside an ``errstate`` block that costs several times the inversion),
+    (the gufunc ``np.linalg.inv`` calls inside an ``errstate`` block that
+    costs several times the inversion; :mod:`lowlight_mm.compat` item 7),
     the same values; a singular or non-finite input (a determinant of 0 or
     not finite, or a result that is not finite) goes through
     ``np.linalg.inv``, which raises as before."""
@@ -1208,11 +1210,7 @@ def _inv(m, rows=None):
     return np.linalg.inv(m)
 
 
-try:  # numpy's private gufunc behind np.linalg.inv (numpy 1.x and 2.x)
-    from numpy.linalg import _umath_linalg
-    _UMATH_INV = _umath_linalg.inv
-except (ImportError, AttributeError):  # pragma: no cover - another numpy
-    _UMATH_INV = None
+_UMATH_INV = numpy_inv_gufunc()  # the gufunc behind np.linalg.inv (compat item 7)
 
 
 @functools.lru_cache(maxsize=2)
