@@ -48,7 +48,7 @@ from .. import jobs
 from ..utils.cli import InputError
 from ..utils.json_files import read_json
 from ..jobs import read_journal
-from . import twin
+from . import isp, twin
 from .night_backends import backend_settings, build_backend
 
 __all__ = ['convert_coco_to_night', 'ConversionResult', 'NightConversionError',
@@ -531,6 +531,8 @@ def _convert(todo, journal, wcfg, workers, progress):
                 for t in tasks:
                     record(twin.convert_one(t))
         else:
+            if backend.name == 'isp':  # one noise pool for all the workers
+                isp.build_noise_pool()
             pool_ctx = mp.get_context('fork')
             with pool_ctx.Pool(workers, twin.init_worker, (wcfg, )) as pool:
                 for r in pool.imap_unordered(twin.convert_one, tasks, chunksize=4):

@@ -183,3 +183,18 @@ def test_default_crops_unchanged_byte_for_byte():
                 h.update(t.transform(dict(img=c, img_id=i, id=inst))['img'].tobytes())
     assert h.hexdigest() == \
         '337c918c3936bfec4483f679590769328fc0e490e8331d6079c40a81b66fe39a'
+
+
+def test_building_the_transform_builds_the_noise_pool(monkeypatch):
+    # in the process that builds the pipeline, so that forked dataloader
+    # workers share one copy; the outputs are those of a pool built later
+    monkeypatch.setattr(isp, '_POOL', [])
+    t = RandomLowLight(seed=3)
+    assert len(isp._POOL) == 2 and isp._POOL[0].size == isp._POOL_SIZE
+    early = isp._POOL[0]
+    img = np.random.default_rng(0).integers(0, 256, (32, 24, 3)).astype(np.uint8)
+    out = t.transform(dict(img=img, img_id=7, id=1))['img']
+    assert isp._POOL[0] is early
+    monkeypatch.setattr(isp, '_POOL', [])
+    p = isp.sample_params(isp.derive_rng(3, 7))
+    assert np.array_equal(out, isp.apply(img, p, isp.derive_rng(3, 7, 1, 'noise'), 'bgr'))

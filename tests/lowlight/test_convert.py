@@ -184,3 +184,19 @@ def test_build_backend_and_settings_without_building():
     assert [o.shape for o, _ in outs] == [(10, 12, 3)] * 2
     assert np.abs(outs[0][0].astype(int) - 100).max() <= 1  # brightness x 0.5
     assert outs[0][1] == c.settings()
+
+
+def test_workers_share_a_noise_pool_built_before_they_fork(split, tmp_path, monkeypatch):
+    # the parent builds the pool right before forking its workers (each would
+    # build its own 16 MB copy otherwise); the twins are the same
+    monkeypatch.setattr(isp, '_POOL', [])
+    res = convert_coco_to_night(split['ann'], split['img_dir'], str(tmp_path / 'n.json'),
+                                str(tmp_path / 'night'), backend='isp', seed=5, workers=2,
+                                progress=False, log=lambda s: None)
+    assert res.n_ok == 5
+    assert len(isp._POOL) == 2 and isp._POOL[0].size == isp._POOL_SIZE
+    for im in split['coco']['images'][:5]:
+        day = cv2.imread(osp.join(split['img_dir'], im['file_name']))
+        expected, _ = isp.synthesize(day, 5, im['id'], channel_order='bgr')
+        assert _same_jpeg(osp.join(str(tmp_path / 'night'), im['file_name']), expected)
+

@@ -117,6 +117,9 @@ class RandomLowLight(BaseTransform):
             self._calibrate(calibrate_to, calibrate_images, calibrate_frames)
         self.channel_order = channel_order
         self.record_params = record_params
+        # built in the process that builds the pipeline, so that the
+        # dataloader's forked workers share it (isp.build_noise_pool)
+        isp.build_noise_pool()
 
     def _calibrate(self, target, images, n):
         """Fit the ranges once, in the process that builds the pipeline (the
