@@ -79,9 +79,7 @@ def test_derive_rng_is_keyed_and_stable_across_processes():
     assert a == b and a != c and a != d
     # String keys must not go through Python's salted hash(): another
     # process with another PYTHONHASHSEED draws the same numbers.
-    code = ('import importlib.util,sys;'
-            f's=importlib.util.spec_from_file_location("m",{isp.__file__!r});'
-            'm=importlib.util.module_from_spec(s);s.loader.exec_module(m);'
+    code = ('import lowlight_mm.lowlight.isp as m;'
             'print(repr(m.derive_rng(3,"img_001.jpg",7).random()))')
     env = dict(os.environ, PYTHONHASHSEED='12345')
     out = subprocess.run([sys.executable, '-c', code], env=env, check=True,
