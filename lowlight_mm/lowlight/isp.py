@@ -664,10 +664,18 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     variance). ``steps`` secant steps on ``log s`` per channel (the first
     with the noise-free slope ``1 / gamma``), within ``_AE_TINT`` of
     ``s0``.
+
+    The arrays are small (3 channels x 64 bins x 9 quadrature points), so
+    the per-channel scalars (the secant steps, the noise variances' weights,
+    the means and ratios of 3 values) are plain Python floats: the same
+    IEEE operations in the same order as numpy's element-wise arithmetic
+    and its reductions of 3 values (``((a + b) + c) / 3``); the array work
+    (exp, log, the powers, matrix products and einsum sums) is numpy's, on
+    the same arrays as :func:`_noisy_mean`'s, into buffers made once a call.
     """
     rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
     gains = _gains(params)
-    inv = 1.0 / gains
+    inv_a = 1.0 / gains
     cam2rgb_g = np.linalg.inv(rgb2cam) * gains[None, :]
     nr = int(params.get('chroma_nr', 0))
     q = 1.0 / (12.0 * (2.0 ** int(params['bits']) - 1) ** 2)
@@ -676,44 +684,83 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     # (mu_c s_c), s_c = tint_c k.
     mu = hist @ lin
     ratio = (rgb2cam @ mu)[None, :] / np.maximum(mu, 1e-12)[:, None]  # (c, j)
-    goal = np.log(means)
+    goal = np.log(means).tolist()
     lo, hi = math.log(s0 * _AE_TINT[0]), math.log(s0 * _AE_TINT[1])
+    e = 1.0 / gamma
+    inv_w = 1.0 / (1.0 - black)
+    nb = lin.shape[0]
+    y = np.empty((3, nb))
+    sig = np.empty((3, nb))
+    u = np.empty((3, nb, len(_AE_Z)))
+    if nr:
+        ratio_l, inv, cg = ratio.tolist(), inv_a.tolist(), cam2rgb_g.tolist()
 
     def log_mean(x, noisy):
+        # _noisy_mean(lin, hist, gamma, black, exp(x), a, b), step by step
         sc = np.exp(x)
-        if noisy:
-            tint = sc / sc.mean()
-            p = tint[:, None] * cam2rgb_g
-            if nr:
-                # every channel's the luma row's: the same (3,) weights
-                w2 = np.square(LUMA709 @ p)
-                a = shot * (ratio * (w2 * inv)).sum(axis=1) / tint
-                b = np.full(3, (read + q) * w2.sum())
-            else:
-                w2 = np.square(p)
-                a = shot * np.einsum('cj,j,cj->c', w2, inv, ratio) / tint
-                b = (read + q) * w2.sum(axis=1)
-            return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc, a, b), 1e-12))
-        return np.log(np.maximum(_noisy_mean(lin, hist, gamma, black, sc), 1e-12))
+        np.multiply(sc[:, None], lin, out=y)
+        if not noisy:
+            t = sig  # (3, bins) scratch
+            np.subtract(y, black, out=t)
+            np.multiply(t, inv_w, out=t)
+            np.maximum(t, 0.0, out=t)
+            t **= e  # (``**``: numpy's fast exponents, as _noisy_mean's)
+            m = np.einsum('cv,cv->c', hist, t)
+            return np.log(np.maximum(m, 1e-12)).tolist()
+        s = sc.tolist()
+        sm = (s[0] + s[1] + s[2]) / 3.0  # sc.mean()
+        tint = [s[0] / sm, s[1] / sm, s[2] / sm]
+        if nr:
+            # every channel's the luma row's: the same (3,) weights
+            p = np.array([[tint[c] * v for v in cg[c]] for c in range(3)])
+            w = (LUMA709 @ p).tolist()
+            w2 = [w[0] * w[0], w[1] * w[1], w[2] * w[2]]
+            wi = [w2[0] * inv[0], w2[1] * inv[1], w2[2] * inv[2]]
+            a = np.array([[shot * ((r[0] * wi[0] + r[1] * wi[1]) + r[2] * wi[2]) / tint[c]]
+                          for c, r in enumerate(ratio_l)])
+            b = (read + q) * ((w2[0] + w2[1]) + w2[2])
+        else:
+            tint_a = np.array(tint)
+            w2 = np.square(tint_a[:, None] * cam2rgb_g)
+            a = (shot * np.einsum('cj,j,cj->c', w2, inv_a, ratio) / tint_a)[:, None]
+            b = ((read + q) * w2.sum(axis=1))[:, None]
+        np.multiply(a, y, out=sig)
+        np.add(sig, b, out=sig)
+        np.maximum(sig, 0.0, out=sig)
+        np.sqrt(sig, out=sig)
+        np.multiply(sig[..., None], _AE_Z, out=u)
+        np.add(y[..., None], u, out=u)
+        np.subtract(u, black, out=u)
+        np.multiply(u, inv_w, out=u)
+        np.maximum(u, 0.0, out=u)
+        u.__ipow__(e)
+        m = np.einsum('cv,cvz,z->c', hist, u, _AE_ZW)
+        return np.log(np.maximum(m, 1e-12)).tolist()
+
+    g4 = 4.0 * gamma
 
     def secant(x0, m0, x1, m1):
-        dm = m1 - m0
-        ok = np.abs(dm) > 1e-9
-        slope = np.clip(np.where(ok, (x1 - x0) / np.where(ok, dm, 1.0), gamma), 0.0, 4.0 * gamma)
-        return np.clip(x1 + slope * (goal - m1), lo, hi)
+        out = []
+        for c in range(3):
+            dm = m1[c] - m0[c]
+            slope = (x1[c] - x0[c]) / dm if abs(dm) > 1e-9 else gamma
+            slope = min(max(slope, 0.0), g4)
+            out.append(min(max(x1[c] + slope * (goal[c] - m1[c]), lo), hi))
+        return out
 
     # the noise-free solution first (a step with the slope 1 / gamma of the
     # curve without black point, one secant step), then ``steps`` secant
     # steps with the noise from there
-    x0 = np.full(3, math.log(s0))
+    x0 = [math.log(s0)] * 3
     m0 = log_mean(x0, False)
-    x1 = np.clip(x0 + gamma * (goal - m0), lo, hi)
+    x1 = [min(max(x0[c] + gamma * (goal[c] - m0[c]), lo), hi) for c in range(3)]
     m1 = log_mean(x1, False)
     x = secant(x0, m0, x1, m1)
     m = log_mean(x, True)
     x_prev, m_prev = x, m
-    x = np.clip(x + (x1 - x0) / np.where(np.abs(m1 - m0) > 1e-9, m1 - m0, 1.0 / gamma)
-                * (goal - m), lo, hi)
+    g_inv = 1.0 / gamma
+    x = [min(max(x[c] + (x1[c] - x0[c]) / (m1[c] - m0[c] if abs(m1[c] - m0[c]) > 1e-9 else g_inv)
+                 * (goal[c] - m[c]), lo), hi) for c in range(3)]
     for _ in range(steps - 1):
         m = log_mean(x, True)
         x, x_prev, m_prev = secant(x_prev, m_prev, x, m), x, m
