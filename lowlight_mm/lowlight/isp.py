@@ -70,8 +70,10 @@ is exactly the one above (and so are the outputs of the other presets):
   magenta cast in the dark (the ``extreme`` preset's G sits 20 % below R
   and B; the same preset without noise is neutral).
 """
+import bisect
 import functools
 import hashlib
+import itertools
 import math
 import numbers
 import threading
@@ -497,42 +499,49 @@ def _black_threshold(lin, hist, gamma, cv, mean):
     would need more, the threshold stops where ``s`` reaches 1 (a flat,
     low-contrast image keeps its mean and gets less contrast).
 
+    The scalar steps are Python floats (the quantile by a running sum, the
+    interpolation), the same IEEE operations as numpy's on these values.
+
     Returns:
         tuple[float, float]: ``(u, s)``.
     """
-    cdf = np.cumsum(hist)
-    top = int(np.searchsorted(cdf, _AE_CRUSH))
+    # np.cumsum is a running sum: itertools.accumulate's order
+    top = bisect.bisect_left(list(itertools.accumulate(hist.tolist())), _AE_CRUSH)
     grid = np.concatenate([[0.0], lin[_grid_bins(top)]])
     d = lin.astype(np.float32)[None] - grid.astype(np.float32)[:, None]
     np.maximum(d, 0.0, out=d)
     d = _powf(d, 1.0 / gamma)
     h = hist.astype(np.float32)
-    m1, m2 = (d @ h).astype(np.float64), (np.square(d) @ h).astype(np.float64)
+    m1 = (d @ h).astype(np.float64)
+    m2 = (np.square(d, out=d) @ h).astype(np.float64)
     lit = m1 > 0
     with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
         ratio = np.where(lit, np.sqrt(np.maximum(m2 / np.square(m1) - 1.0, 0.0)), np.inf)
         a = np.where(lit, (mean / m1) ** gamma, np.inf)
         scale = a / (1.0 + grid * a)
-    ratio = np.maximum.accumulate(ratio)
-    scale = np.maximum.accumulate(np.where(np.isfinite(scale), scale, np.inf))
+    ratio = np.maximum.accumulate(ratio).tolist()
+    scale = np.maximum.accumulate(np.where(np.isfinite(scale), scale, np.inf)).tolist()
     if not (lit[0] and scale[0] <= 1.0):  # too dark for any black point
         return 0.0, 1.0
     # the largest grid index still allowed (ratio <= cv and s <= 1), then
-    # interpolate towards the next point on whichever limit comes first.
-    j = min(int(np.searchsorted(ratio, cv)), int(np.searchsorted(scale, 1.0, 'right')))
+    # interpolate towards the next point on whichever limit comes first
+    # (np.searchsorted's sides: bisect_left and bisect_right).
+    j = min(bisect.bisect_left(ratio, cv), bisect.bisect_right(scale, 1.0))
     if j == 0:
-        return 0.0, float(scale[0])
-    if j >= len(grid):
-        return float(grid[-1]), float(scale[-1])
+        return 0.0, scale[0]
+    if j >= len(ratio):
+        return float(grid[-1]), scale[-1]
     # past the last lit candidate (a flat image: every pixel crushed) the
     # threshold stays on the last lit one
     f = 1.0 if lit[j] else 0.0
-    if np.isfinite(ratio[j]) and ratio[j] > ratio[j - 1]:
-        f = min(f, (cv - ratio[j - 1]) / (ratio[j] - ratio[j - 1]))
-    if np.isfinite(scale[j]) and scale[j] > scale[j - 1]:
-        f = min(f, (1.0 - scale[j - 1]) / (scale[j] - scale[j - 1]))
-    f = float(np.clip(f, 0.0, 1.0))
-    u = float(grid[j - 1] + f * (grid[j] - grid[j - 1]))
+    r0, r1, s0, s1 = ratio[j - 1], ratio[j], scale[j - 1], scale[j]
+    if math.isfinite(r1) and r1 > r0:
+        f = min(f, (cv - r0) / (r1 - r0))
+    if math.isfinite(s1) and s1 > s0:
+        f = min(f, (1.0 - s0) / (s1 - s0))
+    f = min(max(f, 0.0), 1.0)
+    g0, g1 = grid[j - 1:j + 1].tolist()
+    u = g0 + f * (g1 - g0)
     m1u = float(_powf(np.maximum(lin - u, 0.0).astype(np.float32), 1.0 / gamma).reshape(-1)
                 @ hist)
     au = (mean / m1u) ** gamma
