@@ -480,7 +480,8 @@ def _histograms(img, channel_order):
     # each value's bin, offset by its channel's (one LUT), then one count
     h = np.bincount(cv2.LUT(sub, _AE_BIN_LUT).reshape(-1),
                     minlength=3 * _AE_BINS).reshape(3, _AE_BINS).astype(np.float64)
-    h /= max(h[0].sum(), 1.0)
+    # a channel's counts sum to the pixels read (exactly, in float64)
+    h /= float(max(sub.shape[0] * sub.shape[1], 1))
     return h[::-1] if channel_order == 'bgr' else h
 
 
@@ -610,23 +611,29 @@ def expose(img, params, channel_order='rgb'):
     _check_image(img)
     gamma = float(params['gamma'])
     means = np.asarray(target[:3], np.float64)
+    t0, t1, t2 = means.tolist()
+    mean = np.float64((t0 + t1 + t2) / 3.0)  # means.mean(): numpy's order for 3 values
     # each bin's linear value: the mean of its levels'
     lin = np.add.reduceat(_input_lut(gamma).astype(np.float64), _AE_EDGES) / _AE_COUNTS
     hist = _histograms(img, channel_order)
-    u, s = _black_threshold(lin, hist.mean(0), gamma, float(target[3]), means.mean())
+    # hist.mean(0): the rows' sum in order, over 3
+    u, s = _black_threshold(lin, np.add(np.add(hist[0], hist[1]), hist[2]) / 3.0, gamma,
+                            float(target[3]), mean)
     black = u * s
     # The noise at the target's level: the raw signal under a mean output m
     # is about m ** gamma, which the random gamma moves by 10x (2 to 3.5);
     # the noise moves with it (shot variance ~ r, read ~ r**2), so that the
     # twins' signal-to-noise ratio is the camera's at the target, whatever
     # the gamma drawn (the reference: the middle of the gamma range).
-    r = float(means.mean() ** (gamma - _GAMMA_REF))
+    r = float(mean ** (gamma - _GAMMA_REF))
     shot, read = float(params['shot']) * r, float(params['read']) * r * r
-    scales = _noisy_scales(lin, hist, gamma, black, means, s, params, shot, read)
-    k = float(min(scales.mean(), 1.0))
-    tint = np.clip(scales / scales.mean(), *_AE_TINT)
+    scales = _noisy_scales(lin, hist, gamma, black, means, s, params, shot, read).tolist()
+    sm = (scales[0] + scales[1] + scales[2]) / 3.0  # scales.mean()
+    k = min(sm, 1.0)
+    lo, hi = _AE_TINT
+    tint = [min(max(v / sm, lo), hi) for v in scales]  # np.clip(scales / sm, lo, hi)
     out = {key: v for key, v in params.items() if key != 'exposure'}
-    out.update(k=k, black=float(black), tint=[float(t) for t in tint],
+    out.update(k=k, black=float(black), tint=tint,
                shot=shot, read=read, exposure_target=[float(t) for t in target])
     return out
 
