@@ -1323,15 +1323,20 @@ def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
     Returns:
         np.ndarray: (H, W, 3) of ``dtype``.
     """
-    y = cv2.extractChannel(t, 0, dst=_scratch('luma', t.shape[:2], np.float32))
-    cv2.blur(t, (nr, nr), dst=t)  # (the luma plane is put back below)
-    cv2.insertChannel(y, t, 0)
+    # out of place, then the luma plane copied over: one plane's pass less
+    # than setting it aside and back (the same box filter values)
+    b = cv2.blur(t, (nr, nr), dst=_scratch('blur', t.shape, np.float32))
+    cv2.mixChannels([t], [b], [0, 0])
+    t = b
     rows = rows or t.shape[0]
     if dtype == np.uint8:
         out = np.empty(t.shape, np.uint8)
         scale, offset = _index_map(black)
-        # back to the channels and to the LUT's index in one affine 3x4
-        m = np.concatenate([from_ycc * scale, np.full((3, 1), offset)], 1).astype(np.float32)
+        # back to the channels and to the LUT's index in one affine 3x4 (the
+        # float32 products of from_ycc * scale, the offset rounded to float32)
+        m = np.empty((3, 4), np.float32)
+        np.multiply(from_ycc, scale, out=m[:, :3])
+        m[:, 3] = offset
         for r in range(0, t.shape[0], rows):
             block = t[r:r + rows]
             f = cv2.transform(block, m, dst=_scratch('x', block.shape, np.float32))
