@@ -468,21 +468,33 @@ def _histograms(img, channel_order):
     bins of ``_AE_EDGES``), RGB order, read on every ``step``-th row and
     column (at most about ``_AE_PIXELS`` pixels)."""
     step = max(1, math.ceil(math.sqrt(img.shape[0] * img.shape[1] / _AE_PIXELS)))
-    if img.strides[1:] == (3 * img.itemsize, img.itemsize):
+    if img.flags.c_contiguous:
+        # the pixels read, by one take of their values' flat indices
+        sub = img.reshape(-1).take(_sub_index(img.shape[0], img.shape[1], step))
+    elif img.strides[1:] == (3 * img.itemsize, img.itemsize):
         # strided through whole pixels: half the time of the (h, w, 3) copy
         sub = np.ascontiguousarray(img.view(f'V{3 * img.itemsize}').reshape(
-            img.shape[:2])[::step, ::step]).view(img.dtype).reshape(
-                -1, (img.shape[1] + step - 1) // step, 3)
+            img.shape[:2])[::step, ::step]).view(img.dtype)
     else:
         sub = np.ascontiguousarray(img[::step, ::step])
+    sub = sub.reshape(-1, 1, 3)  # (the pixels as one column: no row structure needed)
     if sub.dtype != np.uint8:
         sub = cv2.convertScaleAbs(sub, alpha=255.0)  # rounds, saturates
     # each value's bin, offset by its channel's (one LUT), then one count
-    h = np.bincount(cv2.LUT(sub, _AE_BIN_LUT).reshape(-1),
-                    minlength=3 * _AE_BINS).reshape(3, _AE_BINS).astype(np.float64)
+    h = np.bincount(cv2.LUT(sub, _AE_BIN_LUT).reshape(-1), minlength=3 * _AE_BINS)
     # a channel's counts sum to the pixels read (exactly, in float64)
-    h /= float(max(sub.shape[0] * sub.shape[1], 1))
+    h = np.divide(h.reshape(3, _AE_BINS), float(max(sub.shape[0], 1)))
     return h[::-1] if channel_order == 'bgr' else h
+
+
+@functools.lru_cache(maxsize=8)
+def _sub_index(h, w, step):
+    """Flat indices into a C-contiguous (h, w, 3) image of the values of
+    ``img[::step, ::step]``, in that order (memoised, read-only)."""
+    i = (np.arange(0, h, step)[:, None, None] * (3 * w)
+         + np.arange(0, w, step)[None, :, None] * 3 + np.arange(3)).reshape(-1)
+    i.setflags(write=False)
+    return i
 
 
 def _black_threshold(lin, hist, gamma, cv, mean):
