@@ -720,8 +720,10 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     y = np.empty((3, nb))
     sig = np.empty((3, nb))
     u = np.empty((3, nb, len(_AE_Z)))
+    y3, sig3 = y[..., None], sig[..., None]
     if nr:
-        ratio_l, inv, cg = ratio.tolist(), inv_a.tolist(), cam2rgb_g.tolist()
+        ratio_l, inv = ratio.tolist(), inv_a.tolist()
+        p = np.empty((3, 3))
 
     def log_mean(x, noisy):
         # _noisy_mean(lin, hist, gamma, black, exp(x), a, b), step by step
@@ -740,7 +742,7 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
         tint = [s[0] / sm, s[1] / sm, s[2] / sm]
         if nr:
             # every channel's the luma row's: the same (3,) weights
-            p = np.array([[tint[c] * v for v in cg[c]] for c in range(3)])
+            np.multiply(np.array(tint)[:, None], cam2rgb_g, out=p)  # tint[:, None] * cam2rgb_g
             w = (LUMA709 @ p).tolist()
             w2 = [w[0] * w[0], w[1] * w[1], w[2] * w[2]]
             wi = [w2[0] * inv[0], w2[1] * inv[1], w2[2] * inv[2]]
@@ -756,8 +758,8 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
         np.add(sig, b, out=sig)
         np.maximum(sig, 0.0, out=sig)
         np.sqrt(sig, out=sig)
-        np.multiply(sig[..., None], _AE_Z, out=u)
-        np.add(y[..., None], u, out=u)
+        np.multiply(sig3, _AE_Z, out=u)
+        np.add(y3, u, out=u)
         np.subtract(u, black, out=u)
         np.multiply(u, inv_w, out=u)
         np.maximum(u, 0.0, out=u)
