@@ -1316,13 +1316,13 @@ def _ycc_matrix(luma):
 
 
 def _finish_signed(t, dtype, gamma_out, from_ycc, nr, black=0.0, rows=None):
-    """chroma_nr's last steps on the whole signed image, in place.
+    """chroma_nr's last steps on the whole signed image.
 
     ``t`` holds (luma, ch0 - luma, ch2 - luma): the chroma planes are
     box-filtered (what the reference writes as ``y + blur(x - y)``; the
-    third chroma is a linear combination of these), then per block of
-    ``rows`` one 3x3 transform back to RGB and the output LUT, which stay in
-    cache.
+    third chroma is a linear combination of these) into a scratch array
+    (``t`` is left as it is), then per block of ``rows`` one 3x3 transform
+    back to RGB and the output LUT, which stay in cache.
 
     Args:
         t (np.ndarray): (H, W, 3) float32, processed linear values (signed),
