@@ -704,7 +704,7 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
     gains = _gains(params)
     inv_a = 1.0 / gains
-    cam2rgb_g = np.linalg.inv(rgb2cam) * gains[None, :]
+    cam2rgb_g = _inv(rgb2cam) * gains[None, :]
     nr = int(params.get('chroma_nr', 0))
     q = 1.0 / (12.0 * (2.0 ** int(params['bits']) - 1) ** 2)
     # raw_j = k inv_j (rgb2cam lin)_j, the pixel's colour taken as the
