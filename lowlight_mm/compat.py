@@ -62,7 +62,16 @@ upstream behaviour:
    or None where the installed numpy lacks it (``tests/test_compat.py`` fails
    then, naming it); :func:`lowlight_mm.lowlight.isp._inv` calls it only where
    ``np.linalg.inv`` would not raise, and ``np.linalg.inv`` itself otherwise.
+8. ``opencv-python 4.x``'s thread pool does not survive a fork: once a
+   process has run a parallel OpenCV call (a large ``cv2.resize`` or
+   ``cv2.GaussianBlur``), a child forked from it hangs for ever in its first
+   ``cv2.setNumThreads``, which every converter worker calls. A 2-worker
+   ``convert_coco_to_night`` from such a process never returned.
+   :func:`opencv_fork_safe` holds this process at one OpenCV thread (which
+   stops the pool's threads) while workers are forked and run, and gives
+   back the caller's thread count after.
 """
+import contextlib
 import importlib
 import importlib.util
 import itertools
@@ -75,7 +84,8 @@ import types
 __all__ = ['MissingUpstreamModuleError', 'install_drn_placeholder',
            'allow_mmengine_checkpoints', 'CHECKPOINT_SAFE_GLOBALS', 'init_cpu_distributed',
            'own_run_names', 'add_registry_location', 'checkpoint_scheme_loader',
-           'MMENGINE_PRIVATES', 'mmengine_privates_problems', 'numpy_inv_gufunc']
+           'MMENGINE_PRIVATES', 'mmengine_privates_problems', 'numpy_inv_gufunc',
+           'opencv_fork_safe']
 
 
 class MissingUpstreamModuleError(ImportError):
@@ -271,6 +281,19 @@ def mmengine_privates_problems():
             problems.append(f'{name}: a {type(getattr(obj, attr)).__name__}, not a '
                             f'{kind.__name__}; lowlight_mm.compat relies on it')
     return problems
+
+
+@contextlib.contextmanager
+def opencv_fork_safe():
+    """One OpenCV thread in this process for the block (item 8), so that
+    processes forked in it do not hang; the thread count as it was after."""
+    import cv2
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(threads)
 
 
 def numpy_inv_gufunc():

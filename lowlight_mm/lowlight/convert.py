@@ -45,6 +45,7 @@ from typing import List, Tuple
 
 from ..fileio import check_output_location, file_sha256
 from .. import jobs
+from ..compat import opencv_fork_safe
 from ..utils.cli import InputError
 from ..utils.json_files import read_json
 from ..jobs import read_journal
@@ -534,7 +535,8 @@ def _convert(todo, journal, wcfg, workers, progress):
             if backend.name == 'isp':  # one noise pool for all the workers
                 isp.build_noise_pool()
             pool_ctx = mp.get_context('fork')
-            with pool_ctx.Pool(workers, twin.init_worker, (wcfg, )) as pool:
+            with opencv_fork_safe(), \
+                    pool_ctx.Pool(workers, twin.init_worker, (wcfg, )) as pool:
                 for r in pool.imap_unordered(twin.convert_one, tasks, chunksize=4):
                     record(r)
     if bar is not None:

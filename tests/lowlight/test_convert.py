@@ -200,3 +200,26 @@ def test_workers_share_a_noise_pool_built_before_they_fork(split, tmp_path, monk
         expected, _ = isp.synthesize(day, 5, im['id'], channel_order='bgr')
         assert _same_jpeg(osp.join(str(tmp_path / 'night'), im['file_name']), expected)
 
+
+
+def test_workers_start_after_opencv_ran_threads_in_this_process(split, tmp_path):
+    # compat item 8: a child forked while OpenCV's thread pool runs hangs in
+    # cv2.setNumThreads; in a fresh process (a hang stops at the timeout,
+    # not the suite) a large blur runs the pool first, then 2 workers convert
+    code = f"""
+import cv2, numpy as np
+from lowlight_mm.lowlight.convert import convert_coco_to_night
+cv2.setNumThreads(2)
+big = np.random.default_rng(0).integers(0, 255, (1500, 1500, 3)).astype(np.uint8)
+cv2.GaussianBlur(big, (0, 0), 3); cv2.resize(big, (2500, 2500))
+n = cv2.getNumThreads()
+res = convert_coco_to_night({split['ann']!r}, {split['img_dir']!r}, {str(tmp_path / 'n.json')!r},
+                            {str(tmp_path / 'night')!r}, seed=5, workers=2, progress=False,
+                            log=lambda s: None)
+print(res.n_ok, n, cv2.getNumThreads())
+"""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split()
+    assert out == ['5', '2', '2']  # all converted; the caller's thread count back
