@@ -138,23 +138,31 @@ def bench_transform(n, preset, block=1):
     the same steps with the numpy reference chain, on the same ``n`` crops
     and sample keys, alternating in blocks of ``block`` calls."""
     from lowlight_mm.datasets.transforms import RandomLowLight
-    from lowlight_mm.lowlight import isp
     crops = photo_crops(n + 1)
     t = RandomLowLight(preset=preset, seed=0)
-    calls = dict(ours=0, peer=0)
+    calls = dict(ours=0)
 
     def ours():
         i = calls['ours'] % len(crops)
         calls['ours'] += 1
         return t.transform(dict(img=crops[i], img_id=i, id=i))['img']
 
+    return in_blocks(dict(ours=ours, peer=_reference_peer(crops, preset)), n, block)
+
+
+def _reference_peer(crops, preset):
+    """The peer of the crop rows: RandomLowLight's steps at ``preset`` with
+    the numpy reference chain, on crop ``i`` with sample keys ``(i, i)`` at
+    its i-th call."""
+    from lowlight_mm.lowlight import isp
+    calls = [0]
+
     def peer():
-        i = calls['peer'] % len(crops)
-        calls['peer'] += 1
+        i = calls[0] % len(crops)
+        calls[0] += 1
         params = isp.sample_params(isp.derive_rng(0, i), preset=preset)
         return isp.apply_reference(crops[i], params, isp.derive_rng(0, i, i, 'noise'), 'bgr')
-
-    return in_blocks(dict(ours=ours, peer=peer), n, block)
+    return peer
 
 
 def _floor_setup(crops, seed=0):
@@ -204,26 +212,19 @@ def bench_floor(n, block=1):
     """Per-call timings of :func:`floor_call` against the numpy reference
     chain of ``bench_transform(n, 'default')``'s peer, on the same crops and
     sample keys, on the same protocol."""
-    from lowlight_mm.lowlight import isp
     crops = photo_crops(n + 1)
     ready = _floor_setup(crops)
     shape = crops[0].shape
     scratch = dict(lin=np.empty(shape, np.float32), x=np.empty(shape, np.float32),
                    q=np.empty(shape, np.uint16))
-    calls = dict(ours=0, peer=0)
+    calls = dict(ours=0)
 
     def ours():
         i = calls['ours'] % len(crops)
         calls['ours'] += 1
         return floor_call(*ready[i], scratch)
 
-    def peer():
-        i = calls['peer'] % len(crops)
-        calls['peer'] += 1
-        params = isp.sample_params(isp.derive_rng(0, i))
-        return isp.apply_reference(crops[i], params, isp.derive_rng(0, i, i, 'noise'), 'bgr')
-
-    return in_blocks(dict(ours=ours, peer=peer), n, block)
+    return in_blocks(dict(ours=ours, peer=_reference_peer(crops, 'default')), n, block)
 
 
 def bench_crop(n, block=1):

@@ -658,21 +658,41 @@ _AE_ZW = np.exp(-0.5 * _AE_Z ** 2)
 _AE_ZW /= _AE_ZW.sum()
 
 
-def _noisy_mean(lin, hist, gamma, black, scales, a=None, b=None):
+def _noisy_mean(lin, hist, gamma, black, scales, a=None, b=None, buf=None):
     """Per-channel output means ``sum_v hist_c(v) E f((s_c lin(v) + sigma z
     - black) / (1 - black))``, ``f(u) = max(u, 0) ** (1 / gamma)``, with
     ``sigma**2 = a_c y + b_c`` at the signal ``y = s_c lin(v)`` and the
     expectation over ``z ~ N(0, 1)`` by quadrature; without ``a`` the
-    noise-free means."""
-    y = scales[:, None] * lin[None]  # (3, bins)
+    noise-free means; ``a`` and ``b`` are (3,).
+
+    ``buf``: the scratch arrays ``(y, sig, u)``, shaped (3, bins), (3, bins)
+    and (3, bins, 9), for a caller that evaluates it many times
+    (:func:`_noisy_scales`); made here when None."""
+    if buf is None:
+        nb = lin.shape[0]
+        buf = np.empty((3, nb)), np.empty((3, nb)), np.empty((3, nb, len(_AE_Z)))
+    y, sig, u = buf
+    np.multiply(scales[:, None], lin, out=y)  # (3, bins)
     inv_w = 1.0 / (1.0 - black)
+    e = 1.0 / gamma
     if a is None:
-        u = np.maximum((y - black) * inv_w, 0.0)
-        return np.einsum('cv,cv->c', hist, u ** (1.0 / gamma))
-    sig = np.sqrt(np.maximum(a[:, None] * y + b[:, None], 0.0))
-    u = (y[..., None] + sig[..., None] * _AE_Z - black) * inv_w
+        t = sig  # (3, bins) scratch
+        np.subtract(y, black, out=t)
+        np.multiply(t, inv_w, out=t)
+        np.maximum(t, 0.0, out=t)
+        t **= e  # (``**``: numpy's fast exponents)
+        return np.einsum('cv,cv->c', hist, t)
+    np.multiply(a[:, None], y, out=sig)
+    np.add(sig, b[:, None], out=sig)
+    np.maximum(sig, 0.0, out=sig)
+    np.sqrt(sig, out=sig)
+    np.multiply(sig[..., None], _AE_Z, out=u)
+    np.add(y[..., None], u, out=u)
+    np.subtract(u, black, out=u)
+    np.multiply(u, inv_w, out=u)
     np.maximum(u, 0.0, out=u)
-    return np.einsum('cv,cvz,z->c', hist, u ** (1.0 / gamma), _AE_ZW)
+    u **= e
+    return np.einsum('cv,cvz,z->c', hist, u, _AE_ZW)
 
 
 def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=2):
@@ -699,7 +719,7 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     IEEE operations in the same order as numpy's element-wise arithmetic
     and its reductions of 3 values (``((a + b) + c) / 3``); the array work
     (exp, log, the powers, matrix products and einsum sums) is numpy's, on
-    the same arrays as :func:`_noisy_mean`'s, into buffers made once a call.
+    :func:`_noisy_mean`'s, in buffers made once a call.
     """
     rgb2cam = np.asarray(params['rgb2cam'], dtype=np.float64)
     gains = _gains(params)
@@ -714,28 +734,16 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
     ratio = (rgb2cam @ mu)[None, :] / np.maximum(mu, 1e-12)[:, None]  # (c, j)
     goal = np.log(means).tolist()
     lo, hi = math.log(s0 * _AE_TINT[0]), math.log(s0 * _AE_TINT[1])
-    e = 1.0 / gamma
-    inv_w = 1.0 / (1.0 - black)
     nb = lin.shape[0]
-    y = np.empty((3, nb))
-    sig = np.empty((3, nb))
-    u = np.empty((3, nb, len(_AE_Z)))
-    y3, sig3 = y[..., None], sig[..., None]
+    buf = np.empty((3, nb)), np.empty((3, nb)), np.empty((3, nb, len(_AE_Z)))
     if nr:
         ratio_l, inv = ratio.tolist(), inv_a.tolist()
         p = np.empty((3, 3))
 
     def log_mean(x, noisy):
-        # _noisy_mean(lin, hist, gamma, black, exp(x), a, b), step by step
         sc = np.exp(x)
-        np.multiply(sc[:, None], lin, out=y)
         if not noisy:
-            t = sig  # (3, bins) scratch
-            np.subtract(y, black, out=t)
-            np.multiply(t, inv_w, out=t)
-            np.maximum(t, 0.0, out=t)
-            t **= e  # (``**``: numpy's fast exponents, as _noisy_mean's)
-            m = np.einsum('cv,cv->c', hist, t)
+            m = _noisy_mean(lin, hist, gamma, black, sc, buf=buf)
             return np.log(np.maximum(m, 1e-12)).tolist()
         s = sc.tolist()
         sm = (s[0] + s[1] + s[2]) / 3.0  # sc.mean()
@@ -746,25 +754,15 @@ def _noisy_scales(lin, hist, gamma, black, means, s0, params, shot, read, steps=
             w = (LUMA709 @ p).tolist()
             w2 = [w[0] * w[0], w[1] * w[1], w[2] * w[2]]
             wi = [w2[0] * inv[0], w2[1] * inv[1], w2[2] * inv[2]]
-            a = np.array([[shot * ((r[0] * wi[0] + r[1] * wi[1]) + r[2] * wi[2]) / tint[c]]
+            a = np.array([shot * ((r[0] * wi[0] + r[1] * wi[1]) + r[2] * wi[2]) / tint[c]
                           for c, r in enumerate(ratio_l)])
-            b = (read + q) * ((w2[0] + w2[1]) + w2[2])
+            b = np.array([(read + q) * ((w2[0] + w2[1]) + w2[2])] * 3)
         else:
             tint_a = np.array(tint)
             w2 = np.square(tint_a[:, None] * cam2rgb_g)
-            a = (shot * np.einsum('cj,j,cj->c', w2, inv_a, ratio) / tint_a)[:, None]
-            b = ((read + q) * w2.sum(axis=1))[:, None]
-        np.multiply(a, y, out=sig)
-        np.add(sig, b, out=sig)
-        np.maximum(sig, 0.0, out=sig)
-        np.sqrt(sig, out=sig)
-        np.multiply(sig3, _AE_Z, out=u)
-        np.add(y3, u, out=u)
-        np.subtract(u, black, out=u)
-        np.multiply(u, inv_w, out=u)
-        np.maximum(u, 0.0, out=u)
-        u.__ipow__(e)
-        m = np.einsum('cv,cvz,z->c', hist, u, _AE_ZW)
+            a = shot * np.einsum('cj,j,cj->c', w2, inv_a, ratio) / tint_a
+            b = (read + q) * w2.sum(axis=1)
+        m = _noisy_mean(lin, hist, gamma, black, sc, a, b, buf)
         return np.log(np.maximum(m, 1e-12)).tolist()
 
     g4 = 4.0 * gamma
@@ -994,21 +992,24 @@ _LUT_CACHE = {}
 _LUT_CACHE_SIZE = 16
 
 
-def _cached(key, make):
+def _cached(key, make, *args):
+    """``_LUT_CACHE[key]``, made by ``make(*args)`` on a miss (no closure a
+    call on the hit path)."""
     lut = _LUT_CACHE.get(key)
     if lut is None:
         if len(_LUT_CACHE) >= _LUT_CACHE_SIZE:
             _LUT_CACHE.pop(next(iter(_LUT_CACHE)))  # oldest first
-        lut = _LUT_CACHE[key] = make()
+        lut = _LUT_CACHE[key] = make(*args)
     return lut
 
 
 def _input_lut(gamma):
     """uint8 -> linear float32 (256,): inverse tone map, then ``x ** gamma``."""
-    lut = _LUT_CACHE.get(('in', gamma))
-    if lut is None:
-        lut = _cached(('in', gamma), lambda: (_tonemapped_levels() ** gamma).astype(np.float32))
-    return lut
+    return _cached(('in', gamma), _make_input_lut, gamma)
+
+
+def _make_input_lut(gamma):
+    return (_tonemapped_levels() ** gamma).astype(np.float32)
 
 
 @functools.lru_cache(maxsize=1)
@@ -1061,9 +1062,7 @@ def _output_lut(gamma, top=_U16_MAX):
     Returns:
         np.ndarray: (2**16,) uint8, valid at the indices up to ``top``.
     """
-    entry = _LUT_CACHE.get(('out', gamma))
-    if entry is None:
-        entry = _cached(('out', gamma), lambda: [np.empty(1 << _OUT_BITS, np.uint8), 0])
+    entry = _cached(('out', gamma), _new_output_lut)
     lut, done = entry
     need = (int(top) >> 8) + 1
     if need > done:
@@ -1074,6 +1073,11 @@ def _output_lut(gamma, top=_U16_MAX):
                             dst=lut.reshape(log.shape)[done:need])
         entry[1] = need
     return lut
+
+
+def _new_output_lut():
+    """An unbuilt output LUT entry: the table and how many rows are built."""
+    return [np.empty(1 << _OUT_BITS, np.uint8), 0]
 
 
 def _lookup16(lut, idx, out=None):
@@ -1386,8 +1390,8 @@ def _unprocess(img, c):
         lin = cv2.LUT(img, lut, dst=_scratch('lin', img.shape, np.float32))
         # the rows holding a level that can pass the inflection point (numpy,
         # not cv2.reduce: that starts OpenCV's thread pool, and a process
-        # forked after it hangs in cv2.setNumThreads)
-        # (first the image's largest value: most crops have none so bright)
+        # forked after it hangs in cv2.setNumThreads); first the image's
+        # largest value, as most crops have none so bright
         level = int(np.searchsorted(lut, c['bound']))
         flat = _flat(img)
         rows = np.flatnonzero(flat.max(axis=1) >= level) \
