@@ -26,6 +26,14 @@ Figures (one line each, ``name: ours X unit, peer Y unit, ratio Z``):
   photographs (``--jpegs photos``, the default) or COCO-like drawings
   (``--jpegs synthetic``). Goals: default >= 0.45 of the bound, arid >= 100
   img/s on 2 cores.
+* ``converter_640x480_default_vs_twin_io``: the same ``default`` passes
+  against a fourth contender of the same run, ``twin_io``: decode the
+  source, then encode and write the twin ``convert_one_isp`` writes (the
+  same bytes; made beforehand in the parent), the bound a free synthesis
+  would meet; and ``twin_io_vs_decode_encode_only``, that bound against the
+  decode + encode peer: a JPEG of a noisy night twin takes longer to encode
+  than one of the day photo. No goals; they say how much of the gap to the
+  decode + encode bound no synthesis speed can close.
 * ``converter_640x480_numpy``: the same per-image work in one process, ours
   against the numpy reference chain.
 
@@ -262,6 +270,36 @@ def _io_only(task):
     return name
 
 
+# The twins of the converter's 'default' contender, made in the parent before
+# the pools fork (their pages are shared): _twin_io encodes them.
+_TWINS = {}
+
+
+def make_twins(tasks, img_dir, seed=0):
+    """Fill ``_TWINS`` with the 'default' twin of every ``(image_id, name)``
+    task: the arrays ``convert_one_isp`` at ``seed`` encodes."""
+    from lowlight_mm.lowlight import isp, twin
+    _TWINS.clear()
+    for image_id, name in tasks:
+        img, _ = twin.read_image(osp.join(img_dir, name))
+        _TWINS[image_id] = isp.synthesize(img, seed, image_id, channel_order='bgr')[0]
+
+
+def _twin_io(task):
+    """The converter's I/O with the synthesis made beforehand: decode the
+    source, encode the twin ``convert_one_isp`` writes for it (the same
+    array) and write it atomically. A JPEG of a noisy night twin takes
+    longer to encode than one of the day photo, so this is the bound a free
+    synthesis would meet."""
+    image_id, name = task
+    from lowlight_mm.lowlight import twin
+    cfg = twin._WORKER
+    twin.read_image(osp.join(cfg['img_dir'], name))
+    data = twin.encode_image(_TWINS[image_id], name, cfg['jpeg_quality'])
+    twin.atomic_write_bytes(osp.join(cfg['out_img_dir'], name), data)
+    return name
+
+
 def _numpy_chain(task):
     image_id, name = task
     from lowlight_mm.lowlight import isp, twin
@@ -358,17 +396,31 @@ def main(argv=None):
             return dict(img_dir=src, out_img_dir=osp.join(tmp, out), seed=0,
                         preset=preset, ranges={}, jpeg_quality=95)
 
+        make_twins(tasks, src)
         t = interleaved(dict(
             default=lambda: run_pass(twin.convert_one_isp, tasks, args.workers, cfg('ours')),
             arid=lambda: run_pass(twin.convert_one_isp, tasks, args.workers,
                                   cfg('ours_arid', 'arid')),
-            peer=lambda: run_pass(_io_only, tasks, args.workers, cfg('io'))),
+            peer=lambda: run_pass(_io_only, tasks, args.workers, cfg('io')),
+            twin_io=lambda: run_pass(_twin_io, tasks, args.workers, cfg('twin_io'))),
             args.rounds, warmup=1)
+        for _, name in tasks:  # the peer wrote ours' bytes, or it timed something else
+            with open(osp.join(tmp, 'ours', name), 'rb') as a, \
+                    open(osp.join(tmp, 'twin_io', name), 'rb') as b:
+                if a.read() != b.read():
+                    raise RuntimeError(f'twin_io wrote other bytes than ours for {name}')
         for preset, goal in (('default', 'ours >= 0.45 of peer'),
                              ('arid', 'ours >= 100 img/s on 2 cores')):
             rate_line(f'converter_640x480_{preset}', t[preset], t['peer'], n_img, 'img/s',
-                      note=f'{args.workers} workers each, 3 contenders interleaved; peer '
+                      note=f'{args.workers} workers each, 4 contenders interleaved; peer '
                            f'decode_encode_only; goal: {goal}')
+        rate_line('converter_640x480_default_vs_twin_io', t['default'], t['twin_io'], n_img,
+                  'img/s', note=f'{args.workers} workers each, the same run; peer '
+                  'decode + encode of the default twins made beforehand (the bound of a free '
+                  'synthesis); no goal')
+        rate_line('twin_io_vs_decode_encode_only', t['twin_io'], t['peer'], n_img, 'img/s',
+                  note='the same run; what encoding the night twin instead of the day photo '
+                       'costs the I/O bound')
         sub = tasks[:max(4, n_img // 8)]
         t = interleaved(dict(
             ours=lambda: run_pass(twin.convert_one_isp, sub, 1, cfg('ours1')),
