@@ -195,9 +195,10 @@ def floor_call(img, c, lut_in, level, lut_out, noise, scratch):
     crop, and nothing else: the same cv2/numpy calls on the same arrays as
     isp.apply's 'index' path, with the parameters, constants, LUTs and noise
     made beforehand (:func:`_floor_setup`), the highlight rows found and
-    their gray computed but no pixel's gains fixed (photo crops have a few
-    hundred such pixels), and the top-level clip left out. It equals ours'
-    output wherever no pixel passes the highlight point. The time of any
+    their gray computed but no pixel's gains fixed (about 40 % of the photo
+    crops have such pixels: 61 of their 49 152 on average, at most 947), and
+    the top-level clip left out. It equals ours' output wherever no pixel
+    passes the highlight point. The time of any
     byte-identical implementation built from these passes is at least this."""
     from lowlight_mm.lowlight import isp
     lin = cv2.LUT(img, lut_in, dst=scratch['lin'])
@@ -260,13 +261,24 @@ def bench_crop(n, block=1):
                           peer=call('peer', isp.apply_reference)), n, block)
 
 
-def _io_only(task):
-    _, name = task
+def _read(name):
+    """The worker's settings and its source image ``name``, decoded."""
     from lowlight_mm.lowlight import twin
     cfg = twin._WORKER
-    img, _ = twin.read_image(osp.join(cfg['img_dir'], name))
-    data = twin.encode_image(img, name, cfg['jpeg_quality'])
-    twin.atomic_write_bytes(osp.join(cfg['out_img_dir'], name), data)
+    return cfg, twin.read_image(osp.join(cfg['img_dir'], name))[0]
+
+
+def _write(img, name, cfg):
+    """Encode ``img`` as the converter does and write it atomically."""
+    from lowlight_mm.lowlight import twin
+    twin.atomic_write_bytes(osp.join(cfg['out_img_dir'], name),
+                            twin.encode_image(img, name, cfg['jpeg_quality']))
+
+
+def _io_only(task):
+    _, name = task
+    cfg, img = _read(name)
+    _write(img, name, cfg)
     return name
 
 
@@ -292,24 +304,19 @@ def _twin_io(task):
     longer to encode than one of the day photo, so this is the bound a free
     synthesis would meet."""
     image_id, name = task
-    from lowlight_mm.lowlight import twin
-    cfg = twin._WORKER
-    twin.read_image(osp.join(cfg['img_dir'], name))
-    data = twin.encode_image(_TWINS[image_id], name, cfg['jpeg_quality'])
-    twin.atomic_write_bytes(osp.join(cfg['out_img_dir'], name), data)
+    cfg, _ = _read(name)
+    _write(_TWINS[image_id], name, cfg)
     return name
 
 
 def _numpy_chain(task):
     image_id, name = task
-    from lowlight_mm.lowlight import isp, twin
-    cfg = twin._WORKER
-    img, _ = twin.read_image(osp.join(cfg['img_dir'], name))
+    from lowlight_mm.lowlight import isp
+    cfg, img = _read(name)
     params = isp.sample_params(isp.derive_rng(cfg['seed'], image_id))
     out = isp.apply_reference(img, params, isp.derive_rng(cfg['seed'], image_id,
                                                           'noise'), 'bgr')
-    data = twin.encode_image(out, name, cfg['jpeg_quality'])
-    twin.atomic_write_bytes(osp.join(cfg['out_img_dir'], name), data)
+    _write(out, name, cfg)
     return name
 
 
@@ -404,7 +411,7 @@ def main(argv=None):
             peer=lambda: run_pass(_io_only, tasks, args.workers, cfg('io')),
             twin_io=lambda: run_pass(_twin_io, tasks, args.workers, cfg('twin_io'))),
             args.rounds, warmup=1)
-        for _, name in tasks:  # the peer wrote ours' bytes, or it timed something else
+        for _, name in tasks:  # twin_io wrote ours' bytes, or it timed something else
             with open(osp.join(tmp, 'ours', name), 'rb') as a, \
                     open(osp.join(tmp, 'twin_io', name), 'rb') as b:
                 if a.read() != b.read():

@@ -1391,7 +1391,8 @@ def _unprocess(img, c):
         # the rows holding a level that can pass the inflection point (numpy,
         # not cv2.reduce: that starts OpenCV's thread pool, and a process
         # forked after it hangs in cv2.setNumThreads); first the image's
-        # largest value, as most crops have none so bright
+        # largest value, so that a crop with no value so bright skips the
+        # row max
         level = int(np.searchsorted(lut, c['bound']))
         flat = _flat(img)
         rows = np.flatnonzero(flat.max(axis=1) >= level) \

@@ -201,7 +201,6 @@ def test_workers_share_a_noise_pool_built_before_they_fork(split, tmp_path, monk
         assert _same_jpeg(osp.join(str(tmp_path / 'night'), im['file_name']), expected)
 
 
-
 def test_workers_start_after_opencv_ran_threads_in_this_process(split, tmp_path):
     # compat item 8: a child forked while OpenCV's thread pool runs hangs in
     # cv2.setNumThreads; in a fresh process (a hang stops at the timeout,
